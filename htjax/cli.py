@@ -1,0 +1,44 @@
+"""The ``htjax`` command-line interface: one sub-command (verb) per job.
+
+Each verb lives next to the concept it runs and exposes ``add_parser(subparsers)``;
+this module only collects them. The planning verbs never import jax.
+"""
+
+import argparse
+import sys
+
+
+def _verbs():
+    # Imported lazily so that ``htjax ltl`` does not pay for importing jax.
+    from htjax import cli_field
+    from htjax.planning import cli as planning_cli
+
+    return [cli_field, planning_cli]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every verb registered."""
+    parser = argparse.ArgumentParser(
+        prog="htjax",
+        description="Harmonic trees in JAX: navigation functions, oriented fields, LTL task planning.",
+    )
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    sub.required = True
+    for module in _verbs():
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``htjax`` script; returns the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, KeyError) as err:  # user errors: one clear line, no trace
+        print(f"htjax {args.verb}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
