@@ -1,0 +1,1 @@
+"""Tests of the planning layer (LTL, Büchi automata, product, plans)."""
