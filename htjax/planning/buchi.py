@@ -65,6 +65,8 @@ class BuchiAutomaton:
     edges: list[list[tuple[int, Dnf]]]
     formula: str = ""
     stats: dict = field(default_factory=dict)
+    #: optional label per state, kept apart by the reductions (see :func:`build_automaton`)
+    classes: list | None = None
 
     @property
     def aps(self) -> tuple[str, ...]:
@@ -430,16 +432,39 @@ def _degeneralise(
     return initial, accepting, edges
 
 
-def _finish(
-    initial: list[int], accepting: set[int], raw_edges: list[dict[int, list[Cube]]], ab: Alphabet, formula: str
+def build_automaton(
+    initial: list[int],
+    accepting: set[int],
+    raw_edges: list[dict[int, list[Cube]]],
+    ab: Alphabet,
+    formula: str,
+    classes: list | None = None,
 ) -> BuchiAutomaton:
-    """Merge parallel edges, trim useless states, merge bisimilar states, renumber (BFS order)."""
+    """A reduced :class:`BuchiAutomaton` from explicit states ``0 .. n-1``.
+
+    Parallel edges are merged into one DNF guard, states unreachable or unable to reach an accepting cycle
+    removed, bisimilar states merged (partition refinement, acceptance kept), and the states renumbered
+    breadth-first from the initial ones.
+
+    Args:
+        initial: initial states.
+        accepting: accepting states.
+        raw_edges: ``raw_edges[s][t]`` lists the cubes (over ``ab``) of the transitions from s to t.
+        ab: the alphabet of the cubes.
+        formula: text recorded as the automaton's formula.
+        classes: optional label per state; states with different labels are never merged, and the result
+            carries the label of each of its states in ``classes``.
+    """
     n = len(raw_edges)
     edges = [{t: ab.simplify(cs) for t, cs in es.items()} for es in raw_edges]
     edges = [{t: g for t, g in es.items() if g} for es in edges]
     useful = _useful_states(n, initial, accepting, edges)
     # bisimulation quotient, initial partition by acceptance
-    block = [(1 if s in accepting else 0) if s in useful else 2 for s in range(n)]
+    start_classes: dict = {}
+    block = [
+        start_classes.setdefault((s in useful, s in accepting, None if classes is None else classes[s]), len(start_classes))
+        for s in range(n)
+    ]
 
     def sig(s: int, blk: list[int]) -> frozenset:
         by: dict[int, list[Cube]] = {}
@@ -472,7 +497,8 @@ def _finish(
         out_edges.append(sorted((t, ab.simplify(cs)) for t, cs in by.items()))
     init = sorted({order[block[s]] for s in initial if s in useful})
     acc = {order[block[s]] for s in useful if s in accepting}
-    return BuchiAutomaton(ab, len(queue), init, acc, out_edges, formula)
+    labels = None if classes is None else [classes[rep[b]] for b in queue]
+    return BuchiAutomaton(ab, len(queue), init, acc, out_edges, formula, classes=labels)
 
 
 def _useful_states(n: int, initial: list[int], accepting: set[int], edges: list[dict]) -> set[int]:
@@ -539,7 +565,7 @@ def translate(
     candidates = []
     for level in sorted({0, gba.n_acc}):
         initial, accepting, edges = _degeneralise(gba, ab, level)
-        candidates.append(_finish(initial, accepting, edges, ab, str(f)))
+        candidates.append(build_automaton(initial, accepting, edges, ab, str(f)))
     aut = min(candidates, key=lambda a: (a.n_states, a.n_edges))
     aut.stats = {"nnf": str(phi), "gba_states": len(gba.edges), "acceptance_sets": gba.n_acc}
     return aut
