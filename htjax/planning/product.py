@@ -434,8 +434,12 @@ class Planner:
         self.task = as_formula(task)
         self._check_props(self.task)
         self.automaton = translate(self.task, disjoint=True)
-        self.translate_seconds = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        #: seconds spent translating the task into its automaton
+        self.translate_seconds = t1 - t0
         self.product = Product(self.nav, self.automaton)
+        #: seconds spent building the product
+        self.product_seconds = time.perf_counter() - t1
 
     def _check_props(self, f: Formula) -> None:
         unknown = sorted(f.props() - set(self.nav.regions))
