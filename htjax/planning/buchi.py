@@ -13,8 +13,9 @@ steps, each with its on-the-fly simplifications:
    it does not postpone the eventuality ``u`` (Gastin & Oddoux 2001, §4). Dominated transitions are
    dropped and states with the same transitions merged (bisimulation).
 3. **BA.** Degeneralisation with a counter over the acceptance sets (§5), then: parallel edges merged into
-   one DNF guard, states that are unreachable or cannot reach an accepting cycle removed, and bisimilar
-   states merged.
+   one DNF guard, states that are unreachable or cannot reach an accepting cycle removed, bisimilar
+   states merged, and — beyond LTL2BA — a direct-simulation reduction (simulation-equivalent states
+   merged, transitions to simulated "little brothers" dropped; Somenzi & Bloem 2000).
 
 Over a *disjoint* alphabet (at most one proposition true at a time, as for the non-overlapping regions of
 paper §3) the cubes are normalised and pruned with that knowledge at every step
@@ -524,6 +525,89 @@ def _useful_states(n: int, initial: list[int], accepting: set[int], edges: list[
 
 
 # --------------------------------------------------------------------------------------------------------
+# Direct-simulation reduction
+# --------------------------------------------------------------------------------------------------------
+
+#: Above this many states the (quadratic) simulation reduction is skipped.
+MAX_SIMULATION_STATES = 600
+
+
+def direct_simulation(aut: BuchiAutomaton) -> list[list[bool]]:
+    """The greatest direct simulation: ``sim[s][t]`` iff t simulates s.
+
+    ``t`` simulates ``s`` when ``s`` accepting implies ``t`` accepting and every transition
+    ``s -σ-> s′`` is matched by some ``t -σ-> t′`` with ``t′`` simulating ``s′`` (Somenzi & Bloem 2000).
+    Guards are compared as letter sets, so the alphabet must be :attr:`Alphabet.semantic`.
+    """
+    ab, n = aut.alphabet, aut.n_states
+    out = [[(t, ab.mask(g)) for t, g in aut.edges[s]] for s in range(n)]
+    acc = aut.accepting
+    sim = [[(s not in acc) or (t in acc) for t in range(n)] for s in range(n)]
+    changed = True
+    while changed:
+        changed = False
+        for s in range(n):
+            row = sim[s]
+            for t in range(n):
+                if s == t or not row[t]:
+                    continue
+                for s2, m in out[s]:
+                    cover = 0
+                    for t2, m2 in out[t]:
+                        if sim[s2][t2]:
+                            cover |= m2
+                    if m & ~cover:
+                        row[t] = False
+                        changed = True
+                        break
+    return sim
+
+
+def reduce_by_simulation(aut: BuchiAutomaton) -> BuchiAutomaton:
+    """Merge simulation-equivalent states and drop transitions to "little brothers".
+
+    A transition ``s -σ-> t1`` is dropped when, for all its letters, ``s`` also moves to a state ``t2``
+    that strictly simulates ``t1``; initial states strictly simulated by another initial state are
+    dropped too. Both preserve the language for direct simulation (Somenzi & Bloem 2000, §4); the
+    result is trimmed and bisimulation-reduced again by :func:`build_automaton`.
+    """
+    ab, n = aut.alphabet, aut.n_states
+    if not ab.semantic or n <= 1 or n > MAX_SIMULATION_STATES or aut.classes is not None:
+        return aut
+    sim = direct_simulation(aut)
+    cls = list(range(n))
+    for s in range(n):
+        for t in range(s):
+            if sim[s][t] and sim[t][s]:
+                cls[s] = cls[t]
+                break
+
+    def strictly_below(a: int, b: int) -> bool:  # b strictly simulates a (classes)
+        return sim[a][b] and not sim[b][a]
+
+    edges: list[dict[int, list]] = [dict() for _ in range(n)]
+    for s in range(n):
+        for t, g in aut.edges[s]:
+            edges[cls[s]].setdefault(cls[t], []).extend(g)
+    for s in range(n):
+        if cls[s] != s:
+            continue
+        targets = {t: ab.mask(tuple(g)) for t, g in edges[s].items()}
+        for t1, m1 in targets.items():
+            cover = 0
+            for t2, m2 in targets.items():
+                if t2 != t1 and strictly_below(t1, t2):
+                    cover |= m2
+            if m1 & ~cover == 0:
+                del edges[s][t1]
+    initial = sorted({cls[i] for i in aut.initial})
+    initial = [i for i in initial if not any(strictly_below(i, j) for j in initial if j != i)]
+    accepting = {cls[s] for s in aut.accepting}
+    out = build_automaton(initial, accepting, edges, ab, aut.formula)
+    return out if (out.n_states, out.n_edges) < (aut.n_states, aut.n_edges) else aut
+
+
+# --------------------------------------------------------------------------------------------------------
 # Entry point
 # --------------------------------------------------------------------------------------------------------
 
@@ -565,7 +649,13 @@ def translate(
     candidates = []
     for level in sorted({0, gba.n_acc}):
         initial, accepting, edges = _degeneralise(gba, ab, level)
-        candidates.append(build_automaton(initial, accepting, edges, ab, str(f)))
+        aut = build_automaton(initial, accepting, edges, ab, str(f))
+        for _ in range(3):  # a reduction can enable another
+            smaller = reduce_by_simulation(aut)
+            if smaller is aut:
+                break
+            aut = smaller
+        candidates.append(aut)
     aut = min(candidates, key=lambda a: (a.n_states, a.n_edges))
     aut.stats = {"nnf": str(phi), "gba_states": len(gba.edges), "acceptance_sets": gba.n_acc}
     return aut

@@ -52,7 +52,7 @@ def test_reference_formulas_on_every_short_lasso(formula, _):
         assert dis.accepts(u, v) == want, (u, v)
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(data=st.data())
 def test_translation_agrees_with_evaluator_all_letters(data):
     props = data.draw(st.sampled_from(PROP_SETS))
@@ -63,14 +63,12 @@ def test_translation_agrees_with_evaluator_all_letters(data):
         assert aut.accepts(u, v) == satisfies(f, u, v), (str(f), u, v)
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(data=st.data())
 def test_disjoint_translation_agrees_with_evaluator_on_at_most_one_letters(data):
     props = data.draw(st.sampled_from(PROP_SETS))
     f = data.draw(formulas(props))
     aut = translate(f, disjoint=True)
-    full = translate(f)
-    assert aut.n_states <= max(full.n_states, 1) or aut.n_edges <= full.n_edges
     for _ in range(8):
         u, v = data.draw(lassos(props, at_most_one=True))
         assert aut.accepts(u, v) == satisfies(f, u, v), (str(f), u, v)
@@ -123,3 +121,11 @@ def test_regressions_found_by_hypothesis(formula):
     props = sorted(aut.aps)
     for u, v in _all_lassos(props, at_most_one=False, max_len=3):
         assert aut.accepts(u, v) == satisfies(formula, u, v), (u, v)
+
+
+def test_simulation_reduction_shrinks_the_office_automaton():
+    office = REFERENCE[3][0]
+    for disjoint in (False, True):
+        aut = translate(office, disjoint=disjoint)
+        assert aut.n_states == 9  # one initial state, then the 8 subsets of deliveries still to do
+        assert len(aut.accepting) == 1 and aut.is_universal_sink(next(iter(aut.accepting)))

@@ -104,7 +104,7 @@ SMALL_TASKS = [
 ]
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(
     formula=st.sampled_from(SMALL_TASKS),
     xy=st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6)), min_size=3, max_size=3, unique=True),
