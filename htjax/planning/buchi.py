@@ -153,7 +153,8 @@ class BuchiAutomaton:
         lines.append(f"States: {n}")
         lines.extend(f"Start: {s}" for s in sorted(self.initial))
         lines.append(f"AP: {len(self.aps)}" + "".join(f" {json.dumps(p)}" for p in self.aps))
-        lines += ["acc-name: Buchi", "Acceptance: 1 Inf(0)", "properties: trans-labels explicit-labels state-acc"]
+        lines += ["acc-name: Buchi", "Acceptance: 1 Inf(0)"]
+        lines += ["properties: trans-labels explicit-labels state-acc"]
         if self.alphabet.disjoint:
             lines.append('htjax-alphabet: "at-most-one-proposition"')
         lines.append("--BODY--")
@@ -167,7 +168,8 @@ class BuchiAutomaton:
 
     def to_dot(self) -> str:
         """The automaton as a Graphviz digraph (accepting states double circles)."""
-        lines = ["digraph buchi {", "  rankdir=LR;", f"  label={json.dumps(self.formula)};", "  node [shape=circle];"]
+        lines = ["digraph buchi {", "  rankdir=LR;", f"  label={json.dumps(self.formula)};"]
+        lines.append("  node [shape=circle];")
         for s in range(self.n_states):
             shape = "doublecircle" if s in self.accepting else "circle"
             lines.append(f"  {s} [shape={shape}];")
@@ -348,9 +350,11 @@ def _build_gba(phi: Formula, vwaa: _Vwaa, max_states: int) -> _Gba:
         for _, _, m in es:
             all_marks &= m
     live = [j for j in range(len(finals)) if not (all_marks >> j) & 1]
-    remap = [(a, t, sum(((m >> j) & 1) << i for i, j in enumerate(live))) for es in out_edges for a, t, m in es]
-    it = iter(remap)
-    out_edges = [[next(it) for _ in es] for es in out_edges]
+
+    def keep(m: int) -> int:
+        return sum(((m >> j) & 1) << i for i, j in enumerate(live))
+
+    out_edges = [[(a, t, keep(m)) for a, t, m in es] for es in out_edges]
     return _merge_gba(_Gba(initial, out_edges, len(live)), ab)
 
 
@@ -462,10 +466,10 @@ def build_automaton(
     useful = _useful_states(n, initial, accepting, edges)
     # bisimulation quotient, initial partition by acceptance
     start_classes: dict = {}
-    block = [
-        start_classes.setdefault((s in useful, s in accepting, None if classes is None else classes[s]), len(start_classes))
-        for s in range(n)
-    ]
+    block = []
+    for s in range(n):
+        key = (s in useful, s in accepting, None if classes is None else classes[s])
+        block.append(start_classes.setdefault(key, len(start_classes)))
 
     def sig(s: int, blk: list[int]) -> frozenset:
         by: dict[int, list[Cube]] = {}

@@ -55,11 +55,17 @@ def add_parser(sub) -> None:
         epilog='example: htjax plan office --task "F(p1 & F d1) & F u1" --json plan.json',
     )
     p.add_argument(
-        "scenario", metavar="SCENARIO", help="a built-in scenario (office, cluttered, hardware) or a scenario file"
+        "scenario",
+        metavar="SCENARIO",
+        help="a built-in scenario (office, cluttered, hardware) or a scenario file",
     )
-    p.add_argument("--task", metavar="FORMULA", help="LTL task over the region names (default: the scenario's)")
+    p.add_argument(
+        "--task", metavar="FORMULA", help="LTL task over the region names (default: the scenario's)"
+    )
     p.add_argument("--json", metavar="FILE", help="also write the plan and its statistics as JSON to FILE")
-    p.add_argument("--orientations", type=int, default=8, metavar="N", help="orientations per region (default 8)")
+    p.add_argument(
+        "--orientations", type=int, default=8, metavar="N", help="orientations per region (default 8)"
+    )
     p.add_argument("--beta", type=float, default=1.0, help="weight of the suffix cost (default 1)")
     p.add_argument("--w", type=float, default=0.2, help="cost of turning one radian (default 0.2)")
     p.set_defaults(func=run_plan)

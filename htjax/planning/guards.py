@@ -202,6 +202,6 @@ class Alphabet:
         for c in dnf:
             lits = self.cube_literals(c)
             if style == "hoa":
-                lits = [("!" if lit.startswith("!") else "") + str(self.index[lit.lstrip("!")]) for lit in lits]
+                lits = [lit[: lit.count("!")] + str(self.index[lit.lstrip("!")]) for lit in lits]
             terms.append(("&" if style == "hoa" else " & ").join(lits) or ("t" if style == "hoa" else "true"))
         return " | ".join(terms)

@@ -493,7 +493,7 @@ def G(a: Formula) -> Formula:
 
 
 def U(a: Formula, b: Formula) -> Formula:
-    """Simplified until (``a U b``): ``a U a = a``, ``true U b = F b``, ``false U b = b``, ``a U F b = F b``."""
+    """Simplified until: ``a U a = a``, ``true U b = F b``, ``false U b = b``, ``a U F b = F b``."""
     if b is TRUE or b is FALSE or a is b or a is FALSE or _eventual(b):
         return b
     if a is TRUE:

@@ -445,7 +445,8 @@ class Planner:
         unknown = sorted(f.props() - set(self.nav.regions))
         if unknown:
             raise ValueError(
-                f"the task names propositions that are no region: {unknown} (regions: {sorted(self.nav.regions)})"
+                f"the task names propositions that are no region: {unknown} "
+                f"(regions: {sorted(self.nav.regions)})"
             )
 
     # ---- planning ------------------------------------------------------------------------------------
@@ -470,7 +471,7 @@ class Planner:
                 message = f"the task {aut.formula} has no satisfying trace when regions are disjoint"
             else:
                 reason = "infeasible"
-                where = "the start" if state is None else f"product state {state[0]}, automaton state {state[1]}"
+                where = "the start" if state is None else f"node {state[0]}, automaton state {state[1]}"
                 message = f"no accepting run of {aut.formula} is reachable on the navigation map from {where}"
             return PlanFailure(reason, message, aut.n_states, g.number_of_nodes(), seconds)
         prefix, suffix, pc, sc = found
@@ -552,7 +553,8 @@ class Planner:
         self._check_props(psi)
         node, s = state
         if not 0 <= s < self.automaton.n_states:
-            raise ValueError(f"automaton state {s} does not exist (the automaton has {self.automaton.n_states})")
+            n = self.automaton.n_states
+            raise ValueError(f"automaton state {s} does not exist (the automaton has {n} states)")
         new = translate(psi, disjoint=True)
         combined = serve_first(new, self.automaton, [s]) if first else None
         if combined is None:

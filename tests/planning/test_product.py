@@ -13,7 +13,10 @@ from htjax.planning.ltl_eval import satisfies
 from htjax.planning.product import START, NavigationMap, NavNode, Planner, angle_difference
 
 #: Region layouts of our own, shaped like the three built-in scenarios (disjoint regions).
-OFFICE = {"p1": (1.0, 4.0), "p2": (5.0, 4.5), "d1": (0.5, 0.5), "d2": (3.0, 0.8), "d3": (6.0, 1.0), "u1": (3.0, 3.0)}
+OFFICE = {
+    "p1": (1.0, 4.0), "p2": (5.0, 4.5), "d1": (0.5, 0.5),
+    "d2": (3.0, 0.8), "d3": (6.0, 1.0), "u1": (3.0, 3.0),
+}
 CLUTTERED = {"d1": (1.0, 1.0), "d2": (5.0, 1.0), "d3": (5.0, 5.0), "d4": (1.0, 5.0)}
 HARDWARE = {"p1": (0.0, 2.0), "d1": (2.0, 0.0), "d2": (2.5, 2.0), "d3": (2.0, 4.0)}
 TASKS = {
@@ -115,7 +118,9 @@ def test_plan_cost_equals_brute_force(formula, xy, beta, n_orientations):
     regions = {"a": xy[0], "b": xy[1], "c": xy[2]}
     if n_orientations == 2 and "c" not in formula:
         del regions["c"]  # keep the enumeration small: 2 regions x 2 orientations
-    planner = Planner(regions, formula, start=(3.0, 3.0, 0.5), n_orientations=n_orientations, beta=beta, w=0.3)
+    planner = Planner(
+        regions, formula, start=(3.0, 3.0, 0.5), n_orientations=n_orientations, beta=beta, w=0.3
+    )
     max_len = 6 if len(planner.nav.graph) <= 5 else 5
     plan = planner.plan()
     _check_plan(planner, plan, formula)

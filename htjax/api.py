@@ -1,0 +1,123 @@
+"""The public, batched API: φ_T, ∇φ_T and the free-space test at points of any shape (..., 2).
+
+Inputs are validated in plain Python (shapes, finiteness, the goal in free space) before jit; the
+jitted kernels are module-level, so they compile once per (world capacity, batch size) and never
+again when obstacles are added (same shapes, new values).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpy.typing as npt
+
+from htjax.fields import free_margin, model_map, navigation_function
+from htjax.world import World
+
+
+def _phi(world, q_goal, q):
+    return navigation_function(world, q, q_goal)
+
+
+_grad_phi = jax.grad(_phi, argnums=2)
+
+
+@eqx.filter_jit
+def _potential_batch(world, q_goal, qs):
+    return jax.vmap(_phi, in_axes=(None, None, 0))(world, q_goal, qs)
+
+
+@eqx.filter_jit
+def _gradient_batch(world, q_goal, qs):
+    return jax.vmap(_grad_phi, in_axes=(None, None, 0))(world, q_goal, qs)
+
+
+@eqx.filter_jit
+def _value_and_gradient_batch(world, q_goal, qs):
+    return jax.vmap(jax.value_and_grad(_phi, argnums=2), in_axes=(None, None, 0))(world, q_goal, qs)
+
+
+@eqx.filter_jit
+def _free_batch(world, qs):
+    return jax.vmap(free_margin, in_axes=(None, 0))(world, qs) > 0
+
+
+@eqx.filter_jit
+def _model_batch(world, q_goal, qs):
+    return jax.vmap(model_map, in_axes=(None, 0, None))(world, qs, q_goal)
+
+
+def _check_world(world) -> None:
+    if not isinstance(world, World):
+        raise ValueError(f"world must be an htjax.World, got {type(world).__name__}")
+
+
+def _points(name: str, q: npt.ArrayLike) -> tuple[jnp.ndarray, tuple[int, ...]]:
+    arr = np.asarray(q, dtype=np.float64) if not isinstance(q, jax.Array) else q
+    if arr.ndim < 1 or arr.shape[-1] != 2:
+        raise ValueError(f"{name} must have shape (..., 2), got shape {tuple(np.shape(arr))}")
+    if isinstance(arr, np.ndarray) and not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0][:-1]
+        raise ValueError(f"{name} must be finite; {name}[{', '.join(map(str, bad))}] = {arr[tuple(bad)]}")
+    lead = tuple(arr.shape[:-1])
+    return jnp.asarray(arr, jnp.float64).reshape(-1, 2), lead
+
+
+def _goal(world: World, goal_xy: npt.ArrayLike) -> jnp.ndarray:
+    g = np.asarray(goal_xy, dtype=np.float64).reshape(-1)
+    if g.shape[0] == 3:  # a pose (x, y, θ): use its position
+        g = g[:2]
+    if g.shape != (2,) or not np.all(np.isfinite(g)):
+        raise ValueError(f"goal_xy must be a finite (x, y), got goal_xy={goal_xy!r}")
+    if not bool(world.is_free_np(g)):
+        raise ValueError(f"goal_xy={tuple(g)} is not in free space (inside an inflated obstacle or outside the workspace)")
+    return jnp.asarray(g)
+
+
+def potential(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Array:
+    """φ_T(q) ∈ [0, μ) for points q of shape (..., 2) (SPEC §5); μ off free space.
+
+    Args:
+        world: the world.
+        goal_xy: the goal (x, y) [m], in free space.
+        q: query points (..., 2) [m].
+
+    Returns:
+        An array of shape (...).
+    """
+    _check_world(world)
+    g = _goal(world, goal_xy)
+    pts, lead = _points("q", q)
+    return _potential_batch(world, g, pts).reshape(lead)
+
+
+def gradient(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Array:
+    """∇φ_T(q) by jax.grad, for points q of shape (..., 2); 0 off free space. Shape (..., 2)."""
+    _check_world(world)
+    g = _goal(world, goal_xy)
+    pts, lead = _points("q", q)
+    return _gradient_batch(world, g, pts).reshape(lead + (2,))
+
+
+def potential_and_gradient(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> tuple[jax.Array, jax.Array]:
+    """(φ_T(q), ∇φ_T(q)) in one pass (jax.value_and_grad); shapes (...) and (..., 2)."""
+    _check_world(world)
+    g = _goal(world, goal_xy)
+    pts, lead = _points("q", q)
+    phi, grad = _value_and_gradient_batch(world, g, pts)
+    return phi.reshape(lead), grad.reshape(lead + (2,))
+
+
+def is_free(world: World, q: npt.ArrayLike) -> jax.Array:
+    """True where q (..., 2) lies inside the (deflated) workspace and outside every (inflated) obstacle."""
+    _check_world(world)
+    pts, lead = _points("q", q)
+    return _free_batch(world, pts).reshape(lead)
+
+
+def to_model_space(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Array:
+    """Φ_T(q) (eq. [9]): points (..., 2) mapped to the unbounded point world."""
+    _check_world(world)
+    g = _goal(world, goal_xy)
+    pts, lead = _points("q", q)
+    return _model_batch(world, g, pts).reshape(lead + (2,))

@@ -1,0 +1,67 @@
+"""The harmonic potential and the navigation function (SPEC §5, paper eqs. [2], [9]).
+
+    x = Φ_T(q) = Ψ ∘ Φ_{M→P̄} ∘ Φ_{S→M} ∘ Φ_{F→S}(q)                               [9]
+    φ_P(x) = ln‖x − P_G‖² − (1/K) Σ_{i=1}^{N} ln‖x − P_i‖²                      [2]
+    φ_T(q) = μ / (1 + exp(−φ_P(Φ_T(q))))  =  μ G/(G + Π^{1/K})  ∈ [0, μ)
+
+with P_G = Φ_T(q_G) and P_i = Ψ(c_i^M), the sphere-world centres of the N trees (SPEC §5: Φ_T(c_i)
+itself is undefined). Point functions take one q (2,); the public API in :mod:`htjax.api` vmaps and jits.
+"""
+
+import jax
+import jax.numpy as jnp
+
+from htjax.forest import ROOT
+from htjax.numerics import safe_log
+from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point, star_to_sphere
+from htjax.transforms._betas import obstacle_betas, workspace_beta
+
+
+def chain(world, q, q_goal):
+    """The intermediate images of q: (star, sphere, bounded point, unbounded point) worlds."""
+    q_star = forest_to_star(world, q, q_goal)
+    q_sphere = star_to_sphere(world, q_star, q_goal)
+    x_bounded = sphere_to_point(world, q_sphere)
+    return q_star, q_sphere, x_bounded, point_to_unbounded(world, x_bounded)
+
+
+def model_map(world, q, q_goal):
+    """Φ_T(q) (eq. [9]), the map from the workspace to the unbounded point world."""
+    return chain(world, q, q_goal)[3]
+
+
+def free_margin(world, q):
+    """min(β₀(q), min_j β_j(q)) over active obstacles: > 0 exactly on free space."""
+    betas = jnp.where(world.active, obstacle_betas(world, q), jnp.inf)
+    return jnp.minimum(workspace_beta(world, q), jnp.min(betas))
+
+
+def harmonic_log_potential(world, x, x_goal):
+    """φ_P(x) of eq. [2] (may be −∞ at the goal; see :func:`navigation_function`)."""
+    stars = world.active & (world.parent == ROOT)
+    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
+    d2 = jnp.sum((x[None, :] - p_obs) ** 2, axis=-1)
+    log_pi = jnp.sum(jnp.where(stars, safe_log(d2), 0.0))
+    return safe_log(jnp.sum((x - x_goal) ** 2)) - log_pi / world.K
+
+
+def _navigation_free(world, q, q_goal):
+    stars = world.active & (world.parent == ROOT)
+    x = model_map(world, q, q_goal)
+    x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
+    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
+    d2 = jnp.sum((x[None, :] - p_obs) ** 2, axis=-1)
+    log_pi_k = jnp.sum(jnp.where(stars, safe_log(d2), 0.0)) / world.K
+    G = jnp.sum((x - x_goal) ** 2)
+    small = G < 1e-200
+    G_safe = jnp.where(small, 1.0, G)
+    phi = world.mu * jax.nn.sigmoid(jnp.log(G_safe) - log_pi_k)
+    # Near the goal φ ≈ μ G/Π^{1/K}: exact to first order and smooth through G = 0.
+    return jnp.where(small, world.mu * G * jnp.exp(-log_pi_k), phi)
+
+
+def navigation_function(world, q, q_goal):
+    """φ_T(q) ∈ [0, μ) on free space, μ off it (with a zero gradient there): one point q (2,)."""
+    free = free_margin(world, q) > 0
+    q_safe = jnp.where(free, q, q_goal)
+    return jnp.where(free, _navigation_free(world, q_safe, q_goal), world.mu)

@@ -1,0 +1,181 @@
+"""Forest construction (SPEC §2): which obstacles overlap, the trees they form, roots, walls, p_i.
+
+Plain NumPy, run once when a world is built or an obstacle is added (never under jit).
+Obstacles that reach outside the workspace are *walls*: children of the workspace, purged into
+its boundary. Every other connected group of overlapping obstacles is a tree rooted at its
+largest member. Overlap graphs with a cycle are rejected (a star forest must be a forest).
+"""
+
+import dataclasses
+from collections import deque
+
+import numpy as np
+
+from htjax.shapes import Squircle, beta_np, interior_samples_np
+
+WORKSPACE = -2  # parent index of a wall
+ROOT = -1  # parent index of a tree's root
+
+
+@dataclasses.dataclass(frozen=True)
+class Forest:
+    """The structure of a forest of stars.
+
+    Attributes:
+        parent: parent index per obstacle; ``ROOT`` (-1) for roots, ``WORKSPACE`` (-2) for walls.
+        depth: 0 for roots, 1 for walls and children of roots, and so on.
+        tree: tree id per obstacle (roots' trees first, in order; wall trees get id -1).
+        center_common: p_i per obstacle (2,), a point strictly inside O_i ∩ O_{i*} (the root's own
+            centre for roots).
+        purge_order: non-root obstacles, deepest first: the order of leaf purging [13].
+    """
+
+    parent: np.ndarray
+    depth: np.ndarray
+    tree: np.ndarray
+    center_common: np.ndarray
+    purge_order: np.ndarray
+
+
+def crosses_workspace(sq: Squircle, ws: Squircle) -> bool:
+    """True when part of ``sq`` lies outside the workspace ``ws`` (β₀ = −β_ws ≤ 0 there)."""
+    pts = interior_samples_np(sq, 180, 8)
+    return bool(np.any(beta_np(pts, ws) >= 0.0))
+
+
+def inside_workspace_somewhere(sq: Squircle, ws: Squircle) -> bool:
+    """True when some of ``sq`` lies inside the workspace."""
+    return bool(np.any(beta_np(interior_samples_np(sq, 180, 16), ws) < 0.0))
+
+
+def overlaps(a: Squircle, b: Squircle) -> bool:
+    """True when the open squircles a and b share area (dense samples of each tested in the other)."""
+    # Quick reject with bounding circles.
+    ra = np.hypot(*a.half)
+    rb = np.hypot(*b.half)
+    if np.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1]) >= ra + rb:
+        return False
+    return bool(np.any(beta_np(interior_samples_np(a), b) < 0) or np.any(beta_np(interior_samples_np(b), a) < 0))
+
+
+def common_center(child: Squircle, parent: Squircle) -> np.ndarray:
+    """p_i: the centroid of O_i ∩ O_{i*}, from samples (SPEC §2: strictly inside the overlap)."""
+    pts = np.concatenate([interior_samples_np(child, 192, 48), interior_samples_np(parent, 192, 48)])
+    both = (beta_np(pts, child) < 0) & (beta_np(pts, parent) < 0)
+    if not np.any(both):
+        raise ValueError(f"obstacles {child} and {parent} do not overlap; cannot place p_i")
+    p = pts[both].mean(axis=0)
+    if not (beta_np(p, child) < 0 and beta_np(p, parent) < 0):  # convex sets: cannot happen
+        inner = pts[both]
+        p = inner[np.argmax(np.minimum(-beta_np(inner, child), -beta_np(inner, parent)))]
+    return p
+
+
+def wall_center(wall: Squircle, ws: Squircle) -> np.ndarray:
+    """p_i of a wall: on its long axis, midway along the part outside the workspace (SPEC §2)."""
+    long = 0 if wall.half[0] >= wall.half[1] else 1
+    u = np.array([np.cos(wall.theta), np.sin(wall.theta)])
+    if long == 1:
+        u = np.array([-u[1], u[0]])
+    a = wall.half[long]
+    t = np.linspace(-a, a, 2001)[1:-1]
+    pts = np.asarray(wall.center) + t[:, None] * u
+    out = beta_np(pts, ws) > 0  # outside the workspace
+    if np.any(out):
+        # The outside part of the axis containing an end point; pick the longer end.
+        ts = t[out]
+        lo, hi = ts[ts < 0], ts[ts > 0]
+        seg = lo if len(lo) >= len(hi) else hi
+        p = np.asarray(wall.center) + 0.5 * (seg.min() + seg.max()) * u
+        if beta_np(p, wall) < 0 and beta_np(p, ws) > 0:
+            return p
+    pts = interior_samples_np(wall, 192, 48)
+    out = beta_np(pts, ws) > 0
+    p = pts[out].mean(axis=0)
+    if not (beta_np(p, wall) < 0 and beta_np(p, ws) > 0):
+        p = pts[out][np.argmax(beta_np(pts[out], ws))]
+    return p
+
+
+def build_forest(obstacles: list[Squircle], ws: Squircle) -> Forest:
+    """Detect overlaps, build trees, choose roots, mark walls and compute each p_i (SPEC §2).
+
+    Args:
+        obstacles: the (already inflated) obstacles.
+        ws: the (already deflated) workspace.
+
+    Raises:
+        ValueError: an obstacle lies wholly outside the workspace, or the overlap graph has a cycle
+            (including two obstacles of one group both reaching the workspace boundary).
+    """
+    n = len(obstacles)
+    wall = np.zeros(n, bool)
+    for i, o in enumerate(obstacles):
+        if not inside_workspace_somewhere(o, ws):
+            raise ValueError(f"obstacle {i} ({o}) lies entirely outside the workspace")
+        wall[i] = crosses_workspace(o, ws)
+    adj: list[list[int]] = [[] for _ in range(n + 1)]  # node n is the workspace
+    n_edges = 0
+    for i in range(n):
+        if wall[i]:
+            adj[i].append(n)
+            adj[n].append(i)
+            n_edges += 1
+        for j in range(i + 1, n):
+            if overlaps(obstacles[i], obstacles[j]):
+                adj[i].append(j)
+                adj[j].append(i)
+                n_edges += 1
+    parent = np.full(n, ROOT, np.int64)
+    depth = np.zeros(n, np.int64)
+    tree = np.full(n, -1, np.int64)
+    seen = np.zeros(n + 1, bool)
+    areas = np.array([o.area() for o in obstacles])
+
+    def bfs(root: int, tree_id: int) -> list[int]:
+        comp, edges = [root], 0
+        seen[root] = True
+        queue = deque([root])
+        while queue:
+            u = queue.popleft()
+            for v in adj[u]:
+                edges += 1
+                if seen[v]:
+                    continue
+                seen[v] = True
+                comp.append(v)
+                if v < n:
+                    parent[v] = WORKSPACE if u == n else u
+                    depth[v] = (depth[u] if u < n else 0) + 1
+                    tree[v] = tree_id
+                queue.append(v)
+        if edges // 2 != len(comp) - 1:
+            names = sorted(c for c in comp if c < n)
+            where = "with the workspace boundary " if root == n else ""
+            raise ValueError(
+                f"obstacles {names} overlap in a cycle {where}(their overlap graph is not a tree): "
+                "merge or separate them"
+            )
+        return comp
+
+    bfs(n, -1)
+    tree_id = 0
+    for r in np.argsort(-areas, kind="stable"):
+        if seen[r]:
+            continue
+        parent[r] = ROOT
+        depth[r] = 0
+        tree[r] = tree_id
+        bfs(int(r), tree_id)
+        tree_id += 1
+    center_common = np.zeros((n, 2))
+    for i in range(n):
+        if parent[i] == ROOT:
+            center_common[i] = obstacles[i].center
+        elif parent[i] == WORKSPACE:
+            center_common[i] = wall_center(obstacles[i], ws)
+        else:
+            center_common[i] = common_center(obstacles[i], obstacles[parent[i]])
+    non_root = np.flatnonzero(parent != ROOT)
+    order = non_root[np.argsort(-depth[non_root], kind="stable")]
+    return Forest(parent=parent, depth=depth, tree=tree, center_common=center_common, purge_order=order)

@@ -1,0 +1,87 @@
+"""NaN-safe numerics: the only home of eps tricks in htjax (STYLE.md §2.2).
+
+Every function here has a finite value *and* a finite gradient everywhere, using the
+double-where trick: the unsafe branch is never evaluated on inputs where it would be singular.
+"""
+
+import jax
+
+import htjax._config  # noqa: F401  (float64 before any array)
+import jax.numpy as jnp
+
+TINY = 1e-300  # smallest positive value we let into a log (float64)
+
+
+def safe_sqrt(x):
+    """sqrt(max(x, 0)) with a zero (not inf/NaN) gradient at x ≤ 0."""
+    pos = x > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
+
+
+def safe_norm(x, axis: int = -1, eps: float = 1e-15):
+    """‖x‖ along ``axis`` with a zero gradient at x = 0 (double-where)."""
+    sq = jnp.sum(x * x, axis=axis)
+    tiny = sq < eps**2
+    return jnp.where(tiny, 0.0, jnp.sqrt(jnp.where(tiny, 1.0, sq)))
+
+
+def safe_unit(x, eps: float = 1e-15):
+    """x / ‖x‖ along the last axis; (1, 0) where ‖x‖ = 0, with finite gradients."""
+    sq = jnp.sum(x * x, axis=-1, keepdims=True)
+    tiny = sq < eps**2
+    n = jnp.sqrt(jnp.where(tiny, 1.0, sq))
+    fallback = jnp.zeros_like(x).at[..., 0].set(1.0)
+    return jnp.where(tiny, fallback, x / n)
+
+
+def safe_log(x, floor: float = TINY):
+    """ln(max(x, floor)); the gradient is 0 below ``floor`` instead of inf."""
+    ok = x > floor
+    return jnp.where(ok, jnp.log(jnp.where(ok, x, 1.0)), jnp.log(floor))
+
+
+def safe_atan2(y, x):
+    """atan2(y, x) with value and gradient 0 at (0, 0)."""
+    zero = (x == 0) & (y == 0)
+    return jnp.where(zero, 0.0, jnp.arctan2(jnp.where(zero, 0.0, y), jnp.where(zero, 1.0, x)))
+
+
+def log_rescaled(beta):
+    """ln β̂ with β̂ = β/(1 + β) (SPEC §3, 'rescaled β inside the switches'), for β ≥ 0.
+
+    Computed as ln β − log1p(β) so that it neither under- nor overflows; β ≤ 0 gives ln(TINY).
+    """
+    b = jnp.maximum(beta, 0.0)
+    return safe_log(b) - jnp.log1p(b)
+
+
+def rescaled(beta):
+    """β̂ = β/(1 + β) ∈ [0, 1) for β ≥ 0 (SPEC §3), 0 for β ≤ 0."""
+    b = jnp.maximum(beta, 0.0)
+    return b / (1.0 + b)
+
+
+def bump(x):
+    """ς(x) = exp(−1/x) for x > 0, else 0 (SPEC §4). exp(−1/x) is never evaluated at x ≤ 0."""
+    pos = x > 0
+    return jnp.where(pos, jnp.exp(-1.0 / jnp.where(pos, x, 1.0)), 0.0)
+
+
+def smooth_switch(x, delta):
+    """s_δ(x) = (x/δ)(1 − η(x)) + η(x), η = ς(x)/(ς(x) + ς(δ − x)) (SPEC §4, eq. [1]).
+
+    0 at x = 0, 1 for x ≥ δ, C^∞ in between.
+    """
+    a, b = bump(x), bump(delta - x)
+    eta = a / (a + b)  # a + b > 0 for every x when δ > 0
+    return (x / delta) * (1.0 - eta) + eta
+
+
+def sigmoid(x):
+    """The logistic function 1/(1 + e^{−x}), stable for any x."""
+    return jax.nn.sigmoid(x)
+
+
+def wrap_angle(a):
+    """wrap(a) into (−π, π], smooth away from ±π."""
+    return jnp.arctan2(jnp.sin(a), jnp.cos(a))

@@ -1,0 +1,239 @@
+"""Scenario files: a world, a start pose, named regions and an LTL task (YAML; no jax needed to read).
+
+Format (every field is checked, errors name the field and the value)::
+
+    name: office                       # optional, default: the file name
+    description: free text             # optional
+    workspace: {center: [3.5, 2.0], size: [7.0, 4.0], theta: 0.0, s: 0.99}
+    robot_radius: 0.1                  # [m], ≥ 0; obstacles are inflated, the workspace deflated
+    start: [3.2, 0.4, 3.14159]         # x [m], y [m], heading [rad]; must be free
+    obstacles:                         # squircles; overlaps form trees, boundary-crossers are walls
+      - {center: [2.56, 1.35], size: [0.5, 1.2], theta: 0.0, s: 0.99}
+    regions:                           # name -> disk; the centre must be free with clearance ≥ radius
+      p1: {center: [0.5, 0.6], radius: 0.2, theta: 0.0}   # theta: default goal heading [rad]
+    task: "F(p1 & F d1)"               # LTL over region names (optional)
+    params: {lambda: 10, xi: [1e4, 1e4, 1e5], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional
+
+Region names are LTL propositions: ``[a-z][a-z0-9_]*``. Built-in scenarios: ``htjax scenarios``.
+"""
+
+import dataclasses
+import math
+import re
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from htjax.shapes import Squircle, beta_np
+
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_PARAMS = {"lambda": "lam", "xi": "xi", "delta": "delta", "K": "K", "mu": "mu", "capacity": "capacity", "E": "E"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Region:
+    """A task region: a disk with a default goal heading."""
+
+    name: str
+    center: tuple[float, float]
+    radius: float
+    theta: float = 0.0
+
+
+@dataclasses.dataclass
+class Scenario:
+    """A validated scenario. ``.world`` is built on first use (that imports jax)."""
+
+    name: str
+    description: str
+    workspace: Squircle
+    obstacles: list[Squircle]
+    robot_radius: float
+    start: tuple[float, float, float]
+    regions: dict[str, Region]
+    task: str
+    params: dict
+    source: str = ""
+    _world: object = dataclasses.field(default=None, repr=False)
+
+    @property
+    def world(self):
+        """The :class:`htjax.World` of this scenario (built once, then cached)."""
+        if self._world is None:
+            from htjax.world import World
+
+            self._world = World.build(self.workspace, self.obstacles, self.robot_radius, **self.params)
+        return self._world
+
+
+def builtin_dir() -> Path:
+    """Folder of the built-in scenario files."""
+    return Path(str(resources.files("htjax") / "scenarios"))
+
+
+def list_scenarios() -> dict[str, str]:
+    """Built-in scenario names and their descriptions."""
+    out = {}
+    for p in sorted(builtin_dir().glob("*.yaml")):
+        with open(p) as f:
+            out[p.stem] = str(yaml.safe_load(f).get("description", ""))
+    return out
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a built-in scenario by name (``office``, ``cluttered``, ``hardware``) or a YAML file by path.
+
+    Raises:
+        FileNotFoundError: no such built-in and no such file.
+        ValueError: a field is missing or invalid (the message names it and its value).
+    """
+    p = Path(name_or_path)
+    if not p.suffix and not p.exists():
+        cand = builtin_dir() / f"{name_or_path}.yaml"
+        if not cand.exists():
+            raise FileNotFoundError(
+                f"no built-in scenario {str(name_or_path)!r} (built-ins: {', '.join(list_scenarios())}) and no such file"
+            )
+        p = cand
+    if not p.exists():
+        raise FileNotFoundError(f"scenario file {str(p)!r} does not exist")
+    try:
+        with open(p) as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as err:
+        raise ValueError(f"{p}: not valid YAML: {err}") from None
+    return parse_scenario(data, default_name=p.stem, source=str(p))
+
+
+read_scenario = load_scenario
+
+
+def _num(path: str, v, lo=None, lo_open=False) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float | str):
+        raise ValueError(f"{path} must be a number, got {path}={v!r}")
+    try:
+        f = float(v)
+    except ValueError:
+        raise ValueError(f"{path} must be a number, got {path}={v!r}") from None
+    if not math.isfinite(f):
+        raise ValueError(f"{path} must be finite, got {path}={v!r}")
+    if lo is not None and (f <= lo if lo_open else f < lo):
+        raise ValueError(f"{path} must be {'>' if lo_open else '≥'} {lo}, got {path}={v!r}")
+    return f
+
+
+def _vec(path: str, v, n: int) -> tuple[float, ...]:
+    if not isinstance(v, list | tuple) or len(v) != n:
+        raise ValueError(f"{path} must be a list of {n} numbers, got {path}={v!r}")
+    return tuple(_num(f"{path}[{k}]", x) for k, x in enumerate(v))
+
+
+def _squircle(path: str, d) -> Squircle:
+    if not isinstance(d, dict):
+        raise ValueError(f"{path} must be a mapping with center, size, theta, s; got {path}={d!r}")
+    unknown = set(d) - {"center", "size", "theta", "s", "name"}
+    if unknown:
+        raise ValueError(f"{path} has unknown field(s) {sorted(unknown)}")
+    for key in ("center", "size"):
+        if key not in d:
+            raise ValueError(f"{path}.{key} is missing")
+    c = _vec(f"{path}.center", d["center"], 2)
+    size = _vec(f"{path}.size", d["size"], 2)
+    for k in range(2):
+        if size[k] <= 0:
+            raise ValueError(f"{path}.size[{k}] must be > 0, got {path}.size={list(d['size'])}")
+    th = _num(f"{path}.theta", d.get("theta", 0.0))
+    s = _num(f"{path}.s", d.get("s", 0.99))
+    if not 0.0 <= s < 1.0:
+        raise ValueError(f"{path}.s must lie in [0, 1), got {path}.s={d.get('s')!r}")
+    return Squircle(c, size, th, s)
+
+
+def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Scenario:
+    """Validate a scenario mapping (the parsed YAML), field by field."""
+    if not isinstance(data, dict):
+        raise ValueError(f"a scenario must be a mapping, got {type(data).__name__}")
+    known = {"name", "description", "workspace", "robot_radius", "start", "obstacles", "regions", "task", "params"}
+    unknown = set(data) - known
+    if unknown:
+        raise ValueError(f"unknown scenario field(s) {sorted(unknown)}; known: {sorted(known)}")
+    if "workspace" not in data:
+        raise ValueError("workspace is missing")
+    ws = _squircle("workspace", data["workspace"])
+    r = _num("robot_radius", data.get("robot_radius", 0.0), lo=0.0)
+    obs_raw = data.get("obstacles") or []
+    if not isinstance(obs_raw, list):
+        raise ValueError(f"obstacles must be a list, got obstacles={obs_raw!r}")
+    obstacles = [_squircle(f"obstacles[{i}]", o) for i, o in enumerate(obs_raw)]
+    ws_in = ws.inflated(-r) if min(ws.size) > 2 * r else None
+    if ws_in is None:
+        raise ValueError(f"robot_radius={r} leaves no workspace of size {list(ws.size)}")
+    inflated = [o.inflated(r) for o in obstacles]
+
+    def clearance(q) -> float:
+        """Signed free margin: min over β (≥ 0 means free), NumPy."""
+        q = np.asarray(q, np.float64)
+        vals = [-float(beta_np(q, ws_in))] + [float(beta_np(q, o)) for o in inflated]
+        return min(vals)
+
+    def blocker(q) -> str:
+        q = np.asarray(q, np.float64)
+        if beta_np(q, ws_in) >= 0:
+            return "it lies outside the workspace (deflated by robot_radius)"
+        for i, o in enumerate(inflated):
+            if beta_np(q, o) <= 0:
+                return f"it lies inside obstacles[{i}] (inflated by robot_radius)"
+        return ""
+
+    start = _vec("start", data.get("start", [*ws.center, 0.0]), 3)
+    if clearance(start[:2]) <= 0:
+        raise ValueError(f"start={list(start)} is in collision: {blocker(start[:2])}")
+    regions_raw = data.get("regions") or {}
+    if not isinstance(regions_raw, dict):
+        raise ValueError(f"regions must be a mapping name -> {{center, radius, theta}}, got regions={regions_raw!r}")
+    regions = {}
+    for name, reg in regions_raw.items():
+        path = f"regions.{name}"
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise ValueError(f"region name {name!r} must match [a-z][a-z0-9_]* (it is an LTL proposition)")
+        if not isinstance(reg, dict) or "center" not in reg:
+            raise ValueError(f"{path} must be a mapping with center, radius, theta; got {path}={reg!r}")
+        c = _vec(f"{path}.center", reg["center"], 2)
+        rad = _num(f"{path}.radius", reg.get("radius", 0.2), lo=0.0, lo_open=True)
+        th = _num(f"{path}.theta", reg.get("theta", 0.0))
+        if clearance(c) <= 0:
+            raise ValueError(f"{path}.center={list(c)} is in collision: {blocker(c)}")
+        regions[name] = Region(name, c, rad, th)
+    task = data.get("task", "") or ""
+    if not isinstance(task, str):
+        raise ValueError(f"task must be an LTL string, got task={task!r}")
+    params_raw = data.get("params") or {}
+    if not isinstance(params_raw, dict):
+        raise ValueError(f"params must be a mapping, got params={params_raw!r}")
+    params = {}
+    for k, v in params_raw.items():
+        if k not in _PARAMS:
+            raise ValueError(f"unknown params.{k}; known: {sorted(_PARAMS)}")
+        if k == "xi" and isinstance(v, list):
+            params["xi"] = [_num(f"params.xi[{j}]", x, lo=0.0, lo_open=True) for j, x in enumerate(v)]
+        elif k == "capacity":
+            if not isinstance(v, int) or v < len(obstacles):
+                raise ValueError(f"params.capacity must be an int ≥ {len(obstacles)}, got params.capacity={v!r}")
+            params["capacity"] = v
+        else:
+            params[_PARAMS[k]] = _num(f"params.{k}", v, lo=0.0, lo_open=True)
+    name = str(data.get("name", default_name))
+    return Scenario(
+        name=name,
+        description=str(data.get("description", "")),
+        workspace=ws,
+        obstacles=obstacles,
+        robot_radius=r,
+        start=start,
+        regions=regions,
+        task=task,
+        params=params,
+        source=source,
+    )

@@ -1,0 +1,40 @@
+# The 7 m x 4 m office of the paper (Fig. 3), converted from the reference implementation's
+# forest file. 22 rectangles: 8 free-standing obstacles (one tree of two) and 14 wall pieces that
+# cross the outer boundary (the reference's workspace trees). htjax rebuilds the forest from overlaps.
+name: office
+description: 7 m x 4 m office of the paper, 22 rectangles, walls attached to the boundary
+workspace: {center: [3.5, 2.0], size: [7.0, 4.0], theta: 0.0, s: 0.99}
+robot_radius: 0.1
+start: [3.2, 0.4, 3.141592653589793]
+obstacles:
+  - {center: [6.77, 1.1], size: [0.2, 0.2], theta: 0.0, s: 0.99}
+  - {center: [1.99, 1.05], size: [0.2, 0.2], theta: 0.0, s: 0.0}
+  - {center: [1.99, 1.65], size: [0.2, 0.2], theta: 0.0, s: 0.0}
+  - {center: [3.13, 1.05], size: [0.2, 0.2], theta: 0.0, s: 0.0}
+  - {center: [3.13, 1.65], size: [0.2, 0.2], theta: 0.0, s: 0.0}
+  - {center: [2.56, 1.35], size: [0.5, 1.2], theta: 0.0, s: 0.99}
+  - {center: [4.37, 2.3], size: [0.8, 0.2], theta: 0.5, s: 0.99}
+  - {center: [4.4, 2.88], size: [0.2, 1.2], theta: 0.5, s: 0.99}
+  # walls (cross the workspace boundary)
+  - {center: [6.43, 2.2], size: [1.5, 0.2], theta: 0.0, s: 0.99}
+  - {center: [5.7, 2.45], size: [0.2, 0.6], theta: 0.2, s: 0.99}
+  - {center: [5.7, 3.85], size: [0.2, 0.6], theta: -0.2, s: 0.99}
+  - {center: [5.45, 0.505], size: [0.2, 1.4], theta: 0.0, s: 0.99}
+  - {center: [5.6, 1.1], size: [0.5, 0.2], theta: 0.0, s: 0.99}
+  - {center: [3.95, 0.505], size: [0.2, 1.4], theta: 0.0, s: 0.99}
+  - {center: [4.15, 1.1], size: [0.6, 0.2], theta: 0.0, s: 0.99}
+  - {center: [1.6, 3.5], size: [0.2, 1.4], theta: 0.0, s: 0.99}
+  - {center: [2.05, 2.9], size: [1.7, 0.2], theta: 0.0, s: 0.99}
+  - {center: [2.8, 3.1], size: [0.2, 0.6], theta: 0.0, s: 0.99}
+  - {center: [0.05, 2.9], size: [0.5, 0.2], theta: 0.0, s: 0.99}
+  - {center: [0.4, 1.5], size: [1.2, 0.2], theta: 0.0, s: 0.99}
+  - {center: [0.9, 1.7], size: [0.2, 0.6], theta: 0.0, s: 0.99}
+  - {center: [1.0, 0.3], size: [0.2, 1.0], theta: 0.0, s: 0.99}
+regions:
+  p1: {center: [0.45, 0.55], radius: 0.2, theta: 1.5707963267948966}
+  p2: {center: [0.75, 3.45], radius: 0.2, theta: 0.0}
+  d1: {center: [6.3, 0.5], radius: 0.2, theta: 0.0}
+  d2: {center: [6.4, 3.2], radius: 0.2, theta: 1.5707963267948966}
+  d3: {center: [3.4, 3.45], radius: 0.2, theta: 3.141592653589793}
+  u1: {center: [4.7, 0.5], radius: 0.2, theta: -1.5707963267948966}
+task: "F((p1 | p2) & F d1) & F((p1 | p2) & F d2) & F((p1 | p2) & F d3)"

@@ -1,0 +1,28 @@
+"""Sphere world → point world, bounded and unbounded (SPEC §4, paper eq. [1]).
+
+    Φ_{M→P̄}(q) = q + Σ_{i=1}^{M} (1 − s_δ(b_i(q))) (c_i − q),   b_i = ‖q − c_i‖ − ρ_i
+    Ψ(x) = ρ₀/(ρ₀ − ‖x − c₀‖) (x − c₀) + c₀
+
+Every disk collapses to its centre; the map is the identity beyond distance δ from every disk.
+Ψ sends the workspace disk's boundary to infinity.
+"""
+
+import jax.numpy as jnp
+
+from htjax.forest import ROOT
+from htjax.numerics import safe_norm, smooth_switch
+
+
+def sphere_to_point(world, q):
+    """Φ_{M→P̄}(q) for one point q (2,) of the sphere world."""
+    stars = world.active & (world.parent == ROOT)
+    b = safe_norm(q[None, :] - world.centers) - world.sphere_radius
+    w = jnp.where(stars, 1.0 - smooth_switch(b, world.delta), 0.0)
+    return q + jnp.sum(w[:, None] * (world.centers - q[None, :]), axis=0)
+
+
+def point_to_unbounded(world, x):
+    """Ψ(x): the bounded point world (disk of radius ρ₀ about c₀) onto the plane."""
+    d = x - world.ws_center
+    gap = jnp.maximum(world.rho0 - safe_norm(d), 1e-300)
+    return world.rho0 / gap * d + world.ws_center

@@ -1,0 +1,48 @@
+"""Star world → sphere world (SPEC §3, paper eqs. [10]–[12]).
+
+    Φ_{S→M}(q) = q + Σ_{i=0}^{M} σ_i(q) (T_i(q) − q)
+
+over the workspace (i = 0) and the star obstacles (the forest's roots), with the validated
+corrections of SPEC §3:
+
+* rescaled β̂ = β/(1 + β) inside the switches, in log space:
+  σ_i = sigmoid(ln γ + Σ_{j≠i} ln β̂_j − ln β̂_i − ln λ);
+* localised scaling with the paper's boundary values: with r = ‖q − c_i‖, n̂ = (q − c_i)/r and the
+  gauge g_i = r/ρ_i(n̂),
+  T_i = c_i + r [1 + (ρ_i^M/ρ_i(n̂) − 1) g_i⁻⁴] n̂,   T₀ = c₀ + r [1 + (ρ₀/ρ₀(n̂) − 1) g₀⁴] n̂,
+  so ∂O_i goes onto the disk (c_i, ρ_i^M) and ∂W onto the circle (c₀, ρ₀).
+"""
+
+import jax.numpy as jnp
+
+from htjax.forest import ROOT
+from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_unit, sigmoid
+from htjax.transforms._betas import obstacle_betas, obstacle_ray_lengths, workspace_beta, workspace_ray_length
+
+
+def star_to_sphere(world, q, q_goal):
+    """Φ_{S→M}(q) for one point q (2,) of the star world; the goal q_G is a fixed point."""
+    stars = world.active & (world.parent == ROOT)
+    betas = obstacle_betas(world, q)
+    beta0 = workspace_beta(world, q)
+    log_b = jnp.where(stars, log_rescaled(betas), 0.0)
+    log_b0 = log_rescaled(beta0)
+    total = jnp.sum(log_b) + log_b0
+    base = safe_log(jnp.sum((q - q_goal) ** 2)) - jnp.log(world.lam)
+    sigma = jnp.where(stars, sigmoid(base + total - 2.0 * log_b), 0.0)  # (C,)
+    sigma0 = sigmoid(base + total - 2.0 * log_b0)
+    # obstacle displacements T_i − q = r (ρ^M/ρ(n̂) − 1) g⁻⁴ n̂
+    d = q[None, :] - world.centers
+    r = safe_norm(d)
+    n_hat = safe_unit(d)
+    rho_dir = obstacle_ray_lengths(world, n_hat)
+    g = jnp.maximum(r / rho_dir, 1e-3)
+    disp = (r * (world.sphere_radius / rho_dir - 1.0) * g**-4)[:, None] * n_hat
+    # workspace displacement T₀ − q = r (ρ₀/ρ₀(n̂) − 1) g₀⁴ n̂
+    d0 = q - world.ws_center
+    r0 = safe_norm(d0)
+    n0 = safe_unit(d0)
+    rho0_dir = workspace_ray_length(world, n0)
+    g0 = r0 / rho0_dir
+    disp0 = r0 * (world.rho0 / rho0_dir - 1.0) * g0**4 * n0
+    return q + jnp.sum(sigma[:, None] * disp, axis=0) + sigma0 * disp0

@@ -1,0 +1,323 @@
+"""The world model: a PyTree of fixed-capacity padded arrays with masks (SPEC §1–§5).
+
+A :class:`World` holds the (inflated) obstacles, their forest structure, the sphere world they
+map to and the parameters of the navigation function. Its array shapes depend only on the
+*capacity* (obstacle slots) and ``depth_capacity`` (ξ levels), so adding an obstacle changes
+values, never shapes, and jitted functions of a world do not recompile.
+
+Padded slots hold a harmless unit circle far from nothing in particular (at the workspace centre)
+and are masked out of every sum and product.
+"""
+
+import math
+from collections.abc import Sequence
+
+import equinox as eqx
+import jax.numpy as jnp
+
+import htjax._config  # noqa: F401
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int
+
+from htjax.forest import ROOT, WORKSPACE, build_forest
+from htjax.shapes import Squircle, as_squircle, beta_np, inradius_np, max_ray_np
+
+DEFAULT_LAMBDA = 10.0  # SPEC §3, validated
+DEFAULT_E = 0.1  # SPEC §2: geometric margin E_i (0.02–0.5 made no difference)
+DEFAULT_DEPTH_CAPACITY = 6
+DEFAULT_HEADROOM = 8
+
+
+def default_xi(depth_capacity: int) -> np.ndarray:
+    """ξ per depth level d = 0..D−1: 1e4 at depth 1, ×10 per deeper level (SPEC §2, validated 1e4–1e6)."""
+    d = np.arange(depth_capacity)
+    return 10.0 ** (3.0 + np.maximum(d, 1))
+
+
+class World(eqx.Module):
+    """A forest-of-stars world, padded to a fixed capacity.
+
+    Obstacle arrays have leading dimension C (capacity); ``active`` marks real obstacles.
+    All lengths in metres; obstacles are stored already inflated by ``robot_radius`` and the
+    workspace already deflated by it.
+    """
+
+    # workspace squircle (deflated)
+    ws_center: Float[Array, "2"]
+    ws_half: Float[Array, "2"]
+    ws_theta: Float[Array, ""]
+    ws_kappa: Float[Array, ""]
+    # obstacles (inflated), padded
+    centers: Float[Array, "C 2"]
+    half: Float[Array, "C 2"]
+    theta: Float[Array, " C"]
+    kappa: Float[Array, " C"]
+    active: Bool[Array, " C"]
+    # forest structure (SPEC §2)
+    parent: Int[Array, " C"]  # ROOT (-1), WORKSPACE (-2) for walls, else the parent's slot
+    depth: Int[Array, " C"]
+    tree: Int[Array, " C"]
+    p: Float[Array, "C 2"]  # common centre p_i with the parent
+    E: Float[Array, " C"]
+    order: Int[Array, " C"]  # purge order (slots), deepest leaves first, padded with 0
+    order_mask: Bool[Array, " C"]
+    rank: Int[Array, " C"]  # position of each slot in the purge order; C for roots and padding
+    # sphere world (SPEC §3)
+    sphere_radius: Float[Array, " C"]  # ρ_i for roots, 1 elsewhere
+    rho0: Float[Array, ""]
+    # parameters
+    lam: Float[Array, ""]
+    xi: Float[Array, " D"]
+    delta: Float[Array, ""]
+    K: Float[Array, ""]
+    mu: Float[Array, ""]
+    robot_radius: Float[Array, ""]
+    auto_delta: Bool[Array, ""]
+    auto_K: Bool[Array, ""]
+
+    # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def build(
+        cls,
+        workspace: Squircle,
+        obstacles: Sequence[Squircle] = (),
+        robot_radius: float = 0.0,
+        capacity: int | None = None,
+        *,
+        depth_capacity: int = DEFAULT_DEPTH_CAPACITY,
+        lam: float | None = None,
+        xi: Sequence[float] | float | None = None,
+        delta: float | None = None,
+        K: float | None = None,
+        mu: float = 1.0,
+        E: float = DEFAULT_E,
+    ) -> "World":
+        """Build a world from raw (un-inflated) squircles.
+
+        Args:
+            workspace: the outer boundary (a Squircle).
+            obstacles: the obstacles; overlapping ones form trees, those reaching outside the
+                workspace become walls (SPEC §2).
+            robot_radius: r_r [m] ≥ 0; obstacles are inflated and the workspace deflated by it.
+            capacity: obstacle slots (default: the count plus 8 of head-room).
+            depth_capacity: number of ξ levels (static); trees may be at most this deep − 1.
+            lam: λ of the star→sphere switches (default 10, SPEC §3).
+            xi: ξ per depth level, a float for all levels or a sequence (default 1e4·10^(d−1)).
+            delta: δ of the sphere→point switch (default: half the smallest disk gap, SPEC §4).
+            K: the harmonic potential's K > N (default N + 1, SPEC §5).
+            mu: μ, the navigation function's value on the boundary.
+            E: the purging margin E_i.
+
+        Raises:
+            ValueError: with the field and value, for any invalid input.
+        """
+        workspace = as_squircle(workspace)
+        try:
+            obstacles = [as_squircle(o) for o in obstacles]
+        except TypeError:
+            raise ValueError(f"obstacles must be a sequence of Squircles, got {obstacles!r}") from None
+        r = _nonneg("robot_radius", robot_radius)
+        if capacity is None:
+            capacity = len(obstacles) + DEFAULT_HEADROOM
+        if not isinstance(capacity, int | np.integer) or capacity < max(len(obstacles), 1):
+            raise ValueError(f"capacity must be an int ≥ the number of obstacles ({len(obstacles)}), got {capacity!r}")
+        if not isinstance(depth_capacity, int) or depth_capacity < 2:
+            raise ValueError(f"depth_capacity must be an int ≥ 2, got {depth_capacity!r}")
+        ws_in = workspace.inflated(-r)
+        obs_in = [o.inflated(r) for o in obstacles]
+        lam_v = DEFAULT_LAMBDA if lam is None else _pos("lam", lam)
+        if xi is None:
+            xi_v = default_xi(depth_capacity)
+        elif np.ndim(xi) == 0:
+            xi_v = np.full(depth_capacity, _pos("xi", xi))
+        else:
+            xi_v = np.asarray(xi, np.float64).reshape(-1)
+            if len(xi_v) > depth_capacity or np.any(~np.isfinite(xi_v)) or np.any(xi_v <= 0):
+                raise ValueError(f"xi must be positive, at most depth_capacity={depth_capacity} levels, got {xi!r}")
+            xi_v = np.concatenate([xi_v, np.full(depth_capacity - len(xi_v), xi_v[-1])])
+        mu_v = _pos("mu", mu)
+        E_v = _pos("E", E)
+        delta_v = None if delta is None else _pos("delta", delta)
+        K_v = None if K is None else _pos("K", K)
+        return _assemble(ws_in, obs_in, r, int(capacity), lam_v, xi_v, delta_v, K_v, mu_v, E_v)
+
+    # ------------------------------------------------------------------ queries (Python side)
+
+    @property
+    def capacity(self) -> int:
+        """Number of obstacle slots (static)."""
+        return int(self.centers.shape[0])
+
+    @property
+    def n_obstacles(self) -> int:
+        """Number of real (active) obstacles."""
+        return int(np.sum(np.asarray(self.active)))
+
+    @property
+    def n_trees(self) -> int:
+        """N: number of independent trees (stars after purging), walls excluded."""
+        return int(np.sum(np.asarray(self.active) & (np.asarray(self.parent) == ROOT)))
+
+    @property
+    def max_depth(self) -> int:
+        """Deepest level in the forest."""
+        d = np.asarray(self.depth)[np.asarray(self.active)]
+        return int(d.max()) if d.size else 0
+
+    def workspace(self) -> Squircle:
+        """The (deflated) workspace as a Squircle."""
+        return Squircle(
+            tuple(np.asarray(self.ws_center)),
+            tuple(2 * np.asarray(self.ws_half)),
+            float(self.ws_theta),
+            float(self.ws_kappa),
+        )
+
+    def obstacles(self) -> list[Squircle]:
+        """The (inflated) obstacles as Squircles, in slot order."""
+        act = np.asarray(self.active)
+        c, h, t, k = (np.asarray(x) for x in (self.centers, self.half, self.theta, self.kappa))
+        return [Squircle(tuple(c[i]), tuple(2 * h[i]), float(t[i]), float(k[i])) for i in np.flatnonzero(act)]
+
+    def raw_obstacles(self) -> list[Squircle]:
+        """The obstacles before inflation by the robot radius."""
+        r = float(self.robot_radius)
+        return [o.inflated(-r) for o in self.obstacles()]
+
+    def raw_workspace(self) -> Squircle:
+        """The workspace before deflation."""
+        return self.workspace().inflated(float(self.robot_radius))
+
+    def add_obstacle(self, squircle: Squircle) -> "World":
+        """A new world with one more (raw, un-inflated) obstacle; shapes are unchanged.
+
+        The forest is rebuilt (the new obstacle becomes an independent star, a leaf of the tree it
+        overlaps, or a wall), and δ, K and the sphere radii follow the automatic rules unless they
+        were given explicitly. λ, ξ, μ and E are kept.
+
+        Raises:
+            ValueError: the world is full (raise ``capacity``) or the obstacle is invalid.
+        """
+        sq = as_squircle(squircle)
+        if self.n_obstacles >= self.capacity:
+            raise ValueError(f"world is full: capacity={self.capacity}; build it with a larger capacity")
+        r = float(self.robot_radius)
+        obs = self.obstacles() + [sq.inflated(r)]
+        return _assemble(
+            self.workspace(),
+            obs,
+            r,
+            self.capacity,
+            float(self.lam),
+            np.asarray(self.xi),
+            None if bool(self.auto_delta) else float(self.delta),
+            None if bool(self.auto_K) else float(self.K),
+            float(self.mu),
+            float(np.asarray(self.E)[0]) if self.capacity else DEFAULT_E,
+        )
+
+    def is_free_np(self, q) -> np.ndarray:
+        """Free-space test in NumPy, for validation outside jit: inside the workspace, outside obstacles."""
+        q = np.asarray(q, np.float64)
+        free = beta_np(q, self.workspace()) < 0
+        for o in self.obstacles():
+            free &= beta_np(q, o) > 0
+        return free
+
+
+def _nonneg(name, v) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {name}={v!r}") from None
+    if not math.isfinite(f) or f < 0:
+        raise ValueError(f"{name} must be finite and ≥ 0, got {name}={v!r}")
+    return f
+
+
+def _pos(name, v) -> float:
+    f = _nonneg(name, v)
+    if f <= 0:
+        raise ValueError(f"{name} must be > 0, got {name}={v!r}")
+    return f
+
+
+def sphere_geometry(ws: Squircle, roots: list[Squircle]) -> tuple[np.ndarray, float, float]:
+    """Sphere-world radii ρ_i = 0.8 × inradius, ρ₀ = 1.05 × the workspace's largest ray, and the
+    automatic δ = ½ × the smallest gap between disks and to the workspace disk (SPEC §3–§4)."""
+    rho = np.array([0.8 * inradius_np(o) for o in roots])
+    rho0 = 1.05 * max_ray_np(ws)
+    c0 = np.asarray(ws.center)
+    gaps = [rho0 - np.hypot(*(np.asarray(o.center) - c0)) - rho[i] for i, o in enumerate(roots)]
+    for i in range(len(roots)):
+        for j in range(i + 1, len(roots)):
+            d = np.hypot(*(np.asarray(roots[i].center) - np.asarray(roots[j].center)))
+            gaps.append(d - rho[i] - rho[j])
+    gap = min(gaps) if gaps else rho0
+    if gap <= 0:
+        raise ValueError("sphere-world disks overlap: two obstacles' centres are too close")
+    return rho, rho0, 0.5 * gap
+
+
+def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E) -> World:
+    n = len(obs)
+    if n > capacity:
+        raise ValueError(f"{n} obstacles exceed capacity={capacity}")
+    forest = build_forest(obs, ws)
+    depth_capacity = len(xi)
+    if n and forest.depth.max() >= depth_capacity:
+        raise ValueError(
+            f"the forest is {int(forest.depth.max())} levels deep; build with depth_capacity > {int(forest.depth.max())}"
+        )
+    roots = [i for i in range(n) if forest.parent[i] == ROOT]
+    rho_roots, rho0, delta_auto = sphere_geometry(ws, [obs[i] for i in roots])
+    pad = capacity - n
+    c0 = np.asarray(ws.center, np.float64)
+
+    def padded(vals, fill, shape=()):
+        arr = np.asarray(vals, np.float64).reshape((n,) + shape)
+        return np.concatenate([arr, np.broadcast_to(np.asarray(fill, np.float64), (pad,) + shape)])
+
+    sphere_radius = np.ones(n)
+    sphere_radius[roots] = rho_roots
+    order = np.zeros(capacity, np.int64)
+    order[: len(forest.purge_order)] = forest.purge_order
+    order_mask = np.arange(capacity) < len(forest.purge_order)
+    rank = np.full(capacity, capacity, np.int64)
+    rank[forest.purge_order] = np.arange(len(forest.purge_order))
+    n_trees = len(roots)
+    f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+    i64 = lambda x: jnp.asarray(np.concatenate([np.asarray(x, np.int64), np.full(pad, -1)]))  # noqa: E731
+    return World(
+        ws_center=f64(c0),
+        ws_half=f64(ws.half),
+        ws_theta=f64(ws.theta),
+        ws_kappa=f64(ws.s),
+        centers=f64(padded([o.center for o in obs], c0, (2,))),
+        half=f64(padded([o.half for o in obs], (1.0, 1.0), (2,))),
+        theta=f64(padded([o.theta for o in obs], 0.0)),
+        kappa=f64(padded([o.s for o in obs], 0.0)),
+        active=jnp.asarray(np.arange(capacity) < n),
+        parent=i64(forest.parent),
+        depth=jnp.asarray(np.concatenate([forest.depth, np.zeros(pad, np.int64)])),
+        tree=i64(forest.tree),
+        p=f64(padded(forest.center_common, c0, (2,))),
+        E=f64(np.full(capacity, E)),
+        order=jnp.asarray(order),
+        order_mask=jnp.asarray(order_mask),
+        rank=jnp.asarray(rank),
+        sphere_radius=f64(padded(sphere_radius, 1.0)),
+        rho0=f64(rho0),
+        lam=f64(lam),
+        xi=f64(xi),
+        delta=f64(delta_auto if delta is None else delta),
+        K=f64(n_trees + 1.0 if K is None else K),
+        mu=f64(mu),
+        robot_radius=f64(r),
+        auto_delta=jnp.asarray(delta is None),
+        auto_K=jnp.asarray(K is None),
+    )
+
+
+__all__ = ["World", "ROOT", "WORKSPACE", "default_xi"]
