@@ -22,12 +22,14 @@ def random_forest(
     gap: float = 0.3,
     margin: float = 0.3,
     max_tries: int = 4000,
+    inflate: float = 0.0,
 ) -> tuple[Squircle, list[Squircle]]:
     """A workspace and a forest of ``n_obstacles`` squircles whose trees reach depth ``max_depth``.
 
     Trees are grown by attaching a child across a random point of a node's boundary; a candidate is
     kept only if it overlaps its parent and nothing else, stays ``margin`` inside the workspace and
-    keeps ``gap`` from every other tree. The first tree is a chain of depth ``max_depth``.
+    keeps ``gap`` from every other tree, all checked on the shapes grown by ``inflate`` (the robot
+    radius the world will be built with). The first tree is a chain of depth ``max_depth``.
 
     Raises:
         ValueError: the obstacles did not fit after ``max_tries`` candidates.
@@ -46,7 +48,9 @@ def random_forest(
     def fits(sq: Squircle, parent: int | None, tree: int) -> bool:
         if not inside(sq):
             return False
+        sq = sq.inflated(inflate)
         for j, o in enumerate(obs):
+            o = o.inflated(inflate)
             if j == parent:
                 if not overlaps(sq, o) or beta_np(np.asarray(sq.center), o) < 0:
                     return False
