@@ -28,6 +28,14 @@ DEFAULT_DEPTH_CAPACITY = 6
 DEFAULT_HEADROOM = 8
 
 
+def default_K(n_trees: int) -> float:
+    """K = 4(N + 1) > N. SPEC §5 validated K = N + 1 on 8 obstacles; on the built-in scenarios a larger K
+    weakens the point obstacles' pull against the workspace boundary, whose term grows like (1 − N/K):
+    hardware, plain descents reaching the goal in 600 steps: 50% at K = N + 1 = 7, 90% at K = 30, 81% at 100.
+    """
+    return 4.0 * (n_trees + 1)
+
+
 def default_xi(depth_capacity: int) -> np.ndarray:
     """ξ per depth level d = 0..D−1: 1e4 at depth 1, ×10 per deeper level (SPEC §2, validated 1e4–1e6)."""
     d = np.arange(depth_capacity)
@@ -105,7 +113,7 @@ class World(eqx.Module):
             lam: λ of the star→sphere switches (default 10, SPEC §3).
             xi: ξ per depth level, a float for all levels or a sequence (default 1e4·10^(d−1)).
             delta: δ of the sphere→point switch (default: half the smallest disk gap, SPEC §4).
-            K: the harmonic potential's K > N (default N + 1, SPEC §5).
+            K: the harmonic potential's K > N (default 4(N + 1), see :func:`default_K`).
             mu: μ, the navigation function's value on the boundary.
             E: the purging margin E_i.
 
@@ -271,6 +279,8 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E) -> World:
             f"the forest is {int(forest.depth.max())} levels deep; build with depth_capacity > {int(forest.depth.max())}"
         )
     roots = [i for i in range(n) if forest.parent[i] == ROOT]
+    if K is not None and K <= len(roots):
+        raise ValueError(f"K must exceed the number of trees N={len(roots)}, got K={K}")
     rho_roots, rho0, delta_auto = sphere_geometry(ws, [obs[i] for i in roots])
     pad = capacity - n
     c0 = np.asarray(ws.center, np.float64)
@@ -312,7 +322,7 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E) -> World:
         lam=f64(lam),
         xi=f64(xi),
         delta=f64(delta_auto if delta is None else delta),
-        K=f64(n_trees + 1.0 if K is None else K),
+        K=f64(default_K(n_trees) if K is None else K),
         mu=f64(mu),
         robot_radius=f64(r),
         auto_delta=jnp.asarray(delta is None),

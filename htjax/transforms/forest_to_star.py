@@ -20,7 +20,7 @@ from htjax.numerics import rescaled, safe_norm, safe_sqrt, safe_unit
 from htjax.squircles import gauge, rotate
 from htjax.transforms._betas import obstacle_betas, workspace_beta
 
-N_NEWTON = 4  # stop-gradient Newton steps from the rectangle bound (then one differentiable step)
+N_NEWTON = 3  # stop-gradient Newton steps from the rectangle bound (then one differentiable step)
 
 
 def _newton(f, t0, n_iter):

@@ -1,0 +1,75 @@
+"""Batched descents of the navigation function: plain normalised gradient descent in the workspace, and
+the model-space (preconditioned) flow — the two checks of a single minimum (SPEC §5).
+
+* ``plain``: q ← q − h ∇φ_T/‖∇φ_T‖ (the step is halved while it would leave free space or raise φ).
+* ``model``: the pull-back of the point world's gradient flow, q̇ = −J⁻¹ ∇_x φ_P(Φ_T(q)) with
+  J = ∂Φ_T/∂q (jax.jacfwd), normalised to step h in the workspace. It reaches the goal from every
+  start exactly when Φ_T is a diffeomorphism along the way (the point world has one minimum).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from htjax.fields import harmonic_log_potential, model_map, navigation_function
+from htjax.numerics import safe_norm
+from htjax.transforms import point_to_unbounded, sphere_to_point
+
+
+def _plain_step(world, q_goal, q, h):
+    phi_fn = lambda p: navigation_function(world, p, q_goal)  # noqa: E731
+    phi, g = jax.value_and_grad(phi_fn)(q)
+    d = -g / jnp.maximum(safe_norm(g), 1e-300)
+    h_goal = jnp.minimum(h, safe_norm(q - q_goal))
+
+    def try_step(k, carry):
+        best, done = carry
+        cand = q + (h_goal * 0.5**k) * d
+        ok = (phi_fn(cand) < phi) & ~done
+        return jnp.where(ok, cand, best), done | ok
+
+    q_new, _ = jax.lax.fori_loop(0, 12, try_step, (q, jnp.asarray(False)))
+    return q_new
+
+
+def _model_step(world, q_goal, q, h):
+    x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
+    x, J = jax.jvp(lambda p: model_map(world, p, q_goal), (q,), (jnp.zeros(2),))[0], jax.jacfwd(
+        lambda p: model_map(world, p, q_goal)
+    )(q)
+    gx = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal))(x)
+    det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+    dq = -jnp.linalg.solve(jnp.where(jnp.abs(det) > 1e-300, J, jnp.eye(2)), gx)
+    dq = dq / jnp.maximum(safe_norm(dq), 1e-300)
+    step = jnp.minimum(h, safe_norm(q - q_goal))
+    cand = q + step * dq
+    phi_fn = lambda p: navigation_function(world, p, q_goal)  # noqa: E731
+    # Halve the step while it would leave free space (φ = μ there) or raise φ.
+    def shrink(k, carry):
+        best, done = carry
+        c = q + step * 0.5**k * dq
+        ok = (phi_fn(c) < phi_fn(q)) & ~done
+        return jnp.where(ok, c, best), done | ok
+
+    q_new, _ = jax.lax.fori_loop(0, 12, shrink, (q, jnp.asarray(False)))
+    return jnp.where(jnp.all(jnp.isfinite(cand)), q_new, q)
+
+
+@eqx.filter_jit
+def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: str = "plain"):
+    """Run ``n_steps`` descent steps from every start (B, 2); returns final points (B, 2).
+
+    Args:
+        world: the world.
+        q_goal: goal (2,).
+        starts: free start points (B, 2).
+        n_steps: number of steps (static).
+        h: step length [m].
+        mode: ``"plain"`` or ``"model"`` (static).
+    """
+    step = {"plain": _plain_step, "model": _model_step}[mode]
+
+    def one(q0):
+        return jax.lax.fori_loop(0, n_steps, lambda _, q: step(world, q_goal, q, h), q0)
+
+    return jax.vmap(one)(starts)

@@ -1,0 +1,40 @@
+"""Shared fixtures: float64, the built-in scenarios and their worlds (built once per session)."""
+
+import jax
+import numpy as np
+import pytest
+
+jax.config.update("jax_enable_x64", True)
+
+import htjax  # noqa: E402
+
+SCENARIOS = ["office", "cluttered", "hardware"]
+
+
+@pytest.fixture(scope="session")
+def scenarios():
+    """name -> Scenario, with its world built."""
+    out = {}
+    for name in SCENARIOS:
+        sc = htjax.load_scenario(name)
+        sc.world  # noqa: B018  (build once)
+        out[name] = sc
+    return out
+
+
+def free_samples(world, n, seed=0):
+    """n uniform random free points of a world."""
+    rng = np.random.default_rng(seed)
+    ws = world.workspace()
+    lo = np.asarray(ws.center) - np.asarray(ws.half)
+    hi = np.asarray(ws.center) + np.asarray(ws.half)
+    pts = np.zeros((0, 2))
+    while len(pts) < n:
+        cand = rng.uniform(lo, hi, (4 * n, 2))
+        pts = np.concatenate([pts, cand[world.is_free_np(cand)]])
+    return pts[:n]
+
+
+def goal_of(sc):
+    """The scenario's first region centre."""
+    return np.asarray(next(iter(sc.regions.values())).center)

@@ -1,0 +1,103 @@
+"""SPEC §5: φ ∈ [0, 1) on free space, φ(goal) ≈ 0, φ → 1 monotonically at every boundary, no NaN, and
+jax.grad against central finite differences and forward mode."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import SCENARIOS, free_samples, goal_of
+
+import htjax
+from htjax.fields import navigation_function
+from htjax.squircles import beta
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_grid_is_finite_and_in_range(scenarios, name):
+    """A 0.01 m grid of every built-in scenario: no NaN/inf in φ or ∇φ at any free point."""
+    sc = scenarios[name]
+    w = sc.world
+    ws = w.workspace()
+    lo = np.asarray(ws.center) - np.asarray(ws.half)
+    hi = np.asarray(ws.center) + np.asarray(ws.half)
+    x = np.arange(lo[0] + 0.005, hi[0], 0.01)
+    y = np.arange(lo[1] + 0.005, hi[1], 0.01)
+    pts = np.stack(np.meshgrid(x, y), -1).reshape(-1, 2)
+    pts = pts[w.is_free_np(pts)]
+    phi, grad = htjax.potential_and_gradient(w, goal_of(sc), pts)
+    phi, grad = np.asarray(phi), np.asarray(grad)
+    assert np.all(np.isfinite(phi)) and np.all(np.isfinite(grad))
+    assert phi.min() >= 0.0 and phi.max() < 1.0
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_goal_and_singular_points(scenarios, name):
+    sc = scenarios[name]
+    w = sc.world
+    g = goal_of(sc)
+    assert float(htjax.potential(w, g, g)) < 1e-6
+    rng = np.random.default_rng(1)
+    specials = [g, *np.asarray(w.centers)[: w.n_obstacles], *np.asarray(w.p)[: w.n_obstacles]]
+    pts = np.concatenate([s + rng.normal(0, 1e-6, (4, 2)) for s in specials] + [np.asarray(specials)])
+    phi, grad = htjax.potential_and_gradient(w, g, pts)
+    gr = htjax.gradient(w, g, pts)
+    assert np.all(np.isfinite(np.asarray(phi))) and np.all(np.isfinite(np.asarray(grad)))
+    assert np.all(np.isfinite(np.asarray(gr)))
+    np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, g)), 0.0, atol=1e-12)
+
+
+def _boundary_probes(world, n_per=24):
+    """Free boundary points of every obstacle and the workspace with their outward (into free space) normals."""
+    pts, normals = [], []
+    shapes = [(o, 1.0) for o in world.obstacles()] + [(world.workspace(), -1.0)]
+    for sq, sign in shapes:
+        b = sq.boundary(n_per)
+        args = (jnp.asarray(sq.center), jnp.asarray(sq.half), sq.theta, sq.s)
+        gb = np.asarray(jax.vmap(jax.grad(lambda q: beta(q, *args)))(jnp.asarray(b)))
+        nrm = sign * gb / np.linalg.norm(gb, axis=1, keepdims=True)
+        probe = b + 1e-2 * nrm
+        keep = world.is_free_np(probe) & world.is_free_np(b + 1e-9 * nrm)
+        pts.append(b[keep])
+        normals.append(nrm[keep])
+    return np.concatenate(pts), np.concatenate(normals)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_phi_rises_to_one_at_every_boundary(scenarios, name):
+    sc = scenarios[name]
+    w = sc.world
+    b, nrm = _boundary_probes(w)
+    dists = [1e-2, 1e-4, 1e-6, 1e-9]
+    phis = np.stack([np.asarray(htjax.potential(w, goal_of(sc), b + d * nrm)) for d in dists], axis=1)
+    assert np.all(np.isfinite(phis))
+    d = np.diff(phis, axis=1)
+    # strictly rising until float64 rounds φ to 1 (1 − φ < 1e-16 once φ_P > 37)
+    assert np.all((d > 0) | (phis[:, 1:] >= 1.0 - 1e-15)), "φ must rise monotonically towards every boundary"
+    assert np.all(phis <= 1.0) and np.all(phis[:, 0] < 1.0)
+    assert np.all(phis[:, -1] > phis[:, 0])
+
+
+_grad = jax.jit(jax.vmap(jax.grad(navigation_function, argnums=1), in_axes=(None, 0, None)))
+_phi = jax.jit(jax.vmap(navigation_function, in_axes=(None, 0, None)))
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_grad_matches_central_differences(scenarios, name):
+    sc = scenarios[name]
+    w = sc.world
+    g = jnp.asarray(goal_of(sc))
+    q = free_samples(w, 64, seed=3)
+    q = q[w.is_free_np(q + 1e-3) & w.is_free_np(q - 1e-3)]
+    ad = np.asarray(_grad(w, jnp.asarray(q), g))
+    h = 1e-6
+    fd = np.stack(
+        [(np.asarray(_phi(w, jnp.asarray(q + h * e), g)) - np.asarray(_phi(w, jnp.asarray(q - h * e), g))) / (2 * h) for e in np.eye(2)],
+        axis=1,
+    )
+    scale = np.linalg.norm(ad, axis=1, keepdims=True)
+    rel = np.abs(ad - fd) / np.maximum(scale, 1e-12)
+    assert np.median(rel) < 1e-7
+    assert np.all(rel < 1e-5), f"worst relative error {rel.max():.2e}"
+    # forward mode (potential_and_gradient) equals reverse mode (gradient)
+    fwd = np.asarray(htjax.potential_and_gradient(w, goal_of(sc), q)[1])
+    np.testing.assert_allclose(fwd, ad, rtol=1e-9, atol=1e-13)

@@ -1,0 +1,88 @@
+"""World model: padded shapes, add_obstacle without recompilation, validation errors."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import htjax
+from htjax.api import _potential_batch
+from htjax.shapes import Squircle
+
+WS = Squircle((2.5, 2.5), (5.0, 5.0), 0.0, 0.99)
+OBS = [Squircle((1.5, 1.5), (0.6, 0.4), 0.3, 0.9), Squircle((3.5, 3.0), (0.5, 0.5), 0.0, 0.5)]
+
+
+def test_add_obstacle_keeps_shapes_and_does_not_recompile():
+    w = htjax.World.build(WS, OBS, robot_radius=0.1, capacity=6)
+    pts = jnp.asarray(np.random.default_rng(0).uniform(0.3, 4.7, (64, 2)))
+    goal = jnp.array([0.5, 0.5])
+    before = _potential_batch._cached._cache_size() if hasattr(_potential_batch, "_cached") else None
+    traces = []
+
+    @jax.jit
+    def phi(world, g, q):
+        traces.append(1)
+        return jax.vmap(lambda p: htjax.fields.navigation_function(world, p, g))(q)
+
+    phi(w, goal, pts)
+    w2 = w.add_obstacle(Squircle((2.5, 4.0), (0.3, 0.9), 0.0, 0.9))  # a new independent star
+    w3 = w2.add_obstacle(Squircle((3.5, 3.4), (0.2, 0.6), 0.0, 0.9))  # a leaf of an existing tree
+    w4 = w3.add_obstacle(Squircle((4.8, 1.0), (0.6, 0.2), 0.0, 0.9))  # a wall
+    for ww in (w2, w3, w4):
+        assert jax.tree_util.tree_structure(ww) == jax.tree_util.tree_structure(w)
+        assert all(a.shape == b.shape for a, b in zip(jax.tree_util.tree_leaves(ww), jax.tree_util.tree_leaves(w), strict=True))
+        out = phi(ww, goal, pts)
+        assert np.all(np.isfinite(np.asarray(out)))
+    assert len(traces) == 1
+    assert w4.n_obstacles == 5 and w2.n_trees == 3 and float(w2.K) == 16.0
+    assert int(np.asarray(w4.parent)[4]) == -2 and int(np.asarray(w3.parent)[3]) >= 0
+    # the public API's jitted kernel is shared too
+    htjax.potential(w, goal, pts)
+    htjax.potential(w4, goal, pts)
+    del before
+
+
+def test_world_full():
+    w = htjax.World.build(WS, OBS, capacity=2)
+    with pytest.raises(ValueError, match="capacity=2"):
+        w.add_obstacle(Squircle((4.0, 1.0), (0.3, 0.3)))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(robot_radius=-0.1), "robot_radius"),
+        (dict(capacity=1), "capacity"),
+        (dict(lam=0.0), "lam"),
+        (dict(xi=[1e4, -1.0]), "xi"),
+        (dict(K=1.0), "K must exceed"),
+        (dict(mu=float("nan")), "mu"),
+    ],
+)
+def test_bad_world_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        htjax.World.build(WS, OBS, **kwargs)
+
+
+def test_bad_api_input(scenarios):
+    w = scenarios["hardware"].world
+    with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., 2\)"):
+        htjax.potential(w, (0.6, 4.6), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="goal_xy"):
+        htjax.potential(w, (2.6, 2.6), np.zeros((3, 2)))  # inside an obstacle
+    with pytest.raises(ValueError, match=r"q must be finite; q\[1\]"):
+        htjax.gradient(w, (0.6, 4.6), [[1.0, 1.0], [np.nan, 1.0]])
+    with pytest.raises(ValueError, match="htjax.World"):
+        htjax.potential("office", (0.6, 4.6), np.zeros((1, 2)))
+
+
+def test_shapes_of_the_api(scenarios):
+    w = scenarios["hardware"].world
+    q = np.full((3, 4, 2), 0.6)
+    q[..., 1] = np.linspace(1.0, 4.0, 4)
+    assert htjax.potential(w, (0.6, 4.6), q).shape == (3, 4)
+    assert htjax.gradient(w, (0.6, 4.6), q).shape == (3, 4, 2)
+    phi, g = htjax.potential_and_gradient(w, (0.6, 4.6), q[0, 0])
+    assert phi.shape == () and g.shape == (2,)
+    assert htjax.is_free(w, q).shape == (3, 4)
