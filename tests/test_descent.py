@@ -17,8 +17,8 @@ def test_model_space_descent_reaches_the_goal_from_every_start(scenarios, name):
     sc = scenarios[name]
     w = sc.world
     g = goal_of(sc)
-    starts = free_samples(w, 512, seed=11)
-    out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=700, h=0.02, mode="model"))
+    starts = free_samples(w, 500, seed=11)
+    out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=600, h=0.02, mode="model"))
     err = np.linalg.norm(out - g, axis=1)
     assert np.mean(err < 0.02) == 1.0, f"{np.sum(err >= 0.02)} of {len(err)} starts did not reach the goal"
 

@@ -1,0 +1,90 @@
+"""Throughput of φ and φ+∇φ over grids: built-in scenarios and random forests of 5–50 obstacles.
+
+Prints a table and writes benchmarks/results/field.json. ``--quick`` runs a small grid (CI smoke run).
+Compile time (``.lower().compile()``) is timed apart; run times are the min of repeated runs.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import htjax
+from htjax.api import _potential_batch, _value_and_gradient_batch
+from htjax.generate import random_forest
+from htjax.world import World
+
+
+def grid(world, n):
+    ws = world.workspace()
+    lo = np.asarray(ws.center) - np.asarray(ws.half)
+    hi = np.asarray(ws.center) + np.asarray(ws.half)
+    x, y = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
+    return jnp.asarray(np.stack(np.meshgrid(x, y), -1).reshape(-1, 2))
+
+
+def time_fn(fn, args, repeats):
+    t0 = time.perf_counter()
+    compiled = fn.lower(*args).compile() if hasattr(fn, "lower") else None
+    compile_s = time.perf_counter() - t0
+    call = compiled if compiled is not None else fn
+    jax.block_until_ready(call(*args))
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(call(*args))
+        best = min(best, time.perf_counter() - t0)
+    return compile_s, best
+
+
+def bench_world(label, world, goal, n, repeats):
+    pts = grid(world, n)
+    g = jnp.asarray(goal)
+    c1, t1 = time_fn(jax.jit(lambda w, g, p: _potential_batch(w, g, p)), (world, g, pts), repeats)
+    c2, t2 = time_fn(jax.jit(lambda w, g, p: _value_and_gradient_batch(w, g, p)), (world, g, pts), repeats)
+    return {
+        "world": label, "obstacles": world.n_obstacles, "depth": world.max_depth, "points": int(pts.shape[0]),
+        "phi_points_per_s": pts.shape[0] / t1, "phi_grad_points_per_s": pts.shape[0] / t2,
+        "compile_phi_s": c1, "compile_phi_grad_s": c2,
+    }
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="small grid, few worlds (smoke run)")
+    ap.add_argument("--out", default="benchmarks/results/field.json")
+    args = ap.parse_args(argv)
+    n, repeats = (40, 1) if args.quick else (200, 3)
+    rows = []
+    for name in ["office", "cluttered", "hardware"]:
+        sc = htjax.load_scenario(name)
+        rows.append(bench_world(name, sc.world, next(iter(sc.regions.values())).center, n, repeats))
+        print(rows[-1])
+    sizes = [5, 10] if args.quick else [5, 10, 20, 30, 50]
+    for k in sizes:
+        try:
+            ws, obs = random_forest(7, k, 2, (8.0, 8.0) if k > 20 else (5.0, 5.0), gap=0.25)
+        except ValueError:
+            continue
+        w = World.build(ws, obs)
+        goal = w.workspace().center
+        goal = next(q for q in np.random.default_rng(0).uniform(0.5, 4.5, (100, 2)) if w.is_free_np(q))
+        rows.append(bench_world(f"random-{k}", w, goal, n, repeats))
+        print(rows[-1])
+    print(f"\ndevice: {jax.devices()[0].device_kind} x{jax.device_count()}, grid {n}x{n}")
+    print(f"{'world':12s} {'obst':>5s} {'depth':>5s} {'phi pts/s':>12s} {'phi+grad pts/s':>15s} {'compile phi':>12s} {'compile +grad':>14s}")
+    for r in rows:
+        print(f"{r['world']:12s} {r['obstacles']:5d} {r['depth']:5d} {r['phi_points_per_s']:12,.0f} {r['phi_grad_points_per_s']:15,.0f}"
+              f" {r['compile_phi_s']:11.2f}s {r['compile_phi_grad_s']:13.2f}s")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump({"device": str(jax.devices()[0]), "grid": n, "rows": rows}, f, indent=2)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,41 @@
+"""The CLI: --help for every verb, `htjax field` writes a figure and an .npz with the documented keys."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from htjax.cli import build_parser, main
+
+
+def test_help_for_every_verb(capsys):
+    parser = build_parser()
+    verbs = parser._subparsers._group_actions[0].choices
+    assert {"field", "scenarios", "ltl", "plan"} <= set(verbs)
+    for verb in verbs:
+        with pytest.raises(SystemExit) as e:
+            main([verb, "--help"])
+        assert e.value.code == 0
+    out = subprocess.run([sys.executable, "-m", "htjax", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "field" in out.stdout
+
+
+def test_field_writes_figure_and_npz(tmp_path, capsys):
+    png, npz = tmp_path / "f.png", tmp_path / "f.npz"
+    rc = main(["field", "hardware", "--resolution", "0.1", "--out", str(png), "--npz", str(npz)])
+    assert rc == 0
+    assert "points/s" in capsys.readouterr().out
+    assert png.stat().st_size > 10_000
+    d = np.load(npz)
+    assert d["phi"].shape == (d["y"].size, d["x"].size) and d["grad"].shape == d["phi"].shape + (2,)
+    free = d["free"]
+    assert np.all(np.isfinite(d["phi"][free])) and np.all(np.isnan(d["phi"][~free]))
+
+
+def test_user_errors_are_one_line(capsys):
+    assert main(["field", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert "no built-in scenario 'nope'" in err and "Traceback" not in err
+    assert main(["field", "hardware", "--goal", "2.6", "2.6", "0"]) == 2
+    assert "not in free space" in capsys.readouterr().err

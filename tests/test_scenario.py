@@ -1,0 +1,74 @@
+"""Scenario files: built-ins load and are valid; bad files give errors that name the field and value."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+import htjax
+from htjax.scenario import parse_scenario
+
+BASE = {
+    "workspace": {"center": [2.5, 2.5], "size": [5.0, 5.0], "theta": 0.0, "s": 0.99},
+    "robot_radius": 0.1,
+    "start": [0.5, 0.5, 0.0],
+    "obstacles": [{"center": [2.5, 2.5], "size": [1.0, 0.5], "theta": 0.0, "s": 0.9}],
+    "regions": {"a": {"center": [4.0, 4.0], "radius": 0.2, "theta": 0.0}},
+    "task": "F a",
+}
+
+
+def test_builtins(scenarios):
+    assert set(htjax.list_scenarios()) == {"office", "cluttered", "hardware"}
+    office = scenarios["office"]
+    assert len(office.obstacles) == 22 and office.robot_radius == 0.1
+    assert set(office.regions) == {"p1", "p2", "d1", "d2", "d3", "u1"}
+    assert office.start == pytest.approx((3.2, 0.4, np.pi))
+    cl = scenarios["cluttered"]
+    assert len(cl.obstacles) == 20 and cl.world.max_depth == 4
+    hw = scenarios["hardware"]
+    assert hw.robot_radius == 0.2 and len(hw.obstacles) == 8
+    for sc in scenarios.values():
+        for reg in sc.regions.values():
+            assert sc.world.is_free_np(reg.center)
+
+
+@pytest.mark.parametrize(
+    "path, value, match",
+    [
+        (("obstacles", 0, "size"), [0.0, 1.0], r"obstacles\[0\]\.size\[0\] must be > 0"),
+        (("obstacles", 0, "s"), 1.0, r"obstacles\[0\]\.s must lie in \[0, 1\), got obstacles\[0\]\.s=1\.0"),
+        (("start",), [2.5, 2.5, 0.0], r"start=\[2\.5, 2\.5, 0\.0\] is in collision: it lies inside obstacles\[0\]"),
+        (("regions", "a", "center"), [9.0, 9.0], r"regions\.a\.center=\[9\.0, 9\.0\] is in collision: it lies outside"),
+        (("regions", "a", "radius"), -1, r"regions\.a\.radius must be > 0"),
+        (("robot_radius",), "big", r"robot_radius must be a number, got robot_radius='big'"),
+        (("workspace", "center"), [1.0], r"workspace\.center must be a list of 2 numbers"),
+    ],
+)
+def test_bad_fields_are_named(path, value, match):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    d = data
+    for k in path[:-1]:
+        d = d[k]
+    d[path[-1]] = value
+    with pytest.raises(ValueError, match=match):
+        parse_scenario(data)
+
+
+def test_unknown_fields_and_missing_files(tmp_path):
+    with pytest.raises(ValueError, match=r"unknown scenario field\(s\) \['obstacle'\]"):
+        parse_scenario({**BASE, "obstacle": []})
+    with pytest.raises(FileNotFoundError, match="no built-in scenario 'nope'"):
+        htjax.load_scenario("nope")
+    p = tmp_path / "mine.yaml"
+    p.write_text(yaml.safe_dump(BASE))
+    sc = htjax.load_scenario(p)
+    assert sc.name == "mine" and sc.world.n_obstacles == 1
+
+
+def test_reading_a_scenario_does_not_import_jax():
+    code = "import sys, htjax; htjax.load_scenario('office'); print('jax' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
