@@ -85,3 +85,23 @@ def sigmoid(x):
 def wrap_angle(a):
     """wrap(a) into (−π, π], smooth away from ±π."""
     return jnp.arctan2(jnp.sin(a), jnp.cos(a))
+
+
+def sign_nonneg(x):
+    """sgn with sgn(0) := +1, so that it only takes the values ±1 (SPEC §6: Γ = I exactly where s_d = 0)."""
+    return jnp.where(x >= 0, 1.0, -1.0)
+
+
+def exp_barrier(u, eta):
+    """exp(η − η/u²) for u > 0, else 0: 1 at u = 1, → 0 (with all derivatives) as u → 0⁺ (SPEC §6, s_d).
+
+    The exponent is never evaluated at u ≤ 0, so value and gradient are finite everywhere.
+    """
+    pos = u > 0
+    return jnp.where(pos, jnp.exp(eta - eta / jnp.where(pos, u, 1.0) ** 2), 0.0)
+
+
+def safe_div(a, b, tiny: float = 1e-300):
+    """a / b where |b| > tiny, else 0 (double-where: finite value and gradient at b = 0)."""
+    ok = jnp.abs(b) > tiny
+    return jnp.where(ok, a / jnp.where(ok, b, 1.0), 0.0)
