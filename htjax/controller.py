@@ -1,0 +1,176 @@
+"""The harmonic-tracking controller of a unicycle (SPEC §7, paper eqs. [3], [24], [25]).
+
+Unicycle [3]: ẋ = v cos θ, ẏ = v sin θ, θ̇ = ω. With Υ the oriented field of :mod:`htjax.oriented`,
+θ_Υ = atan2(Υ₂, Υ₁), J_Υ = ∂Υ/∂q (autodiff) and Θ = (cos θ, sin θ):
+
+    v = k_v tanh(‖q − q_G‖) · a(θ − θ_Υ)                                          [24a] + safety factor
+    ω = −k_ω wrap(θ − θ_Υ) + v (Υ₁ (J_Υ Θ)₂ − Υ₂ (J_Υ Θ)₁) / ‖Υ‖²                [24b]
+
+then v is clipped to [0, v_max] and ω to [−ω_max, ω_max]. The second term of ω is θ̇_Υ along the
+motion q̇ = vΘ; J_Υ Θ is one forward-mode JVP (equal to jax.jacfwd's J_Υ times Θ, tested).
+
+**Safety change (the only departure from the paper).** The plain law [24a] drives at full speed whatever
+the heading, so a robot that starts facing an obstacle close by drives into it before ω has turned it
+(tested: ``alignment=0``). We scale v by the alignment with Υ,
+
+    a(e) = 1 − α + α max(0, cos e),   e = θ − θ_Υ,   α = ``alignment`` ∈ [0, 1] (default 1),
+
+so with α = 1 the robot never moves against Υ: it turns on the spot while |e| ≥ π/2. Why this suffices
+in continuous time: where Γ = I (s_d = 0, numerically wherever φ ≳ 0.9) Υ = −∇φ, so
+dφ/dt = ∇φ·vΘ = −v ‖∇φ‖ cos e ≤ 0: φ cannot climb to μ, i.e. the robot cannot reach an obstacle boundary.
+α is a PyTree leaf like the gains, so it can be tuned or differentiated (α = 0 is the paper's law).
+In discrete time this is not enough with the current engine: φ rises to μ only in a thin layer at some
+boundaries (SPEC §5) and a 5 cm step can jump it. The rollout therefore also applies a *step guard*
+(``guard`` = 1): the linear step is halved (up to 6 times, then 0) while its end would leave free space
+(free_margin ≤ 0, the exact inflated geometry); the heading still turns. Sampled poses are then always free.
+
+**Feed-forward limit.** Along walls the field turns sharply over millimetres (the conditioning problem of
+SPEC §2), and the term v·dθ_Υ/ds then alternates in sign at the ω limit, step after step (bang-bang
+chattering: ~60 reversals on a 4 m path in ``hardware``). The term is clipped to ±``ff_max``
+(default 1 rad/s); it is unchanged where the field is smooth (|v·dθ_Υ/ds| < ff_max).
+
+Waypoints [25]: for oriented waypoints v_n = (q_n, θ_n), n = 0..W−1, and the current index n,
+
+    u = u(q, v_n) + η_ε(‖q − q_n‖) (u(q, v_{n+1}) − u(q, v_n)),   η_ε(x) = ½(1 + tanh(k_s (ε − x))),
+
+for u ∈ {v, ω}; the index advances to n + 1 once ‖q − q_n‖ < ε (the robot "enters the vicinity" of v_n,
+paper §4.1.4). At the last waypoint u = u(q, v_{W−1}). Paper: k_s = 2.0 m⁻¹, ε = 0.1 m. At the advance
+the blend weight falls from η_ε(ε) = ½ to η_ε(‖q − q_{n+1}‖) ≈ 0, so u jumps by ≈ ½(u_{n+1} − u_n); a
+larger k_s makes η_ε ≈ 1 inside ε and the jump small.
+"""
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+import htjax._config  # noqa: F401
+from htjax.numerics import safe_atan2, safe_div, safe_norm, wrap_angle
+from htjax.oriented import DEFAULT_ETA_S, oriented_directional
+
+
+class Robot(eqx.Module):
+    """Controller gains and robot limits (SPEC §7). Every field is a float64 scalar array (a PyTree leaf),
+    so a later optimiser can differentiate a rollout with respect to any of them; build with
+    :func:`make_robot`, which validates.
+
+    Attributes:
+        k_v: linear gain k_v [m/s] of eq. [24a] (paper 1.0).
+        k_w: angular gain k_ω [1/s] of eq. [24b] (paper 0.8).
+        v_max: linear velocity limit [m/s].
+        w_max: angular velocity limit [rad/s].
+        eta_s: η_s ∈ (0, 1) of the oriented field's switch s_d (SPEC §6).
+        k_s: gain of the waypoint switch η_ε [1/m] (eq. [25], paper 2.0).
+        eps: waypoint switching margin ε [m] (eq. [25], paper 0.1).
+        alignment: α ∈ [0, 1] of the safety factor a(e) (1: on, 0: the paper's plain law).
+        ff_max: limit [rad/s] on the feed-forward term v·dθ_Υ/ds of ω (see the module docstring).
+        guard: 1 turns the discrete-time step guard on, 0 off (see :mod:`htjax.rollout`).
+    """
+
+    k_v: Float[Array, ""]
+    k_w: Float[Array, ""]
+    v_max: Float[Array, ""]
+    w_max: Float[Array, ""]
+    eta_s: Float[Array, ""]
+    k_s: Float[Array, ""]
+    eps: Float[Array, ""]
+    alignment: Float[Array, ""]
+    ff_max: Float[Array, ""]
+    guard: Float[Array, ""]
+
+
+_POSITIVE = ("k_v", "k_w", "v_max", "w_max", "k_s", "eps", "ff_max")
+
+
+def make_robot(k_v: float = 1.0, k_w: float = 0.8, v_max: float = 1.0, w_max: float = 3.0,
+               eta_s: float = DEFAULT_ETA_S, k_s: float = 2.0, eps: float = 0.1,
+               alignment: float = 1.0, ff_max: float = 1.0, guard: float = 1.0) -> Robot:
+    """A validated :class:`Robot` (plain Python, before anything is traced).
+
+    Defaults: the paper's gains k_v = 1.0, k_ω = 0.8, k_s = 2.0, ε = 0.1; v_max = 1 m/s; ω_max = 3 rad/s;
+    η_s = 0.5 (SPEC §6); the safety factor on (α = 1).
+
+    Raises:
+        ValueError: naming the parameter, if any value is not finite, a positive one is ≤ 0, η_s ∉ (0, 1)
+            or α ∉ [0, 1].
+    """
+    vals = dict(k_v=k_v, k_w=k_w, v_max=v_max, w_max=w_max, eta_s=eta_s, k_s=k_s, eps=eps, alignment=alignment,
+                ff_max=ff_max, guard=guard)
+    check_robot_values(vals)
+    return Robot(**{k: jnp.asarray(float(v), jnp.float64) for k, v in vals.items()})
+
+
+def check_robot_values(vals: dict) -> None:
+    """Validate robot parameters given as a name -> value dict (concrete numbers). Raises ValueError."""
+    for name, v in vals.items():
+        try:
+            f = float(np.asarray(v))
+        except (TypeError, ValueError, jax.errors.ConcretizationTypeError):
+            raise ValueError(f"robot parameter {name} must be a concrete finite number, got {name}={v!r}") from None
+        if not math.isfinite(f):
+            raise ValueError(f"robot parameter {name} must be finite, got {name}={f!r}")
+        if name in _POSITIVE and f <= 0:
+            raise ValueError(f"robot parameter {name} must be > 0, got {name}={f!r}")
+        if name == "eta_s" and not 0 < f < 1:
+            raise ValueError(f"robot parameter eta_s must lie in (0, 1), got eta_s={f!r}")
+        if name in ("alignment", "guard") and not 0 <= f <= 1:
+            raise ValueError(f"robot parameter {name} must lie in [0, 1], got {name}={f!r}")
+
+
+def check_robot(robot) -> Robot:
+    """ValueError unless ``robot`` is a :class:`Robot` with valid concrete values."""
+    if not isinstance(robot, Robot):
+        raise ValueError(f"robot must be an htjax Robot (see make_robot), got {type(robot).__name__}")
+    check_robot_values({k: getattr(robot, k) for k in Robot.__dataclass_fields__})
+    return robot
+
+
+def track_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float[Array, "3"]):
+    """(v, ω) of eq. [24] with the safety factor, for one pose (x, y, θ) and one goal pose.
+
+    Finite everywhere: at the goal Υ = 0 and the feed-forward term is 0 (:func:`htjax.numerics.safe_div`).
+
+    Returns:
+        (v [m/s], ω [rad/s]), scalars, after the velocity limits.
+    """
+    q, theta = pose[:2], pose[2]
+    heading = jnp.stack([jnp.cos(theta), jnp.sin(theta)])
+    ups, j_theta = oriented_directional(world, goal_pose, q, heading, robot.eta_s)  # Υ, J_Υ Θ
+    theta_ups = safe_atan2(ups[1], ups[0])
+    err = wrap_angle(theta - theta_ups)
+    align = 1.0 - robot.alignment + robot.alignment * jnp.maximum(jnp.cos(err), 0.0)
+    v = jnp.clip(robot.k_v * jnp.tanh(safe_norm(q - goal_pose[:2])) * align, 0.0, robot.v_max)
+    rate = safe_div(ups[0] * j_theta[1] - ups[1] * j_theta[0], ups @ ups)  # dθ_Υ/ds along Θ
+    w = jnp.clip(-robot.k_w * err + jnp.clip(v * rate, -robot.ff_max, robot.ff_max), -robot.w_max, robot.w_max)
+    return v, w
+
+
+def waypoint_switch(robot: Robot, dist: Float[Array, ""]) -> Float[Array, ""]:
+    """η_ε(x) = ½(1 + tanh(k_s (ε − x))) of eq. [25]."""
+    return 0.5 * (1.0 + jnp.tanh(robot.k_s * (robot.eps - dist)))
+
+
+def waypoint_control(robot: Robot, world, waypoints: Float[Array, "W 3"], index: Int[Array, ""],
+                     pose: Float[Array, "3"]):
+    """(v, ω) of eq. [25] towards waypoint ``index`` of ``waypoints`` (W, 3), blended with the next one.
+
+    W is static: with W = 1 this is :func:`track_control` (no second field evaluation).
+    """
+    w_count = waypoints.shape[0]
+    current = waypoints[index]
+    v_n, w_n = track_control(robot, world, current, pose)
+    if w_count == 1:
+        return v_n, w_n
+    nxt = waypoints[jnp.minimum(index + 1, w_count - 1)]
+    v_m, w_m = track_control(robot, world, nxt, pose)
+    eta = jnp.where(index < w_count - 1, waypoint_switch(robot, safe_norm(pose[:2] - current[:2])), 0.0)
+    return v_n + eta * (v_m - v_n), w_n + eta * (w_m - w_n)
+
+
+def next_index(robot: Robot, waypoints: Float[Array, "W 3"], index: Int[Array, ""], q: Float[Array, "2"]):
+    """The waypoint index after a step ending at q: n + 1 once ‖q − q_n‖ < ε (never past the last)."""
+    close = safe_norm(q - waypoints[index, :2]) < robot.eps
+    return jnp.where(close & (index < waypoints.shape[0] - 1), index + 1, index)

@@ -1,0 +1,416 @@
+"""Batched, sharded unicycle rollouts under the tracking controller (SPEC §7, paper eqs. [3], [24], [25]).
+
+Integration: the control (v, ω) is held over each step of length dt (zero-order hold, the controller's
+sample period) and the unicycle [3] is integrated *exactly* over it (an arc):
+
+    θ' = θ + ω dt,   q' = q + v dt sinc(ω dt/2) (cos(θ + ω dt/2), sin(θ + ω dt/2)),
+
+with lax.scan over time and jax.vmap over robots. The host runs the scan in chunks of ``chunk`` steps
+(one compiled kernel per batch bucket, reused for any horizon); between chunks it drops robots that are
+done (reached the goal or collided: both stop, see below) and re-packs the rest into a smaller power-of-two
+bucket once they fit in a sixteenth of it (few shapes, so few compilations: ~20 s each on office), and it updates the progress bar.
+
+Per-robot metrics (all computed inside the scan):
+
+* ``reached``: the final waypoint was reached, ‖q − q_G‖ < ``pos_tol`` (0.05 m) and |wrap(θ − θ_G)| <
+  ``heading_tol`` (0.1 rad). With ``stop_at_goal`` (default) the robot then stops (v = ω = 0), as a robot
+  that has arrived does; ``time_to_reach`` is the first such time [s] (NaN if never).
+* ``collided``: some pose lay outside free space, free_margin ≤ 0 (the inflated obstacles and deflated
+  workspace of the world, i.e. the true geometry the robot radius is accounted for in). A robot that
+  collides stops there.
+* ``path_length`` [m]: Σ v dt (the arc lengths).
+* ``min_clearance`` [m]: the smallest distance from any pose (the start included) to the boundary of free
+  space (inflated obstacles and the deflated workspace, polygons of 256 vertices each), negative inside.
+* ``oscillation`` [1/m]: *turn reversals per metre travelled*. A reversal is a sign change of ω between two
+  significant turns (|ω| ≥ ``osc_threshold``, default 0.2 rad/s; smaller |ω| neither counts nor resets the
+  last sign). It is 0 for a path that bends one way, grows with every left-right-left weave (what the
+  paper's Table 1 calls oscillation), and is normalised by max(path length, 0.1 m). ``turn_reversals``
+  holds the raw count.
+
+Sharding: with several local devices (a GPU host, or ``XLA_FLAGS=--xla_force_host_platform_device_count``
+on CPU) the robot axis is sharded over all of them with a 1-D ``jax.sharding.Mesh``; the world is
+replicated. Robots never interact, so the results equal the single-device ones to round-off (tested).
+"""
+
+import dataclasses
+import math
+import sys
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpy.typing as npt
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jaxtyping import Array, Float
+
+import htjax._config  # noqa: F401
+from htjax.controller import Robot, check_robot, make_robot, next_index, waypoint_control
+from htjax.fields import free_margin
+from htjax.numerics import safe_norm, wrap_angle
+from htjax.oriented import check_world
+from htjax.shapes import beta_np
+from htjax.world import World
+
+BOUNDARY_VERTICES = 256
+MIN_BUCKET = 16
+DEFAULT_CHUNK = 100
+
+
+class Boundaries(eqx.Module):
+    """Closed polygons of the boundary of free space, for clearances: (M, P, 2) vertices; segment k of
+    polygon m runs from a[m, k] to b[m, k]."""
+
+    a: Float[Array, "M P 2"]
+    b: Float[Array, "M P 2"]
+
+
+def free_space_boundaries(world: World, n: int = BOUNDARY_VERTICES) -> Boundaries:
+    """The inflated obstacles and the deflated workspace of ``world`` as polygons of n vertices each."""
+    polys = [o.boundary(n) for o in world.obstacles()] + [world.workspace().boundary(n)]
+    a = np.stack(polys)
+    return Boundaries(a=jnp.asarray(a), b=jnp.asarray(np.roll(a, -1, axis=1)))
+
+
+def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:
+    """Distance from q to the nearest boundary segment (unsigned)."""
+    ab = bounds.b - bounds.a
+    t = jnp.clip(jnp.sum((q - bounds.a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-300), 0.0, 1.0)
+    return jnp.min(safe_norm(bounds.a + t[..., None] * ab - q))
+
+
+class RobotState(eqx.Module):
+    """The scan carry of one robot (metrics are accumulated in it)."""
+
+    pose: Float[Array, "3"]
+    index: Array  # current waypoint
+    reached: Array
+    collided: Array
+    time_to_reach: Array
+    path_length: Array
+    min_clearance: Array
+    reversals: Array
+    last_sign: Array
+    steps_run: Array  # steps integrated while not stopped
+
+
+def _initial_state(world, bounds, pose):
+    q = pose[:2]
+    clear = jnp.where(free_margin(world, q) > 0, 1.0, -1.0) * boundary_distance(bounds, q)
+    z = jnp.zeros((), jnp.float64)  # explicit dtypes: a weak-typed carry would retrace the second chunk
+    no = jnp.zeros((), bool)
+    return RobotState(pose=pose, index=jnp.zeros((), jnp.int64), reached=no, collided=no,
+                      time_to_reach=jnp.full((), jnp.nan, jnp.float64), path_length=z, min_clearance=clear,
+                      reversals=z, last_sign=z, steps_run=jnp.zeros((), jnp.int64))
+
+
+class _Settings(eqx.Module):
+    dt: Array
+    pos_tol: Array
+    heading_tol: Array
+    osc_threshold: Array
+    stop_at_goal: Array
+
+
+def unicycle_step(pose: Float[Array, "3"], v, w, dt) -> Float[Array, "3"]:
+    """Exact integration of [3] over dt for constant (v, ω); the heading is wrapped to (−π, π]."""
+    half = 0.5 * w * dt
+    mid = pose[2] + half
+    s = v * dt * jnp.sinc(half / jnp.pi)  # jnp.sinc(x) = sin(πx)/(πx): finite (and smooth) at ω = 0
+    return jnp.stack([pose[0] + s * jnp.cos(mid), pose[1] + s * jnp.sin(mid), wrap_angle(pose[2] + w * dt)])
+
+
+def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6):
+    """The step guard (see :mod:`htjax.controller`): v·2^{−k} for the smallest k ≤ ``halvings`` whose step
+    ends in free space, else 0; v itself where ``robot.guard`` = 0."""
+    scales = jnp.concatenate([0.5 ** jnp.arange(halvings + 1.0), jnp.zeros(1)])
+    ends = jax.vmap(lambda s: unicycle_step(pose, s * v, w, dt)[:2])(scales)
+    ok = jax.vmap(lambda q: free_margin(world, q) > 0)(ends).at[-1].set(True)
+    scale = scales[jnp.argmax(ok)]
+    return jnp.where(robot.guard > 0.5, scale * v, v)
+
+
+def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active):
+    v, w = waypoint_control(robot, world, waypoints, st.index, st.pose)
+    moving = active & ~st.reached & ~st.collided
+    v, w = jnp.where(moving, v, 0.0), jnp.where(moving, w, 0.0)
+    v = guarded_speed(robot, world, st.pose, v, w, cfg.dt)
+    pose = unicycle_step(st.pose, v, w, cfg.dt)
+    pose = jnp.where(moving, pose, st.pose)
+    q = pose[:2]
+    free = free_margin(world, q) > 0
+    clear = jnp.where(free, 1.0, -1.0) * boundary_distance(bounds, q)
+    index = jnp.where(moving, next_index(robot, waypoints, st.index, q), st.index)
+    final = waypoints[-1]
+    at_goal = ((index == waypoints.shape[0] - 1) & (safe_norm(q - final[:2]) < cfg.pos_tol)
+               & (jnp.abs(wrap_angle(pose[2] - final[2])) < cfg.heading_tol))
+    newly = moving & at_goal & ~st.reached
+    sig = jnp.abs(w) >= cfg.osc_threshold
+    sign = jnp.sign(w)
+    flip = moving & sig & (st.last_sign != 0) & (sign != st.last_sign)
+    new = RobotState(
+        pose=pose,
+        index=index,
+        reached=st.reached | (newly & cfg.stop_at_goal),
+        collided=st.collided | (moving & ~free),
+        time_to_reach=jnp.where(newly & jnp.isnan(st.time_to_reach), t_now + cfg.dt, st.time_to_reach),
+        path_length=st.path_length + jnp.abs(v) * cfg.dt,
+        min_clearance=jnp.where(moving, jnp.minimum(st.min_clearance, clear), st.min_clearance),
+        reversals=st.reversals + flip.astype(jnp.float64),
+        last_sign=jnp.where(moving & sig, sign, st.last_sign),
+        steps_run=st.steps_run + moving.astype(jnp.int64),
+    )
+    # without stop_at_goal, "reached" latches through time_to_reach (see _metrics)
+    return new, (pose, jnp.stack([v, w]))
+
+
+@eqx.filter_jit
+def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: int, record: bool):
+    """n_steps steps of every robot of the batch; steps k ≥ n_left are no-ops (a fixed-shape chunk)."""
+
+    def one(st):
+        def body(carry, k):
+            new, out = _step(robot, world, bounds, waypoints, cfg, carry, t0 + k * cfg.dt, k < n_left)
+            return new, (out if record else None)
+
+        return jax.lax.scan(body, st, jnp.arange(n_steps))
+
+    return jax.vmap(one)(states)
+
+
+@eqx.filter_jit
+def _init_batch(world, bounds, poses):
+    return jax.vmap(_initial_state, in_axes=(None, None, 0))(world, bounds, poses)
+
+
+# ------------------------------------------------------------------------------------------ validation
+
+
+def _as_waypoints(world: World, goal) -> np.ndarray:
+    try:
+        g = np.asarray(goal, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"goal must be a pose (3,) or waypoints (W, 3), got {goal!r}") from None
+    if g.ndim == 1:
+        g = g[None, :]
+    if g.ndim != 2 or g.shape[1] != 3 or g.shape[0] < 1:
+        raise ValueError(f"goal must be a pose (x, y, theta) or waypoints of shape (W, 3), got shape {np.shape(goal)}")
+    for i, p in enumerate(g):
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"goal[{i}] must be finite, got {tuple(p.tolist())}")
+        if not bool(world.is_free_np(p[:2])):
+            raise ValueError(f"goal[{i}] = {tuple(p.tolist())} is not in free space")
+    return g
+
+
+def check_poses(world: World, poses, name: str = "initial_poses") -> np.ndarray:
+    """Finite poses (B, 3) (or one (3,)) whose positions are free; float64 (B, 3). Raises ValueError
+    naming the first bad pose and what is wrong with it (outside the workspace / in collision)."""
+    try:
+        p = np.asarray(poses, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be poses of shape (B, 3), got {poses!r}") from None
+    if p.ndim == 1:
+        p = p[None, :]
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 1:
+        raise ValueError(f"{name} must have shape (B, 3) or (3,), got shape {np.shape(poses)}")
+    bad = ~np.all(np.isfinite(p), axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name}[{i}] must be finite, got {tuple(p[i].tolist())}")
+    inside = beta_np(p[:, :2], world.workspace()) < 0
+    if not inside.all():
+        i = int(np.flatnonzero(~inside)[0])
+        raise ValueError(f"{name}[{i}] = {tuple(p[i].tolist())} lies outside the (deflated) workspace")
+    free = world.is_free_np(p[:, :2])
+    if not free.all():
+        i = int(np.flatnonzero(~free)[0])
+        raise ValueError(f"{name}[{i}] = {tuple(p[i].tolist())} is in collision with an (inflated) obstacle")
+    return p
+
+
+def _positive(name, value, integer=False):
+    if integer:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise ValueError(f"{name} must be a positive int, got {name}={value!r}")
+        return int(value)
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {name}={value!r}") from None
+    if not (math.isfinite(f) and f > 0):
+        raise ValueError(f"{name} must be finite and > 0, got {name}={value!r}")
+    return f
+
+
+# ------------------------------------------------------------------------------------------ the entry point
+
+
+@dataclasses.dataclass
+class RolloutResult:
+    """Trajectories and per-robot metrics of :func:`rollout` (NumPy arrays, B robots, T steps).
+
+    Attributes:
+        poses: (B, T + 1, 3) poses (x, y, θ), the initial ones first; None unless ``record``.
+        controls: (B, T, 2) controls (v, ω) applied over each step; None unless ``record``.
+        times: (T + 1,) times [s].
+        metrics: name -> (B,) array: reached, time_to_reach, path_length, min_clearance, collided,
+            oscillation, turn_reversals, final_pose (B, 3), final_pos_err, final_heading_err,
+            waypoint_index, steps_run (see the module docstring).
+        wall_s: wall-clock seconds of the call (compilation included).
+        robot_steps: Σ over robots of the steps each was integrated before it stopped.
+        devices: number of devices the batch was sharded over.
+    """
+
+    poses: np.ndarray | None
+    controls: np.ndarray | None
+    times: np.ndarray
+    metrics: dict
+    wall_s: float
+    robot_steps: int
+    devices: int
+
+
+def _bucket(n: int, ndev: int) -> int:
+    b = max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length())
+    return int(math.ceil(b / ndev) * ndev)
+
+
+def _gather(states, idx, size):
+    """Rows idx of a batched state, padded to ``size`` with copies of the first; padded rows are marked
+    collided, so they stay frozen (their results are never read)."""
+    pad = size - len(idx)
+    take = np.concatenate([idx, np.full(pad, idx[0])]) if pad else idx
+    out = jax.tree_util.tree_map(lambda a: a[jnp.asarray(take)], states)
+    if pad:
+        frozen = jnp.arange(size) >= len(idx)
+        out = eqx.tree_at(lambda s: s.collided, out, out.collided | frozen)
+    return out
+
+
+def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, steps: int = 4000,
+            dt: float = 0.05, robot: Robot | None = None, *, pos_tol: float = 0.05, heading_tol: float = 0.1,
+            osc_threshold: float = 0.2, stop_at_goal: bool = True, record: bool = True,
+            chunk: int = DEFAULT_CHUNK, shard: bool = True, compact: bool = True,
+            progress: bool | None = None) -> RolloutResult:
+    """Simulate unicycles from many initial poses under the controller of SPEC §7.
+
+    Args:
+        world: the world (fully known).
+        goal: a goal pose (x, y, θ) or oriented waypoints (W, 3) followed with eq. [25]; all free.
+        initial_poses: (B, 3) or (3,) poses, each inside the workspace and out of collision.
+        steps: horizon in steps (≥ 1); 4000 steps of 0.05 s are 200 s.
+        dt: step [s] (> 0).
+        robot: gains and limits (default :func:`htjax.controller.make_robot`()).
+        pos_tol: position tolerance of "reached" [m].
+        heading_tol: heading tolerance of "reached" [rad].
+        osc_threshold: |ω| [rad/s] above which a turn counts for the oscillation metric.
+        stop_at_goal: stop a robot once it has reached the goal (else it keeps tracking the field).
+        record: return the trajectories (B × T × 5 floats); metrics are always computed.
+        chunk: steps per compiled scan (the host loop runs ceil(steps/chunk) chunks).
+        shard: shard the robots over all local devices.
+        compact: re-pack the robots still running into smaller batches between chunks.
+        progress: show a tqdm bar (default: when B × steps > 2e5 and stderr is a terminal).
+
+    Returns:
+        A :class:`RolloutResult`.
+
+    Raises:
+        ValueError: before anything is traced, naming the argument and value: a pose outside the workspace
+            or in collision, a goal off free space, non-finite or non-positive gains, steps < 1, dt ≤ 0, ...
+    """
+    t_start = time.perf_counter()
+    check_world(world)
+    robot = make_robot() if robot is None else check_robot(robot)
+    wps = _as_waypoints(world, goal)
+    poses0 = check_poses(world, initial_poses)
+    steps = _positive("steps", steps, integer=True)
+    chunk = _positive("chunk", chunk, integer=True)
+    dt = _positive("dt", dt)
+    cfg = _Settings(*(jnp.asarray(_positive(n, v), jnp.float64) for n, v in
+                      (("dt", dt), ("pos_tol", pos_tol), ("heading_tol", heading_tol),
+                       ("osc_threshold", osc_threshold))), stop_at_goal=jnp.asarray(bool(stop_at_goal)))
+    chunk = min(chunk, steps)
+    n = poses0.shape[0]
+    devices = jax.local_devices() if shard else jax.local_devices()[:1]
+    ndev = len(devices)
+    mesh = Mesh(np.asarray(devices), ("robots",))
+    batch_sh = NamedSharding(mesh, PartitionSpec("robots"))
+    repl = NamedSharding(mesh, PartitionSpec())
+    put = lambda tree, sh: jax.device_put(tree, sh) if ndev > 1 else tree  # noqa: E731
+    bounds = put(free_space_boundaries(world), repl)
+    world_d, robot_d, wps_d, cfg_d = put((world, robot, jnp.asarray(wps), cfg), repl)
+
+    size = _bucket(n, ndev)
+    p0 = np.concatenate([poses0, np.broadcast_to(poses0[:1], (size - n, 3))])
+    states = _init_batch(world_d, bounds, put(jnp.asarray(p0), batch_sh))
+    if size > n:  # padding rows: frozen from the start
+        states = eqx.tree_at(lambda s: s.collided, states, states.collided | (jnp.arange(size) >= n))
+    rows = np.arange(n)  # which robot each of the first len(rows) batch rows holds
+    final_states = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n].copy(), states)
+
+    traj = ctrl = None
+    if record:
+        traj = np.empty((n, steps + 1, 3))
+        traj[:, 0] = poses0
+        ctrl = np.zeros((n, steps, 2))
+        written = np.zeros(n, np.int64)  # steps recorded per robot
+    show = progress if progress is not None else (n * steps > 2e5 and sys.stderr.isatty())
+    bar = None
+    if show:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, unit="step", desc=f"rollout {n} robots", file=sys.stderr)
+    done_steps = 0
+    while done_steps < steps:
+        n_left = min(chunk, steps - done_steps)
+        states, ys = _advance(robot_d, world_d, bounds, wps_d, cfg_d, states,
+                              jnp.asarray(done_steps * dt, jnp.float64), jnp.asarray(n_left, jnp.int64), chunk, record)
+        host = jax.tree_util.tree_map(np.asarray, states)
+        k = len(rows)
+        for name in RobotState.__dataclass_fields__:
+            getattr(final_states, name)[rows] = getattr(host, name)[:k]
+        if record:
+            pos, u = (np.asarray(a)[:k, :n_left] for a in ys)
+            traj[rows, done_steps + 1: done_steps + 1 + n_left] = pos
+            ctrl[rows, done_steps: done_steps + n_left] = u
+            written[rows] = done_steps + n_left
+        done_steps += n_left
+        if bar is not None:
+            bar.update(n_left)
+            bar.set_postfix(running=int(np.sum(~(host.reached[:k] | host.collided[:k]))))
+        running = ~(host.reached[:k] | host.collided[:k])
+        if not running.any():
+            break
+        if compact and running.sum() * 16 <= states.pose.shape[0] and states.pose.shape[0] > MIN_BUCKET:
+            keep = np.flatnonzero(running)
+            new_size = _bucket(len(keep), ndev)
+            if new_size < states.pose.shape[0]:
+                states = put(_gather(states, keep, new_size), batch_sh)
+                rows = rows[keep]
+    if bar is not None:
+        bar.close()
+    if record:  # robots that stopped early keep their last pose
+        for i in np.flatnonzero(written < steps):
+            traj[i, written[i] + 1:] = traj[i, written[i]]
+    fs = final_states
+    goal_final = wps[-1]
+    pos_err = np.linalg.norm(fs.pose[:, :2] - goal_final[:2], axis=1)
+    head_err = np.abs(np.angle(np.exp(1j * (fs.pose[:, 2] - goal_final[2]))))
+    metrics = dict(
+        reached=~np.isnan(fs.time_to_reach) & ~fs.collided,
+        time_to_reach=fs.time_to_reach,
+        path_length=fs.path_length,
+        min_clearance=fs.min_clearance,
+        collided=fs.collided.astype(bool),
+        oscillation=fs.reversals / np.maximum(fs.path_length, 0.1),
+        turn_reversals=fs.reversals.astype(np.int64),
+        final_pose=fs.pose,
+        final_pos_err=pos_err,
+        final_heading_err=head_err,
+        waypoint_index=fs.index.astype(np.int64),
+        steps_run=fs.steps_run.astype(np.int64),
+    )
+    return RolloutResult(poses=traj, controls=ctrl, times=dt * np.arange(steps + 1), metrics=metrics,
+                         wall_s=time.perf_counter() - t_start, robot_steps=int(fs.steps_run.sum()), devices=ndev)
