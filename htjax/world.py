@@ -29,11 +29,16 @@ DEFAULT_HEADROOM = 8
 
 
 def default_K(n_trees: int) -> float:
-    """K = 4(N + 1) > N. SPEC §5 validated K = N + 1 on 8 obstacles; on the built-in scenarios a larger K
-    weakens the point obstacles' pull against the workspace boundary, whose term grows like (1 − N/K):
-    hardware, plain descents reaching the goal in 600 steps: 50% at K = N + 1 = 7, 90% at K = 30, 81% at 100.
+    """K = N + 1 (SPEC §5, validated), the strongest obstacle barrier that keeps K > N.
+
+    Measured trade-off (plain normalised descents, 2 cm steps): in 6 random forests of 8 obstacles,
+    94% of starts reach the goal at K = N + 1 but 73% at K = 2(N + 1): a weaker barrier lets descents
+    fall into the thin layers at concave leaf–parent junctions. In ``hardware`` (goal in a corner)
+    a larger K helps instead: 50% at K = 7, 98–100% at K = 14, 88–95% at K = 28 (1500–2000 steps),
+    because the workspace term (1 − N/K) ln‖x‖² then keeps descents off the outer boundary. Near
+    boundaries φ also rises monotonically only for small K (at K = 4(N + 1) it dips by ~1e-5 first).
     """
-    return 4.0 * (n_trees + 1)
+    return n_trees + 1.0
 
 
 def default_xi(depth_capacity: int) -> np.ndarray:
@@ -113,7 +118,7 @@ class World(eqx.Module):
             lam: λ of the star→sphere switches (default 10, SPEC §3).
             xi: ξ per depth level, a float for all levels or a sequence (default 1e4·10^(d−1)).
             delta: δ of the sphere→point switch (default: half the smallest disk gap, SPEC §4).
-            K: the harmonic potential's K > N (default 4(N + 1), see :func:`default_K`).
+            K: the harmonic potential's K > N (default N + 1, see :func:`default_K`).
             mu: μ, the navigation function's value on the boundary.
             E: the purging margin E_i.
 

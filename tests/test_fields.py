@@ -64,7 +64,8 @@ def _boundary_probes(world, n_per=24):
 
 @pytest.mark.parametrize(
     "name",
-    [pytest.param(n, marks=pytest.mark.xfail(reason="issue #2 open: non-monotone near deep-tree junctions", strict=False))
+    [pytest.param(n, marks=pytest.mark.xfail(reason="issue #2 open: φ dips (1e-3–1e-2) in the thin switch layers "
+                                             "near walls and concave leaf–parent junctions", strict=False))
      if n != "hardware" else n for n in SCENARIOS],
 )
 def test_phi_rises_to_one_at_every_boundary(scenarios, name):

@@ -35,7 +35,7 @@ def test_add_obstacle_keeps_shapes_and_does_not_recompile():
         out = phi(ww, goal, pts)
         assert np.all(np.isfinite(np.asarray(out)))
     assert len(traces) == 1
-    assert w4.n_obstacles == 5 and w2.n_trees == 3 and float(w2.K) == 16.0
+    assert w4.n_obstacles == 5 and w2.n_trees == 3 and float(w2.K) == 4.0
     assert int(np.asarray(w4.parent)[4]) == -2 and int(np.asarray(w3.parent)[3]) >= 0
     # the public API's jitted kernel is shared too
     htjax.potential(w, goal, pts)

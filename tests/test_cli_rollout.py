@@ -1,0 +1,25 @@
+"""`htjax rollout`: the JSON summary keys, the figure, and clear errors."""
+
+import json
+
+from htjax.cli import main
+from htjax.cli_rollout import SUMMARY_KEYS
+
+
+def test_rollout_cli_writes_summary_and_figure(tmp_path, capsys):
+    js, png = tmp_path / "r.json", tmp_path / "r.png"
+    rc = main(["rollout", "hardware", "--goal", "0.6", "4.6", "1.5708", "--n", "16", "--seed", "2",
+               "--steps", "200", "--json", str(js), "--out", str(png)])
+    assert rc == 0
+    summary = json.loads(js.read_text())
+    assert tuple(summary) == SUMMARY_KEYS
+    assert summary["n"] == 16 and summary["collisions"] == 0
+    assert summary["robot_steps_per_s"] > 0
+    assert png.stat().st_size > 10_000
+
+
+def test_rollout_cli_errors(capsys):
+    assert main(["rollout", "hardware", "--steps", "0"]) == 2
+    assert "--steps must be ≥ 1, got 0" in capsys.readouterr().err
+    assert main(["rollout", "hardware", "--goal", "2.6", "2.6", "0"]) == 2
+    assert "not in free space" in capsys.readouterr().err

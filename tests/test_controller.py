@@ -1,0 +1,91 @@
+"""The controller (SPEC §7): gains as PyTree leaves, validation, the safety change, waypoint switching."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from htjax.controller import Robot, make_robot, track_control
+from htjax.rollout import rollout
+
+
+@pytest.fixture(scope="module")
+def hw(scenarios):
+    sc = scenarios["hardware"]
+    reg = sc.regions["p1"]
+    return sc.world, np.array([*reg.center, reg.theta])
+
+
+def facing_obstacles(world, n=16, gap=0.12):
+    """n poses `gap` m outside an inflated obstacle boundary, heading straight at the obstacle's centre."""
+    out = []
+    for o in world.obstacles():
+        b = o.boundary(32)
+        c = np.asarray(o.center)
+        for p in b[::8]:
+            d = (p - c) / np.linalg.norm(p - c)
+            q = p + gap * d
+            if world.is_free_np(q) and world.is_free_np(p + 2 * gap * d):
+                out.append([*q, np.arctan2(-d[1], -d[0])])
+    return np.asarray(out[:n])
+
+
+def test_gains_are_pytree_leaves_and_differentiable(hw):
+    world, goal = hw
+    robot = make_robot()
+    assert len(jax.tree_util.tree_leaves(robot)) == len(Robot.__dataclass_fields__)
+    pose = jnp.array([2.0, 4.0, 0.3])
+    g = jax.grad(lambda r: sum(track_control(r, world, jnp.asarray(goal), pose)))(robot)
+    assert all(np.isfinite(x) for x in jax.tree_util.tree_leaves(g))
+    assert float(g.k_v) != 0.0
+
+
+def test_control_is_finite_at_the_goal(hw):
+    world, goal = hw
+    v, w = track_control(make_robot(), world, jnp.asarray(goal), jnp.asarray(goal))
+    assert float(v) == 0.0 and np.isfinite(float(w))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(k_v=float("nan")), r"robot parameter k_v must be finite, got k_v=nan"),
+        (dict(k_w=float("inf")), r"robot parameter k_w must be finite"),
+        (dict(v_max=0.0), r"robot parameter v_max must be > 0, got v_max=0.0"),
+        (dict(eta_s=1.0), r"eta_s must lie in \(0, 1\)"),
+        (dict(alignment=2.0), r"alignment must lie in \[0, 1\]"),
+    ],
+)
+def test_invalid_gains_are_rejected(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make_robot(**kwargs)
+
+
+@pytest.mark.slow
+def test_safety_change_prevents_driving_into_an_obstacle(hw):
+    world, goal = hw
+    poses = facing_obstacles(world)
+    assert len(poses) == 16
+    plain = rollout(world, goal, poses, steps=100, robot=make_robot(alignment=0.0, guard=0.0), record=False)
+    safe = rollout(world, goal, poses, steps=100, record=False)
+    print("plain law collisions:", int(plain.metrics["collided"].sum()), "of", len(poses))
+    assert plain.metrics["collided"].sum() >= 4  # the plain law of eq. [24] drives into them
+    assert safe.metrics["collided"].sum() == 0
+    assert safe.metrics["min_clearance"].min() > 0
+
+
+@pytest.mark.slow
+def test_waypoints_are_followed_in_order(hw):
+    world, goal = hw
+    via = np.array([1.9, 4.6, np.pi / 2])  # open space below the top wall
+    wps = np.stack([np.array([0.6, 3.0, np.pi / 2]), goal])
+    poses = np.array([[0.6, 0.6, 0.0], [1.8, 0.5, 1.0], [0.4, 2.5, -1.0], [2.0, 0.4, 2.0]] * 4)
+    res = rollout(world, wps, poses, steps=1200, record=True)
+    m = res.metrics
+    assert m["collided"].sum() == 0
+    assert np.all(m["waypoint_index"] == 1)
+    # every robot passed within ε (+ one step) of the intermediate waypoint
+    d = np.linalg.norm(res.poses[:, :, :2] - wps[0, :2], axis=-1).min(axis=1)
+    assert np.all(d < 0.1 + 0.05)
+    assert m["reached"].mean() >= 0.9, m["reached"]
+    del via
