@@ -1,0 +1,63 @@
+"""Rollout throughput: robot-steps/s for batches of 1 to 4096 in each scenario (fixed horizon, no early stop).
+
+Usage: python benchmarks/bench_rollout.py [--quick] [--scenarios office hardware] [--steps 100]
+Prints a table and writes benchmarks/results/rollout.json. Compilation is timed apart (first call); the
+rate is robots × steps / the best of repeated runs. Each step evaluates φ, ∇φ, Υ and J_Υ Θ (SPEC §7).
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import htjax
+from htjax.cli_rollout import random_free_poses
+from htjax.rollout import rollout
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="hardware only, batches 1 and 64, 20 steps")
+    ap.add_argument("--scenarios", nargs="*", default=["hardware", "cluttered", "office"])
+    ap.add_argument("--batches", nargs="*", type=int, default=[1, 16, 256, 1024, 4096])
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--repeat", type=int, default=2)
+    args = ap.parse_args()
+    if args.quick:
+        args.scenarios, args.batches, args.steps, args.repeat = ["hardware"], [1, 64], 20, 1
+    dev = jax.devices()[0]
+    print(f"device: {dev.platform} {dev.device_kind} x{len(jax.local_devices())}")
+    rows = []
+    print(f"{'scenario':10s} {'batch':>6s} {'compile+1st [s]':>16s} {'run [s]':>9s} {'robot-steps/s':>14s}")
+    for name in args.scenarios:
+        sc = htjax.load_scenario(name)
+        reg = next(iter(sc.regions.values()))
+        goal = np.array([*reg.center, reg.theta])
+        for b in args.batches:
+            poses = random_free_poses(sc.world, b, 0)
+            kw = dict(steps=args.steps, chunk=args.steps, stop_at_goal=False, record=False, compact=False)
+            t0 = time.perf_counter()
+            rollout(sc.world, goal, poses, **kw)
+            first = time.perf_counter() - t0
+            best = min(_timed(lambda: rollout(sc.world, goal, poses, **kw)) for _ in range(args.repeat))
+            rate = b * args.steps / best
+            rows.append(dict(scenario=name, batch=b, steps=args.steps, compile_and_first_s=first, run_s=best,
+                             robot_steps_per_s=rate, device=f"{dev.platform}:{dev.device_kind}"))
+            print(f"{name:10s} {b:6d} {first:16.2f} {best:9.3f} {rate:14,.0f}")
+    out = Path(__file__).parent / "results" / ("rollout_quick.json" if args.quick else "rollout.json")
+    out.write_text(json.dumps(rows, indent=2) + "\n")
+    print(f"results: {out}")
+    return 0
+
+
+def _timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
