@@ -1,7 +1,8 @@
 """Batched descents of the navigation function: plain normalised gradient descent in the workspace, and
 the model-space (preconditioned) flow — the two checks of a single minimum (SPEC §5).
 
-* ``plain``: q ← q − h ∇φ_T/‖∇φ_T‖ (the step is halved while it would leave free space or raise φ).
+* ``plain``: q ← q − h ∇φ_T/‖∇φ_T‖ (h is capped by the distance to the goal and halved only while
+  the step would leave free space).
 * ``model``: the pull-back of the point world's gradient flow, q̇ = −J⁻¹ ∇_x φ_P(Φ_T(q)) with
   J = ∂Φ_T/∂q (jax.jacfwd), normalised to step h in the workspace. It reaches the goal from every
   start exactly when Φ_T is a diffeomorphism along the way (the point world has one minimum).
@@ -11,24 +12,28 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from htjax.fields import harmonic_log_potential, model_map, navigation_function
+from htjax.fields import free_margin, harmonic_log_potential, model_map, navigation_function
 from htjax.numerics import safe_norm
 from htjax.transforms import point_to_unbounded, sphere_to_point
 
 
 def _plain_step(world, q_goal, q, h):
-    phi_fn = lambda p: navigation_function(world, p, q_goal)  # noqa: E731
-    phi, g = jax.value_and_grad(phi_fn)(q)
+    """q ← q − h_k ∇φ/‖∇φ‖ with h_k = min(h, ‖q − q_G‖) halved only while the step would leave free space.
+
+    No line search on φ: a fixed normalised step escapes saddles (the unstable component grows by
+    1 + h λ_u/‖∇φ‖ per step), where a φ-decrease test would shrink the step and stall.
+    """
+    g = jax.grad(lambda p: navigation_function(world, p, q_goal))(q)
     d = -g / jnp.maximum(safe_norm(g), 1e-300)
-    h_goal = jnp.minimum(h, safe_norm(q - q_goal))
+    step = jnp.minimum(h, safe_norm(q - q_goal))
 
     def try_step(k, carry):
         best, done = carry
-        cand = q + (h_goal * 0.5**k) * d
-        ok = (phi_fn(cand) < phi) & ~done
+        cand = q + (step * 0.5**k) * d
+        ok = (free_margin(world, cand) > 0) & ~done
         return jnp.where(ok, cand, best), done | ok
 
-    q_new, _ = jax.lax.fori_loop(0, 12, try_step, (q, jnp.asarray(False)))
+    q_new, _ = jax.lax.fori_loop(0, 30, try_step, (q, jnp.asarray(False)))
     return q_new
 
 
