@@ -29,7 +29,8 @@ import yaml
 from htjax.shapes import Squircle, beta_np
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
-_PARAMS = {"lambda": "lam", "xi": "xi", "delta": "delta", "K": "K", "mu": "mu", "capacity": "capacity", "E": "E"}
+_PARAMS = {"lambda": "lam", "xi": "xi", "delta": "delta", "K": "K", "mu": "mu", "capacity": "capacity", "E": "E",
+           "rho0_factor": "rho0_factor"}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -26,6 +26,7 @@ DEFAULT_LAMBDA = 10.0  # SPEC §3, validated
 DEFAULT_E = 0.1  # SPEC §2: geometric margin E_i (0.02–0.5 made no difference)
 DEFAULT_DEPTH_CAPACITY = 6
 DEFAULT_HEADROOM = 8
+DEFAULT_RHO0_FACTOR = 1.05  # SPEC §3; larger values help goals near the boundary but fold cluttered (1.5: 7 folds)
 
 
 def default_K(n_trees: int) -> float:
@@ -105,6 +106,7 @@ class World(eqx.Module):
         K: float | None = None,
         mu: float = 1.0,
         E: float = DEFAULT_E,
+        rho0_factor: float = DEFAULT_RHO0_FACTOR,
     ) -> "World":
         """Build a world from raw (un-inflated) squircles.
 
@@ -121,6 +123,8 @@ class World(eqx.Module):
             K: the harmonic potential's K > N (default N + 1, see :func:`default_K`).
             mu: μ, the navigation function's value on the boundary.
             E: the purging margin E_i.
+            rho0_factor: ρ₀ of the sphere world as a multiple (≥ 1.05, SPEC §3) of the workspace's
+                largest ray length.
 
         Raises:
             ValueError: with the field and value, for any invalid input.
@@ -153,7 +157,10 @@ class World(eqx.Module):
         E_v = _pos("E", E)
         delta_v = None if delta is None else _pos("delta", delta)
         K_v = None if K is None else _pos("K", K)
-        return _assemble(ws_in, obs_in, r, int(capacity), lam_v, xi_v, delta_v, K_v, mu_v, E_v)
+        f = _pos("rho0_factor", rho0_factor)
+        if f < 1.05:
+            raise ValueError(f"rho0_factor must be ≥ 1.05 (smaller folds the map, SPEC §3), got rho0_factor={rho0_factor!r}")
+        return _assemble(ws_in, obs_in, r, int(capacity), lam_v, xi_v, delta_v, K_v, mu_v, E_v, f)
 
     # ------------------------------------------------------------------ queries (Python side)
 
@@ -228,6 +235,7 @@ class World(eqx.Module):
             None if bool(self.auto_K) else float(self.K),
             float(self.mu),
             float(np.asarray(self.E)[0]) if self.capacity else DEFAULT_E,
+            float(self.rho0) / max_ray_np(self.workspace()),
         )
 
     def is_free_np(self, q) -> np.ndarray:
@@ -256,11 +264,11 @@ def _pos(name, v) -> float:
     return f
 
 
-def sphere_geometry(ws: Squircle, roots: list[Squircle]) -> tuple[np.ndarray, float, float]:
-    """Sphere-world radii ρ_i = 0.8 × inradius, ρ₀ = 1.05 × the workspace's largest ray, and the
-    automatic δ = ½ × the smallest gap between disks and to the workspace disk (SPEC §3–§4)."""
+def sphere_geometry(ws: Squircle, roots: list[Squircle], rho0_factor: float = DEFAULT_RHO0_FACTOR):
+    """Sphere-world radii ρ_i = 0.8 × inradius, ρ₀ = ``rho0_factor`` × the workspace's largest ray, and
+    the automatic δ = ½ × the smallest gap between disks and to the workspace disk (SPEC §3–§4)."""
     rho = np.array([0.8 * inradius_np(o) for o in roots])
-    rho0 = 1.05 * max_ray_np(ws)
+    rho0 = rho0_factor * max_ray_np(ws)
     c0 = np.asarray(ws.center)
     gaps = [rho0 - np.hypot(*(np.asarray(o.center) - c0)) - rho[i] for i, o in enumerate(roots)]
     for i in range(len(roots)):
@@ -273,7 +281,7 @@ def sphere_geometry(ws: Squircle, roots: list[Squircle]) -> tuple[np.ndarray, fl
     return rho, rho0, 0.5 * gap
 
 
-def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E) -> World:
+def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor) -> World:
     n = len(obs)
     if n > capacity:
         raise ValueError(f"{n} obstacles exceed capacity={capacity}")
@@ -286,7 +294,7 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E) -> World:
     roots = [i for i in range(n) if forest.parent[i] == ROOT]
     if K is not None and K <= len(roots):
         raise ValueError(f"K must exceed the number of trees N={len(roots)}, got K={K}")
-    rho_roots, rho0, delta_auto = sphere_geometry(ws, [obs[i] for i in roots])
+    rho_roots, rho0, delta_auto = sphere_geometry(ws, [obs[i] for i in roots], rho0_factor)
     pad = capacity - n
     c0 = np.asarray(ws.center, np.float64)
 

@@ -29,8 +29,30 @@ def test_model_space_descent_reaches_the_goal_from_every_start(scenarios, name):
     assert np.mean(err < 0.02) == 1.0, f"{np.sum(err >= 0.02)} of {len(err)} starts did not reach the goal"
 
 
+PLAIN_GAP = {
+    "office": "issue #2 open: 3-26% of plain descents reach the goal (thin switch layers at walls)",
+    "cluttered": "issue #2 open: 44-84% of plain descents reach the goal (thin layers at leaf faces)",
+}
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(reason=KNOWN_GAP, strict=False)
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=pytest.mark.xfail(reason=PLAIN_GAP[n], run=False)) if n in PLAIN_GAP else n for n in SCENARIOS],
+)
+def test_plain_descent_in_builtin_scenarios(scenarios, name):
+    """Plain normalised gradient descent (jax.grad) in the workspace: ≥ 95% of 500 starts reach the goal."""
+    sc = scenarios[name]
+    w = sc.world
+    g = goal_of(sc)
+    starts = free_samples(w, 500, seed=5)
+    out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=800, h=0.02, mode="plain"))
+    rate = np.mean(np.linalg.norm(out - g, axis=1) < 0.02)
+    assert rate >= 0.95, f"{rate:.1%} reached"
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="issue #2 open: ~97% of starts reach the goal (saddles and leaf faces), not 99%", strict=False)
 def test_plain_descent_in_random_forests():
     """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls)."""
     rates = []
@@ -39,7 +61,7 @@ def test_plain_descent_in_random_forests():
         w = World.build(ws, obs)
         g = free_samples(w, 1, seed=seed)[0]
         starts = free_samples(w, 100, seed=seed + 1)
-        out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=500, h=0.02, mode="plain"))
+        out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=800, h=0.02, mode="plain"))
         rates.append(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
     rates = np.asarray(rates)
     print("plain-descent success per forest:", np.round(rates, 3).tolist())

@@ -58,6 +58,7 @@ def test_world_full():
         (dict(xi=[1e4, -1.0]), "xi"),
         (dict(K=1.0), "K must exceed"),
         (dict(mu=float("nan")), "mu"),
+        (dict(rho0_factor=1.0), "rho0_factor must be ≥ 1.05"),
     ],
 )
 def test_bad_world_arguments(kwargs, match):
