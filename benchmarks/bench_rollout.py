@@ -15,7 +15,7 @@ import numpy as np
 
 import htjax
 from htjax.cli_rollout import random_free_poses
-from htjax.rollout import rollout
+from htjax.rollouts import rollout
 
 
 def main() -> int:

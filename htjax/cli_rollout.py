@@ -48,7 +48,7 @@ def random_free_poses(world, n: int, seed: int):
 
 
 def summarize(res) -> dict:
-    """The JSON summary of a :class:`htjax.rollout.RolloutResult` (keys: :data:`SUMMARY_KEYS`)."""
+    """The JSON summary of a :class:`htjax.rollouts.RolloutResult` (keys: :data:`SUMMARY_KEYS`)."""
     import numpy as np
 
     m = res.metrics
@@ -72,7 +72,7 @@ def run_rollout(args) -> int:
     """Validate, sample, simulate, summarise, plot."""
     import numpy as np
 
-    from htjax.rollout import rollout
+    from htjax.rollouts import rollout
     from htjax.scenario import load_scenario
 
     if args.n < 1:

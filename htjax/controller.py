@@ -67,7 +67,7 @@ class Robot(eqx.Module):
         eps: waypoint switching margin ε [m] (eq. [25], paper 0.1).
         alignment: α ∈ [0, 1] of the safety factor a(e) (1: on, 0: the paper's plain law).
         ff_max: limit [rad/s] on the feed-forward term v·dθ_Υ/ds of ω (see the module docstring).
-        guard: 1 turns the discrete-time step guard on, 0 off (see :mod:`htjax.rollout`).
+        guard: 1 turns the discrete-time step guard on, 0 off (see :mod:`htjax.rollouts`).
     """
 
     k_v: Float[Array, ""]

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from htjax.controller import Robot, make_robot, track_control
-from htjax.rollout import rollout
+from htjax.oriented import oriented_point
+from htjax.rollouts import rollout
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +35,9 @@ def test_gains_are_pytree_leaves_and_differentiable(hw):
     world, goal = hw
     robot = make_robot()
     assert len(jax.tree_util.tree_leaves(robot)) == len(Robot.__dataclass_fields__)
-    pose = jnp.array([2.0, 4.0, 0.3])
+    q = jnp.array([2.0, 4.0])
+    ups = oriented_point(world, jnp.asarray(goal), q)
+    pose = jnp.array([2.0, 4.0, float(np.arctan2(ups[1], ups[0])) + 0.3])  # aligned enough that v > 0
     g = jax.grad(lambda r: sum(track_control(r, world, jnp.asarray(goal), pose)))(robot)
     assert all(np.isfinite(x) for x in jax.tree_util.tree_leaves(g))
     assert float(g.k_v) != 0.0

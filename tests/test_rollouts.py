@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from htjax.cli_rollout import random_free_poses
-from htjax.rollout import rollout
+from htjax.rollouts import rollout
 
 ENGINE_GAP = ("engine limitation (issue #2 open): φ is flat (~0.99) in the middle and plain tracking hugs the "
               "workspace boundary; measured office 13/256 reached after 60 s simulated. Run with HTJAX_FULL_ROLLOUT=1")

@@ -414,14 +414,3 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
     )
     return RolloutResult(poses=traj, controls=ctrl, times=dt * np.arange(steps + 1), metrics=metrics,
                          wall_s=time.perf_counter() - t_start, robot_steps=int(fs.steps_run.sum()), devices=ndev)
-
-
-class _CallableModule(type(sys)):
-    """``htjax.rollout`` is both this module and the function :func:`rollout`: once the submodule is
-    imported, the package attribute is the module, so the module forwards calls to the function."""
-
-    def __call__(self, *args, **kwargs):
-        return rollout(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
