@@ -1,7 +1,7 @@
 """The ``htjax`` command-line interface: one sub-command (verb) per job.
 
 Each verb lives next to the concept it runs and exposes ``add_parser(subparsers)``;
-this module only collects them. The planning verbs never import jax.
+this module only collects them. The planning verbs (``ltl``, ``plan``) never import jax.
 """
 
 import argparse
@@ -38,6 +38,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, KeyError) as err:  # user errors: one clear line, no trace
         print(f"htjax {args.verb}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":
