@@ -56,7 +56,8 @@ def _model_batch(world, q_goal, qs):
     return jax.vmap(model_map, in_axes=(None, 0, None))(world, qs, q_goal)
 
 
-def _check_world(world) -> None:
+def check_world(world) -> None:
+    """ValueError unless ``world`` is an :class:`htjax.World`."""
     if not isinstance(world, World):
         raise ValueError(f"world must be an htjax.World, got {type(world).__name__}")
 
@@ -69,8 +70,9 @@ def _bucket(n: int) -> int:
     return min(CHUNK, max(64, 1 << max(n - 1, 0).bit_length()))
 
 
-def _run(fn, world, g, pts, *extra):
-    """Run ``fn`` on the batch in chunks of one bucketed size, padding with the goal (a free point).
+def run_batched(fn, world, g, pts, *extra, pad=None):
+    """Run ``fn(world, g, chunk, *extra)`` on the batch in chunks of one bucketed size, padding with
+    ``pad`` (default: the goal ``g``, a free point).
 
     Batches above :data:`CHUNK` points are split: the compiled kernel is reused for every chunk, and
     the (chunk, capacity) intermediates stay in cache (measured on office: 6.1k φ+∇φ points/s for one
@@ -79,13 +81,14 @@ def _run(fn, world, g, pts, *extra):
     n = pts.shape[0]
     m = _bucket(n)
     total = -(-n // m) * m
-    padded = jnp.concatenate([pts, jnp.broadcast_to(g, (total - n, 2))]) if total > n else pts
+    fill = g if pad is None else pad
+    padded = jnp.concatenate([pts, jnp.broadcast_to(fill, (total - n, 2))]) if total > n else pts
     outs = [fn(world, g, padded[k : k + m], *extra) for k in range(0, total, m)]
     out = outs[0] if len(outs) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
     return jax.tree_util.tree_map(lambda a: a[:n], out)
 
 
-def _points(name: str, q: npt.ArrayLike) -> tuple[jnp.ndarray, tuple[int, ...]]:
+def points_array(name: str, q: npt.ArrayLike) -> tuple[jnp.ndarray, tuple[int, ...]]:
     arr = np.asarray(q, dtype=np.float64) if not isinstance(q, jax.Array) else q
     if arr.ndim < 1 or arr.shape[-1] != 2:
         raise ValueError(f"{name} must have shape (..., 2), got shape {tuple(np.shape(arr))}")
@@ -118,40 +121,40 @@ def potential(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Arr
     Returns:
         An array of shape (...).
     """
-    _check_world(world)
+    check_world(world)
     g = _goal(world, goal_xy)
-    pts, lead = _points("q", q)
-    return _run(_potential_batch, world, g, pts).reshape(lead)
+    pts, lead = points_array("q", q)
+    return run_batched(_potential_batch, world, g, pts).reshape(lead)
 
 
 def gradient(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Array:
     """∇φ_T(q) by jax.grad, for points q of shape (..., 2); 0 off free space. Shape (..., 2)."""
-    _check_world(world)
+    check_world(world)
     g = _goal(world, goal_xy)
-    pts, lead = _points("q", q)
-    return _run(_gradient_batch, world, g, pts).reshape(lead + (2,))
+    pts, lead = points_array("q", q)
+    return run_batched(_gradient_batch, world, g, pts).reshape(lead + (2,))
 
 
 def potential_and_gradient(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> tuple[jax.Array, jax.Array]:
     """(φ_T(q), ∇φ_T(q)) by forward-mode autodiff (faster than :func:`gradient` for 2-D inputs);
     shapes (...) and (..., 2)."""
-    _check_world(world)
+    check_world(world)
     g = _goal(world, goal_xy)
-    pts, lead = _points("q", q)
-    phi, grad = _run(_value_and_gradient_batch, world, g, pts)
+    pts, lead = points_array("q", q)
+    phi, grad = run_batched(_value_and_gradient_batch, world, g, pts)
     return phi.reshape(lead), grad.reshape(lead + (2,))
 
 
 def is_free(world: World, q: npt.ArrayLike) -> jax.Array:
     """True where q (..., 2) lies inside the (deflated) workspace and outside every (inflated) obstacle."""
-    _check_world(world)
-    pts, lead = _points("q", q)
-    return _run(lambda w, g, p: _free_batch(w, p), world, world.ws_center, pts).reshape(lead)
+    check_world(world)
+    pts, lead = points_array("q", q)
+    return run_batched(lambda w, g, p: _free_batch(w, p), world, world.ws_center, pts).reshape(lead)
 
 
 def to_model_space(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Array:
     """Φ_T(q) (eq. [9]): points (..., 2) mapped to the unbounded point world."""
-    _check_world(world)
+    check_world(world)
     g = _goal(world, goal_xy)
-    pts, lead = _points("q", q)
-    return _run(_model_batch, world, g, pts).reshape(lead + (2,))
+    pts, lead = points_array("q", q)
+    return run_batched(_model_batch, world, g, pts).reshape(lead + (2,))

@@ -28,6 +28,8 @@ import numpy.typing as npt
 from jaxtyping import Array, Float
 
 import htjax._config  # noqa: F401
+from htjax.api import check_world as check_world
+from htjax.api import points_array, run_batched
 from htjax.fields import navigation_function
 from htjax.numerics import exp_barrier, safe_atan2, sign_nonneg, wrap_angle
 from htjax.world import World
@@ -121,17 +123,6 @@ def _parts_batch(world, goal_pose, qs, eta_s):
     return jax.vmap(field_parts, in_axes=(None, None, 0, None))(world, goal_pose, qs, eta_s)
 
 
-def _bucket(n: int) -> int:
-    """Batch sizes are padded up to a power of two (≥ 64), as in :mod:`htjax.api`."""
-    return max(64, 1 << max(n - 1, 0).bit_length())
-
-
-def check_world(world) -> None:
-    """ValueError unless ``world`` is an :class:`htjax.World`."""
-    if not isinstance(world, World):
-        raise ValueError(f"world must be an htjax.World, got {type(world).__name__}")
-
-
 def check_goal_pose(world: World, goal_pose: npt.ArrayLike, name: str = "goal_pose") -> np.ndarray:
     """A finite (x, y, θ) whose position is free; returns it as float64 (3,). Raises ValueError."""
     try:
@@ -157,22 +148,10 @@ def check_eta_s(eta_s) -> float:
     return e
 
 
-def _points(q: npt.ArrayLike):
-    arr = np.asarray(q, dtype=np.float64)
-    if arr.ndim < 1 or arr.shape[-1] != 2:
-        raise ValueError(f"q must have shape (..., 2), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        bad = tuple(np.argwhere(~np.isfinite(arr))[0][:-1].tolist())
-        raise ValueError(f"q must be finite; q[{', '.join(map(str, bad))}] = {arr[bad]}")
-    return arr.reshape(-1, 2), arr.shape[:-1]
-
-
-def _run(fn, world, g, pts, eta_s):
-    n = pts.shape[0]
-    m = _bucket(n)
-    padded = np.concatenate([pts, np.broadcast_to(g[:2], (m - n, 2))]) if m > n else pts
-    out = fn(world, jnp.asarray(g), jnp.asarray(padded), jnp.asarray(eta_s, jnp.float64))
-    return jax.tree_util.tree_map(lambda a: a[:n], out)
+def _run_oriented(fn, world, g, pts, eta_s):
+    """Batched call with the goal pose and η_s as extra arguments, padded with the goal position."""
+    g = jnp.asarray(g, jnp.float64)
+    return run_batched(fn, world, g, jnp.asarray(pts), jnp.asarray(eta_s, jnp.float64), pad=g[:2])
 
 
 def oriented_field(world: World, goal_pose: npt.ArrayLike, q: npt.ArrayLike, eta_s: float = DEFAULT_ETA_S) -> jax.Array:
@@ -193,8 +172,8 @@ def oriented_field(world: World, goal_pose: npt.ArrayLike, q: npt.ArrayLike, eta
     check_world(world)
     g = check_goal_pose(world, goal_pose)
     e = check_eta_s(eta_s)
-    pts, lead = _points(q)
-    return _run(_field_batch, world, g, pts, e).reshape(lead + (2,))
+    pts, lead = points_array("q", q)
+    return _run_oriented(_field_batch, world, g, pts, e).reshape(lead + (2,))
 
 
 def oriented_jacobian(world: World, goal_pose: npt.ArrayLike, q: npt.ArrayLike,
@@ -207,8 +186,8 @@ def oriented_jacobian(world: World, goal_pose: npt.ArrayLike, q: npt.ArrayLike,
     check_world(world)
     g = check_goal_pose(world, goal_pose)
     e = check_eta_s(eta_s)
-    pts, lead = _points(q)
-    ups, jac = _run(_jacobian_batch, world, g, pts, e)
+    pts, lead = points_array("q", q)
+    ups, jac = _run_oriented(_jacobian_batch, world, g, pts, e)
     return ups.reshape(lead + (2,)), jac.reshape(lead + (2, 2))
 
 
@@ -218,6 +197,6 @@ def oriented_field_parts(world: World, goal_pose: npt.ArrayLike, q: npt.ArrayLik
     check_world(world)
     g = check_goal_pose(world, goal_pose)
     e = check_eta_s(eta_s)
-    pts, lead = _points(q)
-    out = _run(_parts_batch, world, g, pts, e)
+    pts, lead = points_array("q", q)
+    out = _run_oriented(_parts_batch, world, g, pts, e)
     return {k: v.reshape(lead + v.shape[1:]) for k, v in out.items()}
