@@ -1,7 +1,8 @@
 """Throughput of φ and φ+∇φ over grids: built-in scenarios and random forests of 5–50 obstacles.
 
 Prints a table and writes benchmarks/results/field.json. ``--quick`` runs a small grid (CI smoke run).
-Compile time (``.lower().compile()``) is timed apart; run times are the min of repeated runs.
+Throughput is measured through the public API (chunked batches); compile time (``.lower().compile()`` of
+one chunk-sized kernel) is timed apart; run times are the min of repeated runs.
 """
 
 import argparse
@@ -14,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import htjax
-from htjax.api import _potential_batch, _value_and_gradient_batch
+from htjax.api import CHUNK, _potential_batch, _value_and_gradient_batch
 from htjax.generate import random_forest
 from htjax.world import World
 
@@ -27,29 +28,38 @@ def grid(world, n):
     return jnp.asarray(np.stack(np.meshgrid(x, y), -1).reshape(-1, 2))
 
 
-def time_fn(fn, args, repeats):
-    t0 = time.perf_counter()
-    compiled = fn.lower(*args).compile() if hasattr(fn, "lower") else None
-    compile_s = time.perf_counter() - t0
-    call = compiled if compiled is not None else fn
-    jax.block_until_ready(call(*args))
+def best_of(fn, repeats):
+    jax.block_until_ready(fn())
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        jax.block_until_ready(call(*args))
+        jax.block_until_ready(fn())
         best = min(best, time.perf_counter() - t0)
-    return compile_s, best
+    return best
+
+
+def compile_time(kernel, world, g):
+    """Seconds to lower and compile one chunk-sized kernel (what the first call of the API pays)."""
+    chunk = jnp.zeros((CHUNK, 2)) + g
+    t0 = time.perf_counter()
+    kernel.lower(world, g, chunk).compile()
+    return time.perf_counter() - t0
 
 
 def bench_world(label, world, goal, n, repeats):
     pts = grid(world, n)
     g = jnp.asarray(goal)
-    c1, t1 = time_fn(jax.jit(lambda w, g, p: _potential_batch(w, g, p)), (world, g, pts), repeats)
-    c2, t2 = time_fn(jax.jit(lambda w, g, p: _value_and_gradient_batch(w, g, p)), (world, g, pts), repeats)
+    c1 = compile_time(_potential_batch, world, g)  # before any call, so nothing is cached yet
+    c2 = compile_time(_value_and_gradient_batch, world, g)
+    t1 = best_of(lambda: htjax.potential(world, g, pts), repeats)
+    t2 = best_of(lambda: htjax.potential_and_gradient(world, g, pts), repeats)
+    t3 = best_of(lambda: htjax.gradient(world, g, pts), repeats)
     return {
         "world": label, "obstacles": world.n_obstacles, "depth": world.max_depth, "points": int(pts.shape[0]),
         "phi_points_per_s": pts.shape[0] / t1, "phi_grad_points_per_s": pts.shape[0] / t2,
-        "compile_phi_s": c1, "compile_phi_grad_s": c2,
+        "grad_reverse_points_per_s": pts.shape[0] / t3,
+        "compile_phi_s": c1,
+        "compile_phi_grad_s": c2,
     }
 
 
@@ -76,10 +86,11 @@ def main(argv=None):
         rows.append(bench_world(f"random-{k}", w, goal, n, repeats))
         print(rows[-1])
     print(f"\ndevice: {jax.devices()[0].device_kind} x{jax.device_count()}, grid {n}x{n}")
-    print(f"{'world':12s} {'obst':>5s} {'depth':>5s} {'phi pts/s':>12s} {'phi+grad pts/s':>15s} {'compile phi':>12s} {'compile +grad':>14s}")
+    print(f"{'world':12s} {'obst':>5s} {'depth':>5s} {'phi pts/s':>12s} {'phi+grad pts/s':>15s} {'grad (rev)':>11s}"
+          f" {'compile phi':>12s} {'compile +grad':>14s}")
     for r in rows:
         print(f"{r['world']:12s} {r['obstacles']:5d} {r['depth']:5d} {r['phi_points_per_s']:12,.0f} {r['phi_grad_points_per_s']:15,.0f}"
-              f" {r['compile_phi_s']:11.2f}s {r['compile_phi_grad_s']:13.2f}s")
+              f" {r['grad_reverse_points_per_s']:11,.0f} {r['compile_phi_s']:11.2f}s {r['compile_phi_grad_s']:13.2f}s")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"device": str(jax.devices()[0]), "grid": n, "rows": rows}, f, indent=2)
