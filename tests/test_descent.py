@@ -14,19 +14,22 @@ from htjax.world import World
 KNOWN_GAP = "issue #2 open: deep-tree residual amplification and walls' conditioning (see the issue notes)"
 
 
+def _reach_rate(sc, seed: int, n_steps: int, mode: str, n: int = 500) -> float:
+    """Fraction of n random free starts whose descent ends within 0.02 m of the scenario's first region."""
+    g = goal_of(sc)
+    starts = free_samples(sc.world, n, seed=seed)
+    out = np.asarray(descend(sc.world, jnp.asarray(g), jnp.asarray(starts), n_steps=n_steps, h=0.02, mode=mode))
+    return float(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "name",
     [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_GAP, strict=False)) if n != "hardware" else n for n in SCENARIOS],
 )
 def test_model_space_descent_reaches_the_goal_from_every_start(scenarios, name):
-    sc = scenarios[name]
-    w = sc.world
-    g = goal_of(sc)
-    starts = free_samples(w, 500, seed=11)
-    out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=600, h=0.02, mode="model"))
-    err = np.linalg.norm(out - g, axis=1)
-    assert np.mean(err < 0.02) == 1.0, f"{np.sum(err >= 0.02)} of {len(err)} starts did not reach the goal"
+    rate = _reach_rate(scenarios[name], seed=11, n_steps=600, mode="model")
+    assert rate == 1.0, f"only {rate:.1%} of 500 starts reached the goal"
 
 
 PLAIN_GAP = {
@@ -42,12 +45,7 @@ PLAIN_GAP = {
 )
 def test_plain_descent_in_builtin_scenarios(scenarios, name):
     """Plain normalised gradient descent (jax.grad) in the workspace: ≥ 95% of 500 starts reach the goal."""
-    sc = scenarios[name]
-    w = sc.world
-    g = goal_of(sc)
-    starts = free_samples(w, 500, seed=5)
-    out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=800, h=0.02, mode="plain"))
-    rate = np.mean(np.linalg.norm(out - g, axis=1) < 0.02)
+    rate = _reach_rate(scenarios[name], seed=5, n_steps=800, mode="plain")
     assert rate >= 0.95, f"{rate:.1%} reached"
 
 
