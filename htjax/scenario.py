@@ -13,6 +13,8 @@ Format (every field is checked, errors name the field and the value)::
       p1: {center: [0.5, 0.6], radius: 0.2, theta: 0.0}   # theta: default goal heading [rad]
     task: "F(p1 & F d1)"               # LTL over region names (optional)
     params: {lambda: 10, xi: [1e4, 1e4, 1e5], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional
+    events:                            # optional: contingent tasks requested during a mission (htjax run)
+      - {time: 78.6, task: "F u1"}     # at 78.6 s of simulated time, serve "F u1" first
 
 Region names are LTL propositions: ``[a-z][a-z0-9_]*``. Built-in scenarios: ``htjax scenarios``.
 """
@@ -43,6 +45,14 @@ class Region:
     theta: float = 0.0
 
 
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """A contingent task requested at a simulated time during a mission (paper §5.1: u1 at 78.6 s)."""
+
+    time: float
+    task: str
+
+
 @dataclasses.dataclass
 class Scenario:
     """A validated scenario. ``.world`` is built on first use (that imports jax)."""
@@ -56,6 +66,7 @@ class Scenario:
     regions: dict[str, Region]
     task: str
     params: dict
+    events: tuple[Event, ...] = ()
     source: str = ""
     _world: object = dataclasses.field(default=None, repr=False)
 
@@ -156,7 +167,8 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
     """Validate a scenario mapping (the parsed YAML), field by field."""
     if not isinstance(data, dict):
         raise ValueError(f"a scenario must be a mapping, got {type(data).__name__}")
-    known = {"name", "description", "workspace", "robot_radius", "start", "obstacles", "regions", "task", "params"}
+    known = {"name", "description", "workspace", "robot_radius", "start", "obstacles", "regions", "task", "params",
+             "events"}
     unknown = set(data) - known
     if unknown:
         raise ValueError(f"unknown scenario field(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -225,6 +237,7 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
             params["capacity"] = v
         else:
             params[_PARAMS[k]] = _num(f"params.{k}", v, lo=0.0, lo_open=True)
+    events = _events(data.get("events") or [], set(regions))
     name = str(data.get("name", default_name))
     return Scenario(
         name=name,
@@ -236,5 +249,29 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
         regions=regions,
         task=task,
         params=params,
+        events=events,
         source=source,
     )
+
+
+def _events(raw, region_names: set[str]) -> tuple[Event, ...]:
+    """Validate ``events``: a list of ``{time: t ≥ 0, task: LTL over region names}``, sorted by time."""
+    if not isinstance(raw, list):
+        raise ValueError(f"events must be a list of {{time, task}}, got events={raw!r}")
+    out = []
+    for i, ev in enumerate(raw):
+        path = f"events[{i}]"
+        if not isinstance(ev, dict) or set(ev) != {"time", "task"}:
+            raise ValueError(f"{path} must be a mapping with exactly time and task, got {path}={ev!r}")
+        t = _num(f"{path}.time", ev["time"], lo=0.0)
+        task = ev["task"]
+        if not isinstance(task, str) or not task.strip():
+            raise ValueError(f"{path}.task must be a non-empty LTL string, got {path}.task={task!r}")
+        from htjax.planning.ltl_syntax import parse
+
+        props = parse(task).props()
+        unknown = sorted(props - region_names)
+        if unknown:
+            raise ValueError(f"{path}.task={task!r} names propositions that are no region: {unknown}")
+        out.append(Event(t, task))
+    return tuple(sorted(out, key=lambda e: e.time))

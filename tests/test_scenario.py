@@ -57,6 +57,23 @@ def test_bad_fields_are_named(path, value, match):
         parse_scenario(data)
 
 
+def test_events_are_validated_and_sorted(scenarios):
+    assert [(e.time, e.task) for e in scenarios["office"].events] == [(78.6, "F u1")]
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["events"] = [{"time": 5, "task": "F a"}, {"time": 1.5, "task": "G F a"}]
+    assert [e.time for e in parse_scenario(data).events] == [1.5, 5.0]
+    for bad, match in [
+        ([{"time": -1, "task": "F a"}], r"events\[0\]\.time must be ≥ 0"),
+        ([{"time": 1, "task": "F zz"}], r"events\[0\]\.task='F zz' names propositions that are no region: \['zz'\]"),
+        ([{"time": 1}], r"events\[0\] must be a mapping with exactly time and task"),
+        ([{"time": 1, "task": "F (a"}], r"col"),
+        ("soon", r"events must be a list"),
+    ]:
+        data["events"] = bad
+        with pytest.raises(ValueError, match=match):
+            parse_scenario(data)
+
+
 def test_unknown_fields_and_missing_files(tmp_path):
     with pytest.raises(ValueError, match=r"unknown scenario field\(s\) \['obstacle'\]"):
         parse_scenario({**BASE, "obstacle": []})

@@ -38,3 +38,6 @@ regions:
   d3: {center: [3.4, 3.45], radius: 0.2, theta: 3.141592653589793}
   u1: {center: [4.7, 0.5], radius: 0.2, theta: -1.5707963267948966}
 task: "F((p1 | p2) & F d1) & F((p1 | p2) & F d2) & F((p1 | p2) & F d3)"
+# paper §5.1: the urgent task u1 is requested at 78.6 s of the mission and must be served first
+events:
+  - {time: 78.6, task: "F u1"}
