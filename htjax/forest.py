@@ -176,6 +176,53 @@ def build_forest(obstacles: list[Squircle], ws: Squircle) -> Forest:
             center_common[i] = wall_center(obstacles[i], ws)
         else:
             center_common[i] = common_center(obstacles[i], obstacles[parent[i]])
+    return Forest(parent=parent, depth=depth, tree=tree, center_common=center_common,
+                  purge_order=purge_order(parent, depth))
+
+
+@dataclasses.dataclass(frozen=True)
+class Attachment:
+    """Where a new obstacle goes in an existing forest (:func:`attach`).
+
+    Attributes:
+        parent: ``ROOT`` (a new independent star), ``WORKSPACE`` (a wall) or the slot of the obstacle it
+            overlaps (a new leaf).
+        depth: its depth (0, 1, or the parent's depth + 1).
+        center_common: its p_i (its own centre for a root).
+    """
+
+    parent: int
+    depth: int
+    center_common: np.ndarray
+
+
+def attach(new: Squircle, obstacles: list[Squircle], depth: np.ndarray, ws: Squircle) -> Attachment | None:
+    """Place one new (inflated) obstacle into an existing forest without rebuilding it (SPEC §11).
+
+    Tests ``new`` against the workspace and, after a bounding-circle reject, against each existing
+    obstacle only: O(n) instead of the O(n²) of :func:`build_forest`. The new obstacle becomes an
+    independent star (no overlap), a wall (crosses the workspace boundary, no overlap) or a leaf of the
+    one obstacle it overlaps. Any other case (it overlaps several obstacles, or an obstacle and the
+    boundary: trees merge or re-root) returns None, and the caller rebuilds the forest.
+
+    Raises:
+        ValueError: the obstacle lies entirely outside the workspace.
+    """
+    if not inside_workspace_somewhere(new, ws):
+        raise ValueError(f"the new obstacle {new} lies entirely outside the workspace")
+    wall = crosses_workspace(new, ws)
+    hits = [j for j, o in enumerate(obstacles) if overlaps(o, new)]
+    if not hits:
+        if wall:
+            return Attachment(WORKSPACE, 1, wall_center(new, ws))
+        return Attachment(ROOT, 0, np.asarray(new.center, np.float64))
+    if len(hits) == 1 and not wall:
+        j = hits[0]
+        return Attachment(j, int(depth[j]) + 1, common_center(new, obstacles[j]))
+    return None
+
+
+def purge_order(parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """Non-root obstacles, deepest first (stable in slot order): the leaf-purging order [13]."""
     non_root = np.flatnonzero(parent != ROOT)
-    order = non_root[np.argsort(-depth[non_root], kind="stable")]
-    return Forest(parent=parent, depth=depth, tree=tree, center_common=center_common, purge_order=order)
+    return non_root[np.argsort(-depth[non_root], kind="stable")]

@@ -9,17 +9,19 @@ Padded slots hold a harmless unit circle far from nothing in particular (at the 
 and are masked out of every sum and product.
 """
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 import htjax._config  # noqa: F401
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from htjax.forest import ROOT, WORKSPACE, build_forest
+from htjax.forest import ROOT, WORKSPACE, attach, build_forest, purge_order
 from htjax.shapes import Squircle, as_squircle, beta_np, inradius_np, max_ray_np
 
 DEFAULT_LAMBDA = 10.0  # SPEC §3, validated
@@ -216,6 +218,11 @@ class World(eqx.Module):
         overlaps, or a wall), and δ, K and the sphere radii follow the automatic rules unless they
         were given explicitly. λ, ξ, μ and E are kept.
 
+        Fast path (:func:`htjax.forest.attach`, ~1–3 ms): the existing forest is kept and only the new
+        slot, the purge order, the new root's sphere radius, δ and K change. When the new obstacle
+        overlaps several obstacles (or one and the workspace boundary) the forest is rebuilt from
+        scratch. Unlike :meth:`build`, a new obstacle larger than the tree it joins stays a leaf.
+
         Raises:
             ValueError: the world is full (raise ``capacity``) or the obstacle is invalid.
         """
@@ -223,6 +230,9 @@ class World(eqx.Module):
         if self.n_obstacles >= self.capacity:
             raise ValueError(f"world is full: capacity={self.capacity}; build it with a larger capacity")
         r = float(self.robot_radius)
+        fast = _add_fast(self, sq.inflated(r))
+        if fast is not None:
+            return fast
         obs = self.obstacles() + [sq.inflated(r)]
         return _assemble(
             self.workspace(),
@@ -245,6 +255,65 @@ class World(eqx.Module):
         for o in self.obstacles():
             free &= beta_np(q, o) > 0
         return free
+
+
+def _add_fast(world: "World", new: Squircle) -> "World | None":
+    """``world`` with the inflated obstacle ``new`` in slot n, keeping the forest (None: rebuild needed)."""
+    n = world.n_obstacles
+    depth = np.asarray(world.depth).copy()
+    ws = world.workspace()
+    att = attach(new, world.obstacles(), depth[:n], ws)
+    if att is None:
+        return None
+    if att.depth >= world.xi.shape[0]:
+        raise ValueError(f"the forest would be {att.depth} levels deep; build with depth_capacity > {att.depth}")
+    parent, tree = np.asarray(world.parent).copy(), np.asarray(world.tree).copy()
+    parent[n], depth[n] = att.parent, att.depth
+    if att.parent == ROOT:
+        tree[n] = tree[:n].max(initial=-1) + 1
+    else:
+        tree[n] = -1 if att.parent == WORKSPACE else tree[att.parent]
+    active = np.arange(world.capacity) <= n
+    roots = np.flatnonzero(active & (parent == ROOT))
+    radius = np.asarray(world.sphere_radius).copy()
+    radius[n] = 0.8 * inradius_np(new) if att.parent == ROOT else 1.0
+    centers = np.asarray(world.centers).copy()
+    centers[n] = new.center
+    delta, K = world.delta, world.K
+    if att.parent == ROOT:
+        rho0, c0 = float(world.rho0), np.asarray(world.ws_center)
+        c, rho = centers[roots], radius[roots]
+        gaps = [rho0 - np.hypot(*(c - c0).T) - rho]
+        d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1]) - rho[:, None] - rho[None, :]
+        gaps.append(d[np.triu_indices(len(roots), 1)])
+        gap = float(np.concatenate(gaps).min())
+        if gap <= 0:
+            raise ValueError("sphere-world disks overlap: two obstacles' centres are too close")
+        if bool(world.auto_delta):
+            delta = np.float64(0.5 * gap)
+        if bool(world.auto_K):
+            K = np.float64(default_K(len(roots)))
+        elif float(K) <= len(roots):
+            raise ValueError(f"K must exceed the number of trees N={len(roots)}, got K={float(K)}")
+    order_n = purge_order(parent[: n + 1], depth[: n + 1])
+    order = np.zeros(world.capacity, np.int64)
+    order[: len(order_n)] = order_n
+    rank = np.full(world.capacity, world.capacity, np.int64)
+    rank[order_n] = np.arange(len(order_n))
+
+    def row(a, v):
+        a = np.array(a)
+        a[n] = v
+        return a
+
+    p = row(world.p, att.center_common)
+    changes = dict(
+        centers=centers, half=row(world.half, new.half), theta=row(world.theta, new.theta),
+        kappa=row(world.kappa, new.s), active=active, parent=parent, depth=depth, tree=tree, p=p,
+        order=order, order_mask=np.arange(world.capacity) < len(order_n), rank=rank, sphere_radius=radius,
+    )
+    changes = jax.device_put(dict(changes, delta=np.float64(delta), K=np.float64(K)))  # one batched transfer
+    return dataclasses.replace(world, **changes)
 
 
 def _nonneg(name, v) -> float:
