@@ -1,0 +1,577 @@
+"""The hybrid online mission: execute an LTL task in an unknown world (paper §4.1.4, §4.2, §5.1–§5.2).
+
+The robot starts knowing only the workspace boundary and the regions. :func:`run_mission` does
+
+1. **Initial synthesis** — the task's Büchi automaton, the navigation map (region × orientation) with
+   costs from the navigator (harmonic trees on the known world), their product and the optimal
+   prefix–suffix plan (:class:`htjax.planning.product.Planner`).
+2. **A 10 Hz loop** (``tick`` = 0.1 s of simulated time, ``tick/dt`` controller steps each):
+   sense (lidar) → perceive (``oracle``: obstacles hit become known exactly; ``estimate``: fitted
+   squircles) → when something new appears, add it to the known world (same shapes: no recompilation),
+   revise the navigator's trees, update the navigation map's costs and feasibility, re-plan from the
+   current product state → control along the current waypoint path with the switching law [25].
+   A contingent task (a scenario ``events`` entry, paper: ``F u1`` at 78.6 s) is conjoined at its time
+   and served first (:meth:`Planner.add_task`).
+3. **Stop** after the prefix and ``cycles`` turns of the suffix, or at ``max_time``.
+
+The controller sees only the *known* world (its navigation function and its step guard); collisions and
+clearances are measured against the *true* (inflated) world. The trace checked by the LTL evaluator is
+the sequence of regions the trajectory actually entered.
+
+Control runs in one jitted function of fixed shapes (the known world is padded, the waypoint path is
+padded to ``waypoint_capacity`` by repeating its last pose, which [25] treats as a no-op), so the
+mission compiles it once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Protocol, Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import htjax._config  # noqa: F401
+from htjax.controller import Robot, make_robot, next_index, waypoint_control
+from htjax.fields import free_margin
+from htjax.numerics import wrap_angle
+from htjax.planning.ltl_eval import satisfies
+from htjax.planning.ltl_syntax import And, as_formula
+from htjax.planning.product import NavNode, Plan, Planner
+from htjax.rollouts import boundary_distance, free_space_boundaries, guarded_speed, unicycle_step
+from htjax.scenario import Scenario, load_scenario
+from htjax.shapes import Squircle
+from htjax.world import World
+
+MODES = ("oracle", "estimate")
+
+
+@dataclasses.dataclass(frozen=True)
+class MissionConfig:
+    """Settings of a mission (all times simulated seconds, lengths metres).
+
+    Attributes:
+        mode: perception mode, ``"oracle"`` (exact obstacles once hit, paper Assumption 2) or
+            ``"estimate"`` (squircles fitted to the lidar points).
+        seed: seed of the lidar noise and of anything random.
+        dt: controller step.
+        tick: period of the sense–update–plan loop (paper: 10 Hz).
+        lidar_range: lidar range (paper 1.0 m).
+        lidar_resolution_deg: angular resolution of the lidar.
+        noise: standard deviation of the lidar range noise.
+        cycles: turns of the suffix cycle to execute after the prefix.
+        max_time: stop after this much simulated time.
+        segment_timeout: a segment not completed in this time is re-planned from the current pose; the
+            second time its map edge is marked infeasible.
+        pos_tol, heading_tol: a planned node (region, θ) is reached within these tolerances.
+        waypoint_capacity: the padded length of a waypoint path (static).
+        capacity: obstacle capacity of the known world (default: twice the true count + 16).
+        n_orientations: orientations per region in the navigation map.
+        robot: controller gains and limits (default :func:`htjax.controller.make_robot`).
+        record_every: keep every k-th controller step in the trajectory.
+    """
+
+    mode: str = "oracle"
+    seed: int = 0
+    dt: float = 0.05
+    tick: float = 0.1
+    lidar_range: float = 1.0
+    lidar_resolution_deg: float = 1.0
+    noise: float = 0.0
+    cycles: int = 1
+    max_time: float = 900.0
+    segment_timeout: float = 90.0
+    pos_tol: float = 0.05
+    heading_tol: float = 0.15
+    waypoint_capacity: int = 32
+    capacity: int | None = None
+    n_orientations: int = 8
+    robot: Robot | None = None
+    record_every: int = 1
+
+    def check(self) -> "MissionConfig":
+        """Validate every field; raises ValueError naming the field and the value."""
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got mode={self.mode!r}")
+        for name in ("dt", "tick", "lidar_range", "lidar_resolution_deg", "max_time", "segment_timeout",
+                     "pos_tol", "heading_tol"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {name}={v!r}")
+        if not (math.isfinite(self.noise) and self.noise >= 0):
+            raise ValueError(f"noise must be ≥ 0, got noise={self.noise!r}")
+        ratio = self.tick / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(f"tick must be a whole multiple of dt, got tick={self.tick}, dt={self.dt}")
+        for name in ("cycles", "waypoint_capacity", "n_orientations", "record_every"):
+            v = getattr(self, name)
+            lo = 0 if name == "cycles" else 1
+            if not isinstance(v, int) or v < lo:
+                raise ValueError(f"{name} must be an integer ≥ {lo}, got {name}={v!r}")
+        if self.waypoint_capacity < 2:
+            raise ValueError(f"waypoint_capacity must be ≥ 2, got {self.waypoint_capacity}")
+        return self
+
+
+# --------------------------------------------------------------------------------------------- interfaces
+
+
+class Navigator(Protocol):
+    """Turns the known world into waypoint paths and region-to-region costs (the harmonic trees)."""
+
+    def reset(self, world: World) -> None:
+        """Start from this known world."""
+
+    def add_obstacles(self, world: World, new: Sequence[Squircle]) -> None:
+        """The known world gained ``new`` obstacles (raw, un-inflated); revise what they affect."""
+
+    def path(self, pose: Sequence[float], target: Sequence[float]) -> np.ndarray | None:
+        """Oriented waypoints (W, 3) from ``pose`` to ``target`` (the last row), or None if infeasible."""
+
+    def cost(self, a: Sequence[float], b: Sequence[float]) -> float | None:
+        """Cost of going from pose a to pose b (None if infeasible)."""
+
+
+class Perception(Protocol):
+    """Turns a lidar scan at a pose into newly known obstacles."""
+
+    def sense(self, pose: Sequence[float], t: float) -> tuple[list[Squircle], dict]:
+        """Obstacles (raw squircles) that became known at this pose, and scan data for the log/plot."""
+
+
+class DirectNavigator:
+    """The trivial navigator: one waypoint (the target), costs ``‖Δq‖ + w|Δθ|`` (paper §4.1.1).
+
+    It is the baseline without trees (the paper's OHPF); :class:`htjax.harmonic_trees` provides the
+    harmonic-tree navigator.
+    """
+
+    def __init__(self, w: float = 0.2):
+        self.w = w
+
+    def reset(self, world: World) -> None:
+        self.world = world
+
+    def add_obstacles(self, world: World, new) -> None:
+        self.world = world
+
+    def path(self, pose, target):
+        return np.asarray(target, np.float64)[None, :]
+
+    def cost(self, a, b):
+        d = abs(a[2] - b[2]) % (2 * math.pi)
+        return math.hypot(b[0] - a[0], b[1] - a[1]) + self.w * min(d, 2 * math.pi - d)
+
+
+# ---------------------------------------------------------------------------------------------- control
+
+
+@eqx.filter_jit
+def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoints, index, pose, dt,
+                   n_steps: int):
+    """``n_steps`` controller steps along ``waypoints`` (padded) in the known world; collisions and
+    clearance against the true world. Returns the final (pose, index) and per-step (pose, v, ω, collided,
+    clearance)."""
+
+    def body(carry, _):
+        pose, index = carry
+        v, w = waypoint_control(robot, known, waypoints, index, pose)
+        v = guarded_speed(robot, known, pose, v, w, dt)
+        new = unicycle_step(pose, v, w, dt)
+        q = new[:2]
+        free = free_margin(true_world, q) > 0
+        clear = jnp.where(free, 1.0, -1.0) * boundary_distance(bounds, q)
+        return (new, next_index(robot, waypoints, index, q)), (new, v, w, ~free, clear)
+
+    (pose, index), out = jax.lax.scan(body, (pose, index), None, length=n_steps)
+    return pose, index, out
+
+
+def _pad_waypoints(wps: np.ndarray, capacity: int) -> np.ndarray:
+    wps = np.asarray(wps, np.float64).reshape(-1, 3)
+    if len(wps) > capacity:  # keep the last capacity−1 waypoints' spacing: drop the ones closest together
+        keep = np.linspace(0, len(wps) - 1, capacity).round().astype(int)
+        wps = wps[np.unique(keep)]
+    pad = np.repeat(wps[-1:], capacity - len(wps), axis=0)
+    return np.concatenate([wps, pad], axis=0)
+
+
+# ---------------------------------------------------------------------------------------------- results
+
+
+@dataclasses.dataclass
+class MissionResult:
+    """What a mission did. ``metrics`` is the JSON summary (see :func:`run_mission`)."""
+
+    scenario: Scenario
+    task: str
+    config: MissionConfig
+    times: np.ndarray  # (T,)
+    poses: np.ndarray  # (T, 3)
+    controls: np.ndarray  # (T, 2)
+    visits: list[tuple[float, str]]  # (time, region) at every region entry
+    plan_changes: list[dict]
+    updates: list[dict]
+    events: list[dict]
+    known_obstacles: list[Squircle]
+    final_paths: list[np.ndarray]
+    metrics: dict
+    scans: list[dict] = dataclasses.field(default_factory=list)
+
+
+def _letters(regions: Sequence[str]) -> list[frozenset]:
+    return [frozenset({r}) for r in regions]
+
+
+# ---------------------------------------------------------------------------------------------- mission
+
+
+class _Mission:
+    def __init__(self, sc: Scenario, task: str, cfg: MissionConfig, navigator: Navigator,
+                 perception: Perception, progress):
+        self.sc, self.cfg, self.nav, self.perc = sc, cfg, navigator, perception
+        self.task = task
+        self.robot = make_robot() if cfg.robot is None else cfg.robot
+        self.true_world = sc.world
+        self.bounds = free_space_boundaries(self.true_world)
+        cap = cfg.capacity if cfg.capacity is not None else 2 * len(sc.obstacles) + 16
+        params = {k: v for k, v in sc.params.items() if k != "capacity"}
+        self.known = World.build(sc.workspace, [], sc.robot_radius, capacity=cap, **params)
+        self.known_raw: list[Squircle] = []
+        self.progress = progress
+        self.plan_changes: list[dict] = []
+        self.updates: list[dict] = []
+        self.events: list[dict] = []
+        self.visits: list[tuple[float, str]] = []
+        self.t = 0.0
+        self.planning_s = 0.0
+        self.tasks = [task]
+
+    # ---- planning
+    def _region_pose(self, node: NavNode) -> tuple[float, float, float]:
+        return self.planner.nav.poses[node]
+
+    def synthesise(self):
+        t0 = time.perf_counter()
+        self.nav.reset(self.known)
+        regions = {n: r.center for n, r in self.sc.regions.items()}
+        self.planner = Planner(regions, self.task, start=self.sc.start, n_orientations=self.cfg.n_orientations,
+                               cost=self.nav.cost)
+        plan = self.planner.plan()
+        dt = time.perf_counter() - t0
+        self.planning_s += dt
+        if not plan.ok:
+            raise ValueError(f"no initial plan for task {self.task!r}: {plan.message}")
+        self._adopt(plan, "initial synthesis", dt)
+
+    def _adopt(self, plan: Plan, reason: str, seconds: float):
+        """Follow ``plan`` from its first state (the current product state)."""
+        self.plan = plan
+        self.queue = list(plan.prefix[1:]) + list(plan.suffix) * self.cfg.cycles
+        self.cycle_start = len(plan.prefix) - 1  # queue index where the first suffix turn begins
+        self.done_in_plan = 0
+        self.state = plan.prefix[0]
+        self.plan_changes.append(dict(time=self.t, reason=reason, seconds=seconds,
+                                      prefix=[[s[0].region, s[0].theta] for s in plan.prefix],
+                                      suffix=[[s[0].region, s[0].theta] for s in plan.suffix],
+                                      cost=plan.cost))
+        self._new_segment()
+
+    def _replan(self, reason: str) -> bool:
+        t0 = time.perf_counter()
+        plan = self.planner.replan(self.state)
+        dt = time.perf_counter() - t0
+        self.planning_s += dt
+        if not plan.ok:
+            self.failure = plan.message
+            self.plan_changes.append(dict(time=self.t, reason=f"{reason}: no plan", seconds=dt,
+                                          message=plan.message))
+            return False
+        self._adopt(plan, reason, dt)
+        return True
+
+    def _new_segment(self):
+        self.segment_t0 = self.t
+        self.segment_retries = 0
+        self._set_path()
+
+    def _set_path(self):
+        if not self.queue:
+            self.wps = None
+            return
+        target = self._region_pose(self.queue[0][0])
+        path = self.nav.path(tuple(self.pose), target)
+        if path is None:  # the navigator says this region cannot be reached from here
+            self.wps = None
+            self.blocked = True
+            return
+        self.blocked = False
+        self.path = np.asarray(path, np.float64)
+        self.wps = jnp.asarray(_pad_waypoints(self.path, self.cfg.waypoint_capacity))
+        self.index = jnp.zeros((), jnp.int64)
+
+    def update_costs(self):
+        """Re-cost every ordered region pair of the navigation map from the navigator."""
+        names = list(self.sc.regions)
+        poses = self.planner.nav.poses
+        for a in names:
+            for b in names:
+                if a == b:
+                    continue
+                pa = poses[self.planner.nav.node(a)]
+                pb = poses[self.planner.nav.node(b)]
+                self.planner.set_edge_cost(a, b, self.nav.cost(pa, pb))
+
+    # ---- the loop
+    def run(self):
+        cfg = self.cfg
+        self.pose = np.asarray(self.sc.start, np.float64)
+        self.blocked = False
+        self.failure = None
+        self.synthesise()
+        n_sub = int(round(cfg.tick / cfg.dt))
+        pending = list(self.sc.events)
+        times, poses, controls = [0.0], [self.pose.copy()], [np.zeros(2)]
+        collided_prev, collisions, min_clear = False, 0, math.inf
+        inside = {n: False for n in self.sc.regions}
+        bar = self.progress(total=int(cfg.max_time / cfg.tick)) if self.progress else None
+        while self.t < cfg.max_time - 1e-9:
+            # sense and update
+            t0 = time.perf_counter()
+            new, _scan = self.perc.sense(self.pose, self.t)
+            sense_s = time.perf_counter() - t0
+            if new:
+                self._integrate(new, sense_s)
+            while pending and pending[0].time <= self.t + 1e-9:
+                self._contingent(pending.pop(0))
+            if not self.queue:
+                break
+            if self.wps is None:
+                if self.blocked and not self._on_blocked():
+                    break
+                if self.wps is None:
+                    break
+            # control
+            pose, index, out = _control_steps(self.robot, self.known, self.true_world, self.bounds, self.wps,
+                                              self.index, jnp.asarray(self.pose), cfg.dt, n_sub)
+            self.index = index
+            out = jax.device_get(out)
+            self.pose = np.asarray(pose)
+            for k in range(n_sub):
+                self.t = round(self.t + cfg.dt, 10)
+                c = bool(out[3][k])
+                collisions += int(c and not collided_prev)
+                collided_prev = c
+                min_clear = min(min_clear, float(out[4][k]))
+                times.append(self.t)
+                poses.append(np.asarray(out[0][k]))
+                controls.append(np.array([out[1][k], out[2][k]]))
+                q = out[0][k][:2]
+                for n, r in self.sc.regions.items():
+                    now = math.hypot(q[0] - r.center[0], q[1] - r.center[1]) < r.radius
+                    if now and not inside[n]:
+                        self.visits.append((self.t, n))
+                    inside[n] = now
+            if bar is not None:
+                bar.update(1)
+            self._check_target()
+        if bar is not None:
+            bar.close()
+        self.times, self.poses, self.controls = np.array(times), np.array(poses), np.array(controls)
+        self.collisions, self.min_clear = collisions, min_clear
+
+    def _on_blocked(self) -> bool:
+        """The navigator has no path to the next node: mark the map edge infeasible and re-plan."""
+        target = self.queue[0][0]
+        here = self.state[0]
+        self.planner.remove_edge(here, target.region)
+        return self._replan(f"no path from {here.region} to {target.region}")
+
+    def _check_target(self):
+        target = self.queue[0][0]
+        goal = self._region_pose(target)
+        err = math.hypot(self.pose[0] - goal[0], self.pose[1] - goal[1])
+        herr = abs(float(wrap_angle(self.pose[2] - goal[2])))
+        if err < self.cfg.pos_tol and herr < self.cfg.heading_tol:
+            self.state = self.queue.pop(0)
+            self.done_in_plan += 1
+            self._new_segment()
+            return
+        if self.t - self.segment_t0 > self.cfg.segment_timeout:
+            self.segment_retries += 1
+            self.events.append(dict(time=self.t, kind="stall", target=target.region,
+                                    retries=self.segment_retries))
+            if self.segment_retries == 1:
+                self.segment_t0 = self.t
+                self._set_path()
+            else:
+                self.planner.remove_edge(self.state[0], target.region)
+                self._replan(f"stalled on the way to {target.region}")
+
+    def _integrate(self, new: list[Squircle], sense_s: float):
+        t0 = time.perf_counter()
+        known = self.known
+        for sq in new:
+            known = known.add_obstacle(sq)
+        self.known = known
+        self.known_raw.extend(new)
+        t1 = time.perf_counter()
+        self.nav.add_obstacles(self.known, new)
+        t2 = time.perf_counter()
+        self.update_costs()
+        t3 = time.perf_counter()
+        self.planning_s += t3 - t0
+        old = [s[0] for s in self.queue]
+        ok = self._replan(f"{len(new)} new obstacle(s)")  # adds its own time to planning_s
+        t4 = time.perf_counter()
+        if ok and [s[0] for s in self.queue] == old:  # same plan: only the current segment's path changed
+            self.plan_changes.pop()
+        self.updates.append(dict(time=self.t, new=len(new), sense_s=sense_s, world_s=t1 - t0, trees_s=t2 - t1,
+                                 plan_s=t4 - t2, known=len(self.known_raw)))
+
+    def _contingent(self, ev):
+        t0 = time.perf_counter()
+        plan = self.planner.add_task(ev.task, self.state, first=True)
+        dt = time.perf_counter() - t0
+        self.planning_s += dt
+        self.tasks.append(ev.task)
+        self.events.append(dict(time=self.t, kind="contingent task", task=ev.task, seconds=dt))
+        if plan.ok:
+            self._adopt(plan, f"contingent task {ev.task}", dt)
+        else:
+            self.failure = plan.message
+
+    # ---- results
+    def metrics(self) -> dict:
+        regions = [r for _, r in self.visits]
+        formula = as_formula(self.task) if len(self.tasks) == 1 else And(*[as_formula(t) for t in self.tasks])
+        finished = not self.queue
+        # the lasso: the last executed suffix turn is the cycle (a co-safety plan's suffix may be a stay)
+        n_cycle = len(self.plan.suffix)
+        if finished and self.cfg.cycles > 0 and n_cycle and len(regions) >= 1:
+            cyc_regions = [s[0].region for s in self.plan.suffix]
+            k = len(regions) - len(cyc_regions)
+            if k >= 0 and regions[k:] == cyc_regions:
+                prefix, cycle = regions[:k], regions[k:]
+            else:
+                prefix, cycle = regions, cyc_regions
+        else:
+            prefix, cycle = regions, regions[-1:] or []
+        sat = bool(cycle) and satisfies(formula, _letters(prefix), _letters(cycle))
+        steps = np.diff(self.poses[:, :2], axis=0)
+        distance = float(np.sum(np.hypot(steps[:, 0], steps[:, 1])))
+        w = self.controls[1:, 1]
+        sig = np.abs(w) >= 0.2
+        signs = np.sign(w[sig])
+        reversals = int(np.sum(signs[1:] != signs[:-1])) if len(signs) > 1 else 0
+        return dict(
+            scenario=self.sc.name,
+            task=self.task,
+            tasks=self.tasks,
+            mode=self.cfg.mode,
+            seed=self.cfg.seed,
+            finished=finished,
+            task_satisfied=sat,
+            trace=regions,
+            trace_prefix=prefix,
+            trace_cycle=cycle,
+            distance_m=distance,
+            execution_s=float(self.t),
+            planning_s=float(self.planning_s),
+            replans=len(self.plan_changes) - 1,
+            collisions=int(self.collisions),
+            min_clearance_m=float(self.min_clear),
+            oscillation=reversals / max(distance, 1e-9),
+            known_obstacles=len(self.known_raw),
+            true_obstacles=len(self.sc.obstacles),
+            updates=len(self.updates),
+            update_ms_median=float(np.median([u["world_s"] + u["trees_s"] + u["plan_s"] for u in self.updates])
+                                   * 1e3) if self.updates else 0.0,
+            failure=self.failure,
+        )
+
+
+def run_mission(scenario: str | Scenario, task: str | None = None, config: MissionConfig | None = None,
+                navigator: Navigator | None = None, perception: Perception | None = None,
+                progress: bool = False) -> MissionResult:
+    """Run the hybrid online mission of the paper (§4.2) on a scenario.
+
+    Args:
+        scenario: a built-in name, a YAML path or a :class:`Scenario`.
+        task: an LTL task over the region names (default: the scenario's).
+        config: :class:`MissionConfig` (mode, seed, lidar, tolerances, ...).
+        navigator: paths and costs on the known world (default: harmonic trees).
+        perception: how scans become obstacles (default: the lidar in ``config.mode``).
+        progress: show a tqdm bar over simulated time.
+
+    Returns:
+        A :class:`MissionResult`; its ``metrics`` has ``task_satisfied`` (the trace checked by the LTL
+        evaluator), ``trace``, ``distance_m``, ``execution_s`` (simulated), ``planning_s`` (initial synthesis
+        and every adaptation, wall clock), ``replans``, ``collisions``, ``min_clearance_m``, ``oscillation``
+        (sign changes of ω above 0.2 rad/s per metre, as in :func:`htjax.rollout`).
+
+    Raises:
+        ValueError: for a bad task (naming it), a bad config field, a scenario without regions or task, or
+            when no initial plan exists (e.g. an unreachable region).
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    cfg = (config or MissionConfig()).check()
+    task = sc.task if task is None else task
+    if not sc.regions:
+        raise ValueError(f"scenario {sc.name} has no regions")
+    if not task or not task.strip():
+        raise ValueError(f"scenario {sc.name} has no task: give one with task=...")
+    as_formula(task)  # raises LTLSyntaxError (a ValueError) with the column
+    if navigator is None:
+        navigator = default_navigator(sc, cfg)
+    if perception is None:
+        perception = default_perception(sc, cfg)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = lambda total: tqdm(total=total, desc=f"htjax run {sc.name}", unit="tick")  # noqa: E731
+    m = _Mission(sc, task, cfg, navigator, perception, bar)
+    m.run()
+    return MissionResult(
+        scenario=sc, task=task, config=cfg, times=m.times, poses=m.poses, controls=m.controls,
+        visits=m.visits, plan_changes=m.plan_changes, updates=m.updates, events=m.events,
+        known_obstacles=list(m.known_raw), final_paths=[m.path] if getattr(m, "path", None) is not None else [],
+        metrics=m.metrics(),
+    )
+
+
+def default_navigator(sc: Scenario, cfg: MissionConfig) -> Navigator:
+    """The harmonic-tree navigator when available, else :class:`DirectNavigator`."""
+    return DirectNavigator()
+
+
+class ProximityOracle:
+    """Interim oracle perception: an obstacle becomes known once its boundary is within lidar range.
+
+    Replaced by the lidar-based perception of :mod:`htjax.lidar` (rays, occlusion) when available.
+    """
+
+    def __init__(self, sc: Scenario, cfg: MissionConfig):
+        self.obstacles = list(sc.obstacles)
+        self.samples = [o.boundary(256) for o in self.obstacles]
+        self.known = [False] * len(self.obstacles)
+        self.range = cfg.lidar_range
+
+    def sense(self, pose, t):
+        q = np.asarray(pose[:2])
+        new = []
+        for i, pts in enumerate(self.samples):
+            if not self.known[i] and np.min(np.hypot(*(pts - q).T)) <= self.range:
+                self.known[i] = True
+                new.append(self.obstacles[i])
+        return new, {}
+
+
+def default_perception(sc: Scenario, cfg: MissionConfig) -> Perception:
+    """The lidar perception in ``cfg.mode``."""
+    return ProximityOracle(sc, cfg)
