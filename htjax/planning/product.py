@@ -481,7 +481,15 @@ class Planner:
         )
 
     def replan(self, state: ProductState) -> Plan | PlanFailure:
-        """Re-plan from the current product state (after costs changed or an edge became infeasible)."""
+        """Re-plan from the current product state (after costs changed or an edge became infeasible).
+
+        While a prioritised contingent task (:meth:`add_task`) is still pending in ``state``, the plan
+        again serves it first (lexicographic cost), not merely somewhere on the cheapest accepting run.
+        """
+        aut = self.automaton
+        if aut.classes is not None and 0 <= state[1] < aut.n_states and aut.classes[state[1]] == "both":
+            self.product.ensure(state)
+            return self._plan_first(time.perf_counter(), [state])
         return self.plan(state)
 
     # ---- revising the map ----------------------------------------------------------------------------
@@ -565,16 +573,17 @@ class Planner:
             return self.plan()
         return self._plan_first(t0)
 
-    def _plan_first(self, t0: float) -> Plan | PlanFailure:
+    def _plan_first(self, t0: float, sources: list[ProductState] | None = None) -> Plan | PlanFailure:
         """Lexicographic plan: cheapest discharge of the contingent task, then the best plan after it."""
         g, aut = self.product.graph, self.automaton
-        sources = [p for p in self.product.initial if p in g]
+        fallback = None if sources is None else sources[0]  # plan() from here when nothing is prioritised
+        sources = [p for p in (self.product.initial if sources is None else sources) if p in g]
         if not sources or aut.is_empty():
-            return self.plan()
+            return self.plan(fallback)
         dist, paths = nx.multi_source_dijkstra(g, sources, weight="weight")
         entries = [p for p in dist if aut.classes[p[1]] == "rest"]
         if not entries:
-            return self.plan()
+            return self.plan(fallback)
         c1 = min(dist[p] for p in entries)
         best: Plan | PlanFailure | None = None
         for e in entries:
@@ -588,7 +597,7 @@ class Planner:
             if best is None or plan.cost < best.cost:
                 best = plan
         if best is None:
-            return self.plan()
+            return self.plan(fallback)
         best.automaton_states, best.automaton_edges = aut.n_states, aut.n_edges
         best.product_states, best.product_edges = g.number_of_nodes(), g.number_of_edges()
         best.seconds = time.perf_counter() - t0

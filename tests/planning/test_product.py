@@ -243,6 +243,15 @@ def test_contingent_task_is_added_as_a_conjunct(first):
     again = planner.replan(new.prefix[1])
     u2, v2 = again.trace()
     assert satisfies(formula, word_u[: k + 1] + u2, v2)
+    if first:
+        # re-planning before u1 was served (costs changed on the way) still serves it first, even when the
+        # cheapest accepting run would now put it last
+        for reg in planner.nav.regions:
+            if reg != "u1":
+                planner.set_edge_cost(here[0], reg, 0.01)
+                planner.set_edge_cost(reg, "u1", 1e3)  # no detour makes u1 cheaper to reach
+        still = planner.replan(new.prefix[0])
+        assert still.ok and still.nav_prefix[1].region == "u1", still.nav_prefix
 
 
 def test_contingent_recurrence_uses_the_intersection():
