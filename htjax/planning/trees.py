@@ -1,0 +1,677 @@
+"""Oriented harmonic trees: visibility graph, oriented vertices, A*, region-pair trees, local revision
+(SPEC §8, paper eqs. (7), (8), (26), §4.1.1, §4.2.3).
+
+**Free space with a safety buffer.** The keep-out set is every (robot-inflated) obstacle grown by the
+safety buffer b (paper 0.15 m) plus everything within b of the (robot-deflated) workspace boundary; walls
+attached to the boundary are obstacles like any other. The geometry comes in as plain polygons (NumPy
+(P, 2) arrays: fine samples of the squircle boundaries) and is handled with **shapely** (GEOS): buffer,
+union, difference, simplification and vectorised segment-in-polygon tests are exact polygon operations
+there, robust to the degenerate cases (touching walls, disconnected free space) that hand code gets wrong,
+and ~10× faster than a per-segment Python loop. Three nested distances are used:
+
+* ``buffer`` b: the guarantee. Every edge stays ≥ b from the keep-out geometry.
+* ``buffer + margin`` (margin 5 mm): what edges are checked against. It covers the polygons' chord error
+  (256-point squircle polygons and shapely's rounded buffers are inscribed in the true shapes, sagitta < 1 mm).
+* ``buffer + offset`` (offset 5 cm): where candidate vertices sit, on the simplified boundary of the
+  free space at that distance. The simplification tolerance (3 cm) is below offset − margin, so the chord
+  between two neighbouring corners of one obstacle is still admissible.
+
+**Vertices** (pluggable: any ``generator(free_space) -> (V, 2)``): :func:`corner_vertices`, the reflex
+corners of the simplified free-space boundary (a few per obstacle: the vertices of a visibility graph,
+Huang & Chung 2004), or :func:`sampled_vertices` (uniform samples, PRM-like). Edges join mutually visible
+vertices through the checked free space.
+
+**Oriented vertices** (eq. (7): V ⊂ W × (−π, π], oriented along their outgoing edge): the nodes of the
+search graph are ``("via", u, w)`` (at corner u, heading to vertex w), ``("dep", a, k)`` (leaving region a
+with heading θ_k) and ``("arr", b, k)`` (arriving at region b with heading θ_k); region vertices are never
+passed through. An arc from pose v_n to pose v_{n+1} costs γ = d + wᵀQ (eq. (26),
+:mod:`htjax.planning.edge_cost`), where Q needs θ_Υ(q_n), the oriented field of goal pose v_{n+1} at q_n.
+Those headings come from the JAX layer (:mod:`htjax.harmonic_trees`) as a plain array answering
+:meth:`OrientedGraph.requests`; :func:`straight_headings` is the field-free stand-in (−∇φ pointing at the
+goal), used where no potential is at hand.
+
+**Search.** A* (networkx) with the heuristic h(v) = ‖q_v − q_G‖. It is admissible: every arc costs
+γ = d + wᵀQ ≥ d = ‖q_n − q_{n+1}‖ because w ≥ 0 and Q ≥ 0, so by the triangle inequality the cost of any
+path from v to the goal is ≥ ‖q_v − q_G‖; A* therefore returns the Dijkstra-optimal cost (tested). The
+trees of the navigation map are the shortest-path trees of one Dijkstra per departure node.
+
+NumPy + networkx + shapely only (never jax).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import LineString, MultiPolygon, Polygon
+from shapely.geometry.polygon import orient
+from shapely.ops import unary_union
+
+from htjax.planning.edge_cost import DEFAULT_WEIGHTS, check_weights, edge_cost, edge_features, wrap
+
+#: The paper's safety buffer [m] (§5.1).
+SAFETY_BUFFER = 0.15
+CHECK_MARGIN = 0.005
+VERTEX_OFFSET = 0.05
+SIMPLIFY_TOLERANCE = 0.03
+
+# --------------------------------------------------------------------------------------------- free space
+
+
+@dataclass
+class FreeSpace:
+    """The free space with its safety buffer (see the module docstring).
+
+    Attributes:
+        workspace: (P, 2) polygon of the (deflated) workspace.
+        obstacles: (P_i, 2) polygons of the (inflated) obstacles.
+        buffer: b [m].
+        check: shapely geometry edges must lie in (buffer + margin), prepared.
+        corners: shapely geometry whose boundary carries the candidate vertices (buffer + offset).
+    """
+
+    workspace: np.ndarray
+    obstacles: list[np.ndarray]
+    buffer: float
+    margin: float
+    offset: float
+    check: object
+    corners: object
+
+
+def _polygon(name: str, pts) -> Polygon:
+    arr = np.asarray(pts, np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 3 or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite polygon of shape (P >= 3, 2), got shape {arr.shape}")
+    poly = shapely.make_valid(Polygon(arr))
+    return poly
+
+
+def _free(ws: Polygon, obstacles: Sequence[Polygon], dist: float):
+    inner = ws.buffer(-dist)
+    if not obstacles:
+        return inner
+    return inner.difference(unary_union([o.buffer(dist) for o in obstacles]))
+
+
+def make_free_space(workspace: npt.ArrayLike, obstacles: Sequence[npt.ArrayLike], buffer: float = SAFETY_BUFFER,
+                    margin: float = CHECK_MARGIN, offset: float = VERTEX_OFFSET) -> FreeSpace:
+    """The buffered free space of a workspace polygon (P, 2) and obstacle polygons [(P_i, 2)].
+
+    Raises:
+        ValueError: a malformed polygon, buffer < 0, or not 0 < margin < offset.
+    """
+    if not (math.isfinite(buffer) and buffer >= 0):
+        raise ValueError(f"buffer must be finite and >= 0, got buffer={buffer!r}")
+    if not (0 < margin < offset):
+        raise ValueError(f"need 0 < margin < offset, got margin={margin!r}, offset={offset!r}")
+    ws = _polygon("workspace", workspace)
+    obs = [_polygon(f"obstacles[{i}]", o) for i, o in enumerate(obstacles)]
+    check = _free(ws, obs, buffer + margin)
+    shapely.prepare(check)
+    corners = _free(ws, obs, buffer + offset)
+    return FreeSpace(np.asarray(workspace, np.float64), [np.asarray(o, np.float64) for o in obstacles],
+                     float(buffer), float(margin), float(offset), check, corners)
+
+
+def free_space_of_squircles(workspace, obstacles: Sequence, buffer: float = SAFETY_BUFFER, n: int = 256,
+                            **kw) -> FreeSpace:
+    """:func:`make_free_space` of shapes with a ``boundary(n) -> (n, 2)`` method (e.g. the
+    :class:`htjax.shapes.Squircle` values of ``World.workspace()`` and ``World.obstacles()``: the deflated
+    workspace and the inflated obstacles)."""
+    return make_free_space(workspace.boundary(n), [o.boundary(n) for o in obstacles], buffer, **kw)
+
+
+def with_obstacle(fs: FreeSpace, obstacle: npt.ArrayLike) -> FreeSpace:
+    """The same free space with one more obstacle polygon (P, 2)."""
+    return make_free_space(fs.workspace, [*fs.obstacles, obstacle], fs.buffer, fs.margin, fs.offset)
+
+
+def points_free(fs: FreeSpace, pts: npt.ArrayLike) -> np.ndarray:
+    """(N,) True where a point of (N, 2) lies in the checked free space."""
+    p = np.asarray(pts, np.float64).reshape(-1, 2)
+    return np.asarray(shapely.contains_xy(fs.check, p[:, 0], p[:, 1]), bool)
+
+
+def segments_free(fs: FreeSpace, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
+    """(N,) True where the segment a_i → b_i, (N, 2) each, lies in the checked free space (vectorised)."""
+    a = np.asarray(a, np.float64).reshape(-1, 2)
+    b = np.asarray(b, np.float64).reshape(-1, 2)
+    if len(a) == 0:
+        return np.zeros(0, bool)
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
+    return np.asarray(shapely.covers(fs.check, lines), bool)
+
+
+# --------------------------------------------------------------------------------------- vertex generators
+
+
+def _polygons(geom) -> list[Polygon]:
+    if isinstance(geom, Polygon):
+        return [] if geom.is_empty else [geom]
+    if isinstance(geom, MultiPolygon):
+        return list(geom.geoms)
+    return [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon)]
+
+
+def _reflex_vertices(ring_coords: np.ndarray, min_turn: float) -> np.ndarray:
+    """Vertices of a closed ring (free space on the left) where it turns right by > min_turn [rad]."""
+    p = ring_coords[:-1]
+    if len(p) < 3:
+        return np.zeros((0, 2))
+    prev = p - np.roll(p, 1, axis=0)
+    nxt = np.roll(p, -1, axis=0) - p
+    cross = prev[:, 0] * nxt[:, 1] - prev[:, 1] * nxt[:, 0]
+    dot = np.sum(prev * nxt, axis=1)
+    turn = np.arctan2(cross, dot)  # > 0: left turn (convex corner of free space); < 0: reflex
+    return p[turn < -min_turn]
+
+
+def corner_vertices(fs: FreeSpace, tolerance: float = SIMPLIFY_TOLERANCE, min_turn: float = 0.05,
+                    region: object | None = None) -> np.ndarray:
+    """Visibility-graph vertices: the reflex corners of the free space at distance buffer + offset, after
+    Douglas–Peucker simplification (a few per obstacle), (V, 2).
+
+    Args:
+        fs: the free space.
+        tolerance: simplification tolerance [m] (must be < offset − margin, see the module docstring).
+        min_turn: corners turning by less than this [rad] are dropped.
+        region: optional shapely geometry: keep only corners within it (local regeneration).
+    """
+    if not 0 < tolerance < fs.offset - fs.margin:
+        raise ValueError(f"tolerance must lie in (0, offset - margin) = (0, {fs.offset - fs.margin:g}), "
+                         f"got tolerance={tolerance!r}")
+    out = []
+    for poly in _polygons(fs.corners.simplify(tolerance, preserve_topology=True)):
+        poly = orient(poly, 1.0)  # exterior CCW, holes CW: free space on the left of every ring
+        for ring in [poly.exterior, *poly.interiors]:
+            out.append(_reflex_vertices(np.asarray(ring.coords), min_turn))
+    pts = np.concatenate(out) if out else np.zeros((0, 2))
+    pts = pts[points_free(fs, pts)]
+    if region is not None and len(pts):
+        pts = pts[np.asarray(shapely.contains_xy(region, pts[:, 0], pts[:, 1]), bool)]
+    return pts
+
+
+def sampled_vertices(fs: FreeSpace, n: int = 150, seed: int = 0, region: object | None = None) -> np.ndarray:
+    """The sampling alternative: n uniform random points of the checked free space (or of its part inside
+    ``region``), (n, 2). Deterministic for a seed."""
+    if int(n) != n or n < 1:
+        raise ValueError(f"n must be a positive integer, got n={n!r}")
+    area = fs.check if region is None else fs.check.intersection(region)
+    if area.is_empty:
+        return np.zeros((0, 2))
+    lo, hi = np.asarray(area.bounds[:2]), np.asarray(area.bounds[2:])
+    rng = np.random.default_rng(seed)
+    pts = np.zeros((0, 2))
+    for _ in range(200):
+        cand = rng.uniform(lo, hi, (4 * n, 2))
+        pts = np.concatenate([pts, cand[np.asarray(shapely.contains_xy(area, cand[:, 0], cand[:, 1]), bool)]])
+        if len(pts) >= n:
+            break
+    return pts[:n]
+
+
+Generator = Callable[[FreeSpace], np.ndarray]
+
+# --------------------------------------------------------------------------------------- visibility graph
+
+
+@dataclass
+class VisibilityGraph:
+    """Vertices and visibility edges: the first ``len(regions)`` vertices are the regions' centres.
+
+    Attributes:
+        points: (V, 2) vertex positions [m].
+        regions: region names, in vertex order.
+        adjacency: (V, V) bool, symmetric: mutually visible through the checked free space (max_length).
+        free_space: the geometry it was built on.
+    """
+
+    points: np.ndarray
+    regions: list[str]
+    adjacency: np.ndarray
+    free_space: FreeSpace
+    max_length: float = math.inf
+
+    @property
+    def n_regions(self) -> int:
+        """Number of region vertices."""
+        return len(self.regions)
+
+    @property
+    def edges(self) -> np.ndarray:
+        """(E, 2) undirected edges i < j."""
+        i, j = np.nonzero(np.triu(self.adjacency, 1))
+        return np.stack([i, j], axis=1)
+
+    def region_index(self, name: str) -> int:
+        """Vertex index of a region. Raises KeyError for an unknown one."""
+        if name not in self.regions:
+            raise KeyError(f"no region {name!r} in the tree graph (regions: {self.regions})")
+        return self.regions.index(name)
+
+
+def _visibility(fs: FreeSpace, pts: np.ndarray, pairs: np.ndarray, max_length: float) -> np.ndarray:
+    a, b = pts[pairs[:, 0]], pts[pairs[:, 1]]
+    ok = np.linalg.norm(b - a, axis=1) <= max_length
+    ok[ok] = segments_free(fs, a[ok], b[ok])
+    return ok
+
+
+def build_visibility_graph(fs: FreeSpace, regions: Mapping[str, npt.ArrayLike], generator: Generator = corner_vertices,
+                           max_length: float = math.inf) -> VisibilityGraph:
+    """The visibility graph of the regions' centres and the generator's vertices.
+
+    Args:
+        fs: the buffered free space.
+        regions: name → centre (x, y) (or anything with ``.center``); centres outside the checked free
+            space get no edges (every pair with them is infeasible).
+        generator: ``fs -> (V, 2)`` vertex generator (:func:`corner_vertices`, :func:`sampled_vertices`).
+        max_length: longest edge [m] (∞: a full visibility graph; finite for sampled vertices).
+    """
+    names = list(regions)
+    centres = np.array([np.asarray(getattr(v, "center", v), np.float64).reshape(2) for v in regions.values()])
+    corners = np.asarray(generator(fs), np.float64).reshape(-1, 2)
+    pts = np.concatenate([centres.reshape(-1, 2), corners])
+    n = len(pts)
+    i, j = np.triu_indices(n, 1)
+    pairs = np.stack([i, j], axis=1)
+    ok = _visibility(fs, pts, pairs, max_length)
+    adj = np.zeros((n, n), bool)
+    adj[i[ok], j[ok]] = True
+    adj |= adj.T
+    return VisibilityGraph(pts, names, adj, fs, max_length)
+
+
+@dataclass
+class Revision:
+    """What :func:`revise` changed."""
+
+    graph: VisibilityGraph
+    removed_vertices: np.ndarray  # indices into the old graph
+    removed_edges: int
+    added_vertices: np.ndarray  # indices into the new graph
+    old_to_new: np.ndarray  # (V_old,) new index or −1
+
+
+def revise(vg: VisibilityGraph, obstacle: npt.ArrayLike, generator: Generator = corner_vertices,
+           vicinity: float = 0.5) -> Revision:
+    """Local revision after an obstacle polygon (P, 2) is added (paper §4.2.3, steps I–II).
+
+    I. Trimming: corner vertices now in the keep-out set are dropped, and every edge that is no longer
+    admissible (only edges near the new obstacle are re-checked). II. Regeneration: the generator's
+    vertices within ``vicinity`` [m] of the new obstacle are added and connected to every visible vertex.
+    Region vertices are kept (a region swallowed by the obstacle keeps no edge: its pairs become
+    infeasible). Step III (re-costing and re-search) is :meth:`OrientedGraph` + :func:`region_pair_costs`
+    on the result.
+    """
+    fs = with_obstacle(vg.free_space, obstacle)
+    new_poly = _polygon("obstacle", obstacle)
+    r = vg.n_regions
+    keep = np.ones(len(vg.points), bool)
+    keep[r:] = points_free(fs, vg.points[r:])
+    old_idx = np.flatnonzero(keep)
+    old_to_new = np.full(len(vg.points), -1)
+    old_to_new[old_idx] = np.arange(len(old_idx))
+    adj = vg.adjacency[np.ix_(old_idx, old_idx)].copy()
+    pts = vg.points[old_idx]
+    # re-check only the edges that come near the new obstacle
+    near = new_poly.buffer(fs.buffer + fs.offset)
+    e = np.stack(np.nonzero(np.triu(adj, 1)), axis=1)
+    removed_edges = int(len(vg.edges) - len(e))
+    if len(e):
+        lines = shapely.linestrings(np.stack([pts[e[:, 0]], pts[e[:, 1]]], axis=1))
+        touch = np.asarray(shapely.intersects(near, lines), bool)
+        bad = np.zeros(len(e), bool)
+        bad[touch] = ~segments_free(fs, pts[e[touch, 0]], pts[e[touch, 1]])
+        adj[e[bad, 0], e[bad, 1]] = adj[e[bad, 1], e[bad, 0]] = False
+        removed_edges += int(bad.sum())
+    region = new_poly.buffer(fs.buffer + fs.offset + vicinity)
+    try:
+        fresh = np.asarray(generator(fs, region=region), np.float64).reshape(-1, 2)
+    except TypeError:  # a generator without the region argument: keep what falls near the obstacle
+        fresh = np.asarray(generator(fs), np.float64).reshape(-1, 2)
+        fresh = fresh[np.asarray(shapely.contains_xy(region, fresh[:, 0], fresh[:, 1]), bool)]
+    if len(pts) and len(fresh):  # drop duplicates of kept vertices
+        dmin = np.min(np.linalg.norm(fresh[:, None] - pts[None], axis=-1), axis=1)
+        fresh = fresh[dmin > 1e-6]
+    n_old, n = len(pts), len(pts) + len(fresh)
+    all_pts = np.concatenate([pts, fresh])
+    big = np.zeros((n, n), bool)
+    big[:n_old, :n_old] = adj
+    if len(fresh):
+        ii, jj = np.meshgrid(np.arange(n_old, n), np.arange(n), indexing="ij")
+        pairs = np.stack([ii.ravel(), jj.ravel()], axis=1)
+        pairs = pairs[(pairs[:, 1] < n_old) | (pairs[:, 1] > pairs[:, 0])]
+        ok = _visibility(fs, all_pts, pairs, vg.max_length)
+        big[pairs[ok, 0], pairs[ok, 1]] = True
+        big |= big.T
+    new = VisibilityGraph(all_pts, list(vg.regions), big, fs, vg.max_length)
+    return Revision(new, np.flatnonzero(~keep), removed_edges, np.arange(n_old, n), old_to_new)
+
+
+# --------------------------------------------------------------------------------------- oriented graph
+
+Node = tuple
+
+
+def nav_thetas(n: int = 8) -> np.ndarray:
+    """The navigation map's orientation set Θ = {2πk/n} (as :class:`htjax.planning.product.NavigationMap`)."""
+    return 2 * np.pi * np.arange(int(n)) / int(n)
+
+
+@dataclass
+class OrientedGraph:
+    """The oriented search graph of a visibility graph (see the module docstring).
+
+    Build in two steps: ``og = OrientedGraph(vg, thetas)``; the JAX layer answers ``og.requests()``
+    (points (N, 2), goal poses (N, 3)) with θ_Υ (N,); ``og.set_headings(theta_ups, w)`` fills the
+    features of eq. (26) and the networkx graph. ``og.recost(w)`` re-costs every arc.
+    """
+
+    vg: VisibilityGraph
+    thetas: np.ndarray
+    graph: nx.DiGraph = field(default_factory=nx.DiGraph)
+    w: np.ndarray = field(default_factory=lambda: np.asarray(DEFAULT_WEIGHTS, np.float64))
+
+    def __post_init__(self):
+        self.thetas = np.asarray(self.thetas, np.float64).reshape(-1)
+        vg, r = self.vg, self.vg.n_regions
+        adj = vg.adjacency
+        pts = vg.points
+        arcs_src, arcs_dst = [], []  # nodes
+        req_u, req_goal_v, req_goal_theta = [], [], []  # θ_Υ at q_u for goal pose (q_v, θ)
+        req_key: dict[tuple, int] = {}
+
+        def request(u, v, theta_key, theta):
+            key = (u, v, theta_key)
+            k = req_key.get(key)
+            if k is None:
+                k = req_key[key] = len(req_u)
+                req_u.append(u)
+                req_goal_v.append(v)
+                req_goal_theta.append(theta)
+            return k
+
+        def heading(u, v):
+            d = pts[v] - pts[u]
+            return math.atan2(d[1], d[0])
+
+        arc_req, arc_theta_n, arc_u, arc_v, arc_theta_next = [], [], [], [], []
+
+        def add_arc(src, dst, u, v, theta_n, theta_key, theta_next):
+            arcs_src.append(src)
+            arcs_dst.append(dst)
+            arc_req.append(request(u, v, theta_key, theta_next))
+            arc_theta_n.append(theta_n)
+            arc_u.append(u)
+            arc_v.append(v)
+            arc_theta_next.append(theta_next)
+
+        nbrs = [np.flatnonzero(adj[u]) for u in range(len(pts))]
+        for v in range(len(pts)):
+            for u in nbrs[v]:
+                if u < r:  # departures from region u
+                    if v < r:  # region → region directly
+                        for kk, th in enumerate(self.thetas):
+                            for k in range(len(self.thetas)):
+                                add_arc(("dep", u, k), ("arr", v, kk), u, v, self.thetas[k], ("k", kk), th)
+                    else:
+                        for w in nbrs[v]:
+                            if w != u:
+                                th = heading(v, w)
+                                for k in range(len(self.thetas)):
+                                    add_arc(("dep", u, k), ("via", v, w), u, v, self.thetas[k], ("to", w), th)
+                    continue
+                theta_uv = heading(u, v)
+                if v < r:  # corner → region: arrivals
+                    for kk, th in enumerate(self.thetas):
+                        add_arc(("via", u, v), ("arr", v, kk), u, v, theta_uv, ("k", kk), th)
+                else:
+                    for w in nbrs[v]:
+                        if w != u:
+                            add_arc(("via", u, v), ("via", v, w), u, v, theta_uv, ("to", w), heading(v, w))
+        self._arcs = (arcs_src, arcs_dst)
+        self._arc_req = np.asarray(arc_req, np.int64)
+        self._arc_theta_n = np.asarray(arc_theta_n, np.float64)
+        self._arc_u = np.asarray(arc_u, np.int64)
+        self._arc_v = np.asarray(arc_v, np.int64)
+        self._arc_theta_next = np.asarray(arc_theta_next, np.float64)
+        self._req = (np.asarray(req_u, np.int64), np.asarray(req_goal_v, np.int64), np.asarray(req_goal_theta))
+        self.Q = np.zeros((len(arcs_src), 2))
+        self.d = np.zeros(len(arcs_src))
+
+    # -------------------------------------------------------------- headings and costs
+
+    def requests(self) -> tuple[np.ndarray, np.ndarray]:
+        """The θ_Υ the costs need: points (N, 2) and goal poses (N, 3); answer with θ_Υ of the oriented
+        field of goal pose i at point i."""
+        u, v, th = self._req
+        pts = self.vg.points
+        return pts[u].reshape(-1, 2), np.concatenate([pts[v].reshape(-1, 2), th.reshape(-1, 1)], axis=1)
+
+    @property
+    def n_arcs(self) -> int:
+        """Number of arcs."""
+        return len(self._arcs[0])
+
+    def set_headings(self, theta_ups: npt.ArrayLike, w: npt.ArrayLike | None = None) -> OrientedGraph:
+        """Fill Q, d (eq. (26)) from θ_Υ (N,) answering :meth:`requests`, then cost every arc."""
+        t = np.asarray(theta_ups, np.float64).reshape(-1)
+        n_req = len(self._req[0])
+        if t.shape != (n_req,) or not np.all(np.isfinite(t)):
+            raise ValueError(f"theta_ups must be {n_req} finite headings answering requests(), got shape {t.shape}")
+        pts = self.vg.points
+        self.Q, self.d = edge_features(t[self._arc_req], self._arc_theta_n, pts[self._arc_u], pts[self._arc_v],
+                                       self._arc_theta_next)
+        g = nx.DiGraph()
+        for k, (src, dst) in enumerate(zip(*self._arcs, strict=True)):
+            g.add_edge(src, dst, arc=k)
+        self.graph = g
+        return self.recost(self.w if w is None else w)
+
+    def recost(self, w: npt.ArrayLike) -> OrientedGraph:
+        """Re-cost every arc with weights w (2,) ≥ 0: γ = d + wᵀQ."""
+        self.w = check_weights(w)
+        cost = edge_cost(self.Q, self.d, self.w)
+        for _, _, data in self.graph.edges(data=True):
+            data["weight"] = float(cost[data["arc"]])
+        return self
+
+    # -------------------------------------------------------------- nodes and poses
+
+    def vertex(self, node: Node) -> int:
+        """The visibility-graph vertex of an oriented node."""
+        return int(node[1])
+
+    def pose(self, node: Node) -> tuple[float, float, float]:
+        """The oriented pose (x, y, θ) of a node."""
+        kind, u, x = node
+        q = self.vg.points[u]
+        if kind == "via":
+            d = self.vg.points[x] - q
+            th = math.atan2(d[1], d[0])
+        else:
+            th = float(wrap(self.thetas[x]))
+        return (float(q[0]), float(q[1]), th)
+
+    def heuristic(self, target: Node) -> Callable[[Node, Node], float]:
+        """The admissible A* heuristic towards ``target``: h(v) = ‖q_v − q_target‖ (module docstring)."""
+        qt = self.vg.points[target[1]]
+
+        def h(a, _b):
+            q = self.vg.points[a[1]]
+            return float(math.hypot(q[0] - qt[0], q[1] - qt[1]))
+
+        return h
+
+    def arc_features(self, src: Node, dst: Node) -> tuple[np.ndarray, float]:
+        """(Q (2,), d) of one arc."""
+        k = self.graph[src][dst]["arc"]
+        return self.Q[k], float(self.d[k])
+
+    def departure(self, region: str, k: int) -> Node:
+        """The node leaving ``region`` with heading θ_k."""
+        return ("dep", self.vg.region_index(region), int(k))
+
+    def arrival(self, region: str, k: int) -> Node:
+        """The node arriving at ``region`` with heading θ_k."""
+        return ("arr", self.vg.region_index(region), int(k))
+
+    def theta_index(self, theta: float) -> int:
+        """Index of the orientation of Θ closest to θ."""
+        return int(np.argmin(np.abs(wrap(self.thetas - theta))))
+
+
+@dataclass
+class TreePath:
+    """A harmonic-tree path (eq. (8)): its nodes, oriented waypoints (N, 3) and cost."""
+
+    nodes: list
+    poses: np.ndarray
+    cost: float
+
+    @property
+    def length(self) -> float:
+        """Σ of the straight segments [m]."""
+        return float(np.sum(np.linalg.norm(np.diff(self.poses[:, :2], axis=0), axis=1)))
+
+
+def _path(og: OrientedGraph, nodes: list) -> TreePath:
+    cost = float(sum(og.graph[a][b]["weight"] for a, b in zip(nodes[:-1], nodes[1:], strict=True)))
+    return TreePath(list(nodes), np.array([og.pose(n) for n in nodes]), cost)
+
+
+def astar_path(og: OrientedGraph, source: Node, target: Node) -> TreePath | None:
+    """The cheapest path by A* (networkx) with the admissible heuristic; None if unreachable."""
+    if source not in og.graph or target not in og.graph:
+        return None
+    try:
+        nodes = nx.astar_path(og.graph, source, target, heuristic=og.heuristic(target), weight="weight")
+    except nx.NetworkXNoPath:
+        return None
+    return _path(og, nodes)
+
+
+def dijkstra_cost(og: OrientedGraph, source: Node, target: Node) -> float:
+    """The Dijkstra cost from source to target (∞ if unreachable): the reference for A*."""
+    try:
+        return float(nx.dijkstra_path_length(og.graph, source, target, weight="weight"))
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        return math.inf
+
+
+def region_path(og: OrientedGraph, a: str, b: str, theta_a: float, theta_b: float) -> TreePath | None:
+    """A* from region a with heading θ_a to region b with heading θ_b (headings snapped to Θ)."""
+    return astar_path(og, og.departure(a, og.theta_index(theta_a)), og.arrival(b, og.theta_index(theta_b)))
+
+
+# --------------------------------------------------------------------------------------- navigation map
+
+
+@dataclass
+class RegionTrees:
+    """The harmonic trees of the navigation map: one shortest-path tree per departure node (a, θ_k),
+    giving the path cost to every arrival node (b, θ_k′) (∞: infeasible). Built lazily per departure
+    node, cached until :meth:`invalidate`."""
+
+    og: OrientedGraph
+    _cache: dict = field(default_factory=dict)
+
+    def invalidate(self) -> None:
+        """Forget every tree (after re-costing or revision)."""
+        self._cache.clear()
+
+    def tree(self, region: str, k: int) -> tuple[dict, dict]:
+        """(cost, path) dicts from departure node (region, θ_k) (networkx single-source Dijkstra)."""
+        src = self.og.departure(region, k)
+        if src not in self._cache:
+            if src in self.og.graph:
+                self._cache[src] = nx.single_source_dijkstra(self.og.graph, src, weight="weight")
+            else:
+                self._cache[src] = ({}, {})
+        return self._cache[src]
+
+    def cost(self, a: str, ka: int, b: str, kb: int) -> float:
+        """Path cost from (a, θ_ka) to (b, θ_kb); ∞ if infeasible."""
+        return float(self.tree(a, ka)[0].get(self.og.arrival(b, kb), math.inf))
+
+    def path(self, a: str, ka: int, b: str, kb: int) -> TreePath | None:
+        """The tree path (from the cached tree), or None."""
+        nodes = self.tree(a, ka)[1].get(self.og.arrival(b, kb))
+        return None if nodes is None else _path(self.og, nodes)
+
+    def costs(self, pairs: Sequence[tuple[str, int, str, int]] | None = None) -> dict:
+        """(a, ka, b, kb) → cost for the given pairs (default: every ordered pair of distinct regions)."""
+        regions = self.og.vg.regions
+        n = len(self.og.thetas)
+        if pairs is None:
+            pairs = [(a, i, b, j) for a in regions for b in regions if a != b for i in range(n) for j in range(n)]
+        return {p: self.cost(*p) for p in pairs}
+
+    def infeasible_regions(self) -> list[tuple[str, str]]:
+        """Ordered region pairs (a, b), a ≠ b, with no path for any pair of headings."""
+        regions = self.og.vg.regions
+        out = []
+        for a in regions:
+            for b in regions:
+                if a != b and all(math.isinf(self.cost(a, i, b, j)) for i in range(len(self.og.thetas))
+                                  for j in range(len(self.og.thetas))):
+                    out.append((a, b))
+        return out
+
+    def edge_cost_function(self, tol: float = 1e-6) -> Callable:
+        """A cost for :class:`htjax.planning.product.NavigationMap` (its ``EdgeCost``): ``cost(pose_a,
+        pose_b)`` is the tree path cost between the region nodes at those poses, ``None`` if infeasible.
+        Staying at a region and turning costs w₁·|θ − θ′| (the rotation term of eq. (26)); a pose that is
+        no region vertex (e.g. the robot's start, unless it was given as a region) is infeasible."""
+        pts = self.og.vg.points[: self.og.vg.n_regions]
+        names = self.og.vg.regions
+
+        def region_of(p):
+            d = np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1])
+            i = int(np.argmin(d)) if len(d) else -1
+            return names[i] if i >= 0 and d[i] <= tol else None
+
+        def cost(pa, pb):
+            a, b = region_of(pa), region_of(pb)
+            if a is None or b is None:
+                return None
+            if a == b:
+                return float(self.og.w[0] * abs(wrap(pb[2] - pa[2])))
+            c = self.cost(a, self.og.theta_index(pa[2]), b, self.og.theta_index(pb[2]))
+            return None if math.isinf(c) else c
+
+        return cost
+
+
+def straight_headings(points: npt.ArrayLike, goals: npt.ArrayLike) -> np.ndarray:
+    """A field-free stand-in for θ_Υ: the heading from each point (N, 2) straight at its goal (N, 3), the
+    direction of −∇φ where no obstacle bends it. For tests and planning without the JAX engine."""
+    p = np.asarray(points, np.float64).reshape(-1, 2)
+    g = np.asarray(goals, np.float64).reshape(-1, 3)
+    return np.arctan2(g[:, 1] - p[:, 1], g[:, 0] - p[:, 0])
+
+
+def segment_clearance(fs: FreeSpace, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
+    """(N,) distance of each segment to the keep-out boundary before buffering: min over the obstacle
+    polygons and the workspace boundary (negative never happens for admissible edges)."""
+    a = np.asarray(a, np.float64).reshape(-1, 2)
+    b = np.asarray(b, np.float64).reshape(-1, 2)
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
+    d = shapely.distance(LineString(fs.workspace[list(range(len(fs.workspace))) + [0]]), lines)
+    for o in fs.obstacles:
+        d = np.minimum(d, shapely.distance(Polygon(o), lines))
+    return np.asarray(d, np.float64)
+
+
+__all__ = ["FreeSpace", "OrientedGraph", "RegionTrees", "Revision", "TreePath", "VisibilityGraph",
+           "astar_path", "build_visibility_graph", "corner_vertices", "dijkstra_cost", "free_space_of_squircles", "make_free_space",
+           "nav_thetas", "points_free", "region_path", "revise", "sampled_vertices", "segment_clearance",
+           "segments_free", "straight_headings", "with_obstacle"]

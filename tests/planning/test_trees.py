@@ -1,0 +1,208 @@
+"""Harmonic trees, graph side (no jax): safety buffer of every edge against the true inflated geometry,
+A* = Dijkstra, least squares recovers w, local revision, the navigation-map cost."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import LineString, Polygon
+
+from htjax.planning import trees as T
+from htjax.planning.edge_cost import edge_cost, edge_features, fit_weights_lstsq, r_squared
+from htjax.planning.product import NavigationMap
+from htjax.scenario import load_scenario
+from htjax.shapes import Squircle
+
+DENSE = 8192  # boundary points of the reference polygons (Hausdorff error < 1e-6 m)
+SAG = 1e-6
+
+
+def _geometry(name):
+    sc = load_scenario(name)
+    r = sc.robot_radius
+    return sc, sc.workspace.inflated(-r), [o.inflated(r) for o in sc.obstacles]
+
+
+def _oriented(vg, w=(0.1, 0.1)):
+    og = T.OrientedGraph(vg, T.nav_thetas(8))
+    pts, goals = og.requests()
+    return og.set_headings(T.straight_headings(pts, goals), w)
+
+
+@pytest.fixture(scope="module")
+def graphs():
+    out = {}
+    for name in ("office", "cluttered", "hardware"):
+        sc, ws, obs = _geometry(name)
+        fs = T.free_space_of_squircles(ws, obs)
+        vg = T.build_visibility_graph(fs, {k: v.center for k, v in sc.regions.items()})
+        out[name] = (sc, ws, obs, vg, _oriented(vg))
+    return out
+
+
+def _min_clearance(ws, obs, a, b):
+    """Independent reference: exact segment distances to dense polygons of the true squircles.
+
+    Polygons inscribed in a convex squircle: the distance to the true obstacle is ≥ the polygon distance −
+    SAG; the workspace polygon lies inside the true workspace, so its boundary distance is a lower bound."""
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
+    ws_poly = Polygon(ws.boundary(DENSE))
+    assert np.all(shapely.within(lines, ws_poly))
+    d = np.asarray(shapely.distance(LineString(ws_poly.exterior.coords), lines))
+    for o in obs:
+        d = np.minimum(d, np.asarray(shapely.distance(Polygon(o.boundary(DENSE)), lines)) - SAG)
+    return d
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered", "hardware"])
+def test_every_edge_keeps_the_safety_buffer(graphs, name):
+    sc, ws, obs, vg, og = graphs[name]
+    e = vg.edges
+    assert len(e) > 100
+    d = _min_clearance(ws, obs, vg.points[e[:, 0]], vg.points[e[:, 1]])
+    assert d.min() >= T.SAFETY_BUFFER, (name, d.min())
+    # and so does every edge of every region-pair path
+    rt = T.RegionTrees(og)
+    segs = []
+    for a in vg.regions:
+        for b in vg.regions:
+            if a != b:
+                p = rt.path(a, 0, b, 0)
+                if p is not None:
+                    segs.append(np.stack([p.poses[:-1, :2], p.poses[1:, :2]], axis=1))
+    s = np.concatenate(segs)
+    assert _min_clearance(ws, obs, s[:, 0], s[:, 1]).min() >= T.SAFETY_BUFFER
+
+
+def test_buffer_is_not_vacuous():
+    """A segment grazing an obstacle closer than the buffer is refused; the same segment moved away is not."""
+    ws = Squircle((0.0, 0.0), (6.0, 6.0), 0.0, 0.9)
+    ob = Squircle((0.0, 0.0), (1.0, 1.0), 0.0, 0.5)
+    fs = T.free_space_of_squircles(ws, [ob])
+    y_edge = float(ob.boundary(DENSE)[:, 1].max())
+    near = T.segments_free(fs, [[-2.0, y_edge + 0.14]], [[2.0, y_edge + 0.14]])
+    far = T.segments_free(fs, [[-2.0, y_edge + 0.16]], [[2.0, y_edge + 0.16]])
+    wall = T.segments_free(fs, [[-2.0, 2.9 - 0.1]], [[2.0, 2.9 - 0.1]])  # 0.1 m from the boundary y ≈ 3
+    assert not near[0] and far[0] and not wall[0]
+
+
+def test_sampled_generator_is_safe_and_connected(graphs):
+    sc, ws, obs, vg, _ = graphs["hardware"]
+    fs = vg.free_space
+    svg = T.build_visibility_graph(fs, {k: v.center for k, v in sc.regions.items()},
+                                   lambda f: T.sampled_vertices(f, 120, seed=1), max_length=1.5)
+    e = svg.edges
+    assert _min_clearance(ws, obs, svg.points[e[:, 0]], svg.points[e[:, 1]]).min() >= T.SAFETY_BUFFER
+    assert np.linalg.norm(svg.points[e[:, 1]] - svg.points[e[:, 0]], axis=1).max() <= 1.5
+    og = _oriented(svg)
+    assert T.RegionTrees(og).infeasible_regions() == []
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_astar_returns_the_dijkstra_cost(graphs, name):
+    *_, vg, og = graphs[name]
+    rng = np.random.default_rng(0)
+    for w in ([0.1, 0.1], [0.0, 0.0], rng.uniform(0, 2, 2)):
+        og.recost(w)
+        for _ in range(12):
+            a, b = rng.choice(vg.regions, 2, replace=False)
+            src, dst = og.departure(a, rng.integers(8)), og.arrival(b, rng.integers(8))
+            p = T.astar_path(og, src, dst)
+            ref = T.dijkstra_cost(og, src, dst)
+            assert p is not None and math.isfinite(ref)
+            assert p.cost == pytest.approx(ref, rel=1e-12, abs=1e-12)
+            assert p.cost >= np.linalg.norm(vg.points[src[1]] - vg.points[dst[1]]) - 1e-12  # the heuristic bound
+            # the waypoints are oriented along their outgoing edge, the last one with the goal heading
+            step = np.diff(p.poses[:, :2], axis=0)
+            np.testing.assert_allclose(p.poses[1:-1, 2], np.arctan2(step[1:, 1], step[1:, 0]), atol=1e-12)
+            assert abs(T.wrap(p.poses[-1, 2] - og.thetas[dst[2]])) < 1e-12
+    og.recost([0.1, 0.1])
+
+
+def test_edge_costs_follow_eq_26(graphs):
+    *_, og = graphs["hardware"]
+    cost = edge_cost(og.Q, og.d, og.w)
+    for src, dst, data in list(og.graph.edges(data=True))[:200]:
+        a, b = np.asarray(og.pose(src)), np.asarray(og.pose(dst))
+        assert data["weight"] == pytest.approx(cost[data["arc"]])
+        assert og.d[data["arc"]] == pytest.approx(np.linalg.norm(b[:2] - a[:2]))
+        assert og.Q[data["arc"], 1] == pytest.approx(abs(T.wrap(math.atan2(*(b[1::-1] - a[1::-1])) - b[2])))
+
+
+def test_least_squares_recovers_known_weights():
+    rng = np.random.default_rng(3)
+    h = 60
+    Q = rng.uniform(0, np.pi, (h, 2))
+    d = rng.uniform(0.2, 3.0, h)
+    w_true = np.array([0.17, 0.23])  # the paper's Fig. 9 values
+    gamma = d + Q @ w_true
+    np.testing.assert_allclose(fit_weights_lstsq(Q, d, gamma), w_true, rtol=1e-12)
+    noisy = gamma + rng.normal(0, 0.01, h)
+    w = fit_weights_lstsq(Q, d, noisy)
+    np.testing.assert_allclose(w, np.linalg.solve(Q.T @ Q, Q.T @ (noisy - d)), rtol=1e-10)  # the normal equations
+    assert np.all(np.abs(w - w_true) < 0.02)
+    assert r_squared(edge_cost(Q, d, np.clip(w, 0, None)), noisy) > 0.99
+    with pytest.raises(ValueError, match="shape"):
+        fit_weights_lstsq(Q[:, :1], d, gamma)
+    with pytest.raises(ValueError, match="gamma_measured"):
+        fit_weights_lstsq(Q, d, gamma[:-1])
+
+
+def test_edge_features_of_a_simple_edge():
+    Q, d = edge_features([0.5], [0.0], [[0.0, 0.0]], [[3.0, 4.0]], [0.0])
+    assert d[0] == pytest.approx(5.0)
+    np.testing.assert_allclose(Q[0], [0.5, math.atan2(4, 3)])
+    with pytest.raises(ValueError, match="w must be"):
+        edge_cost(Q, d, [-0.1, 0.1])
+
+
+def _segments_of(p):
+    return np.stack([p.poses[:-1, :2], p.poses[1:, :2]], axis=1)
+
+
+def test_revision_avoids_a_blocking_obstacle_or_reports_infeasible(graphs):
+    sc, ws, obs, vg, og = graphs["office"]
+    r = sc.robot_radius
+    p0 = T.RegionTrees(og).path("p1", 0, "d1", 0)
+    assert p0 is not None
+    # block the passage above the central table (x ≈ 2.0..3.1, between the table and the wall at y ≈ 2.8)
+    blocker = Squircle((2.56, 2.45), (0.7, 0.5), 0.0, 0.5)
+    inflated = blocker.inflated(r)
+    s0 = _segments_of(p0)
+    assert np.any(shapely.intersects(Polygon(inflated.boundary(256)).buffer(T.SAFETY_BUFFER),
+                                     shapely.linestrings(s0))), "the old path used that passage"
+    rev = T.revise(vg, inflated.boundary(256))
+    assert len(rev.added_vertices) > 0 and rev.removed_edges > 0
+    og2 = _oriented(rev.graph)
+    p1 = T.RegionTrees(og2).path("p1", 0, "d1", 0)
+    assert p1 is not None, "an alternative passage exists (above the table)"
+    s = _segments_of(p1)
+    assert _min_clearance(ws, [*obs, inflated], s[:, 0], s[:, 1]).min() >= T.SAFETY_BUFFER
+    assert p1.cost > p0.cost - 1e-9
+    # agreement with a from-scratch graph on the new geometry: the same pairs are feasible
+    fs = T.free_space_of_squircles(ws, [*obs, inflated])
+    fresh = _oriented(T.build_visibility_graph(fs, {k: v.center for k, v in sc.regions.items()}))
+    assert T.RegionTrees(og2).infeasible_regions() == T.RegionTrees(fresh).infeasible_regions() == []
+    # now close the only door of d1's room (between the wall end at x ≈ 5.85 and the box at x = 6.77)
+    door = Squircle((6.3, 1.1), (1.1, 0.25), 0.0, 0.9).inflated(r)
+    rev2 = T.revise(rev.graph, door.boundary(256))
+    rt2 = T.RegionTrees(_oriented(rev2.graph))
+    bad = rt2.infeasible_regions()
+    assert {(a, "d1") for a in sc.regions if a != "d1"} <= set(bad)
+    assert {("d1", a) for a in sc.regions if a != "d1"} <= set(bad)
+    assert all("d1" in pair for pair in bad)
+
+
+def test_tree_costs_plug_into_the_navigation_map(graphs):
+    sc, *_, og = graphs["cluttered"]
+    rt = T.RegionTrees(og)
+    nav = NavigationMap({k: v.center for k, v in sc.regions.items()}, start=(*sc.regions["d1"].center, 0.0),
+                        n_orientations=8, cost=rt.edge_cost_function())
+    a, b = nav.node("d1", 0.0), nav.node("d3", math.pi / 2)
+    assert nav.graph[a][b]["weight"] == pytest.approx(rt.cost("d1", 0, "d3", 2))
+    assert nav.graph[a][b]["weight"] >= np.linalg.norm(np.subtract(sc.regions["d1"].center, sc.regions["d3"].center))
+    # the start node sits on region d1: it gets the same out-edges
+    assert nav.graph[nav.start][b]["weight"] == pytest.approx(nav.graph[a][b]["weight"])
