@@ -69,7 +69,9 @@ class MissionConfig:
             second time its map edge is marked infeasible.
         pos_tol, heading_tol: a planned node (region, θ) is reached within these tolerances.
         waypoint_capacity: the padded length of a waypoint path (static).
-        capacity: obstacle capacity of the known world (default: twice the true count + 16).
+        capacity: obstacle capacity of the known world and of the padded true world used for collision
+            checks (default 64 for every scenario up to 24 obstacles, so that one compiled controller serves
+            them all; else twice the true count + 16).
         n_orientations: orientations per region in the navigation map.
         robot: controller gains and limits (default :func:`htjax.controller.make_robot`).
         record_every: keep every k-th controller step in the trajectory.
@@ -170,12 +172,17 @@ class DirectNavigator:
 # ---------------------------------------------------------------------------------------------- control
 
 
+#: how many times :func:`_control_steps` was traced (each trace is a compilation): tests count them
+CONTROL_TRACES = [0]
+
+
 @eqx.filter_jit
 def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoints, index, pose, dt,
                    n_steps: int):
     """``n_steps`` controller steps along ``waypoints`` (padded) in the known world; collisions and
     clearance against the true world. Returns the final (pose, index) and per-step (pose, v, ω, collided,
     clearance)."""
+    CONTROL_TRACES[0] += 1
 
     def body(carry, _):
         pose, index = carry
@@ -189,6 +196,15 @@ def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoi
 
     (pose, index), out = jax.lax.scan(body, (pose, index), None, length=n_steps)
     return pose, index, out
+
+
+def _padded_boundaries(world: World, n_polygons: int):
+    """:func:`free_space_boundaries` padded with far-away degenerate polygons to a fixed count (shapes
+    independent of the scenario)."""
+    b = free_space_boundaries(world)
+    extra = n_polygons - b.a.shape[0]
+    far = jnp.full((extra, b.a.shape[1], 2), 1e6)
+    return eqx.tree_at(lambda x: (x.a, x.b), b, (jnp.concatenate([b.a, far]), jnp.concatenate([b.b, far])))
 
 
 def _pad_waypoints(wps: np.ndarray, capacity: int) -> np.ndarray:
@@ -236,10 +252,13 @@ class _Mission:
         self.sc, self.cfg, self.nav, self.perc = sc, cfg, navigator, perception
         self.task = task
         self.robot = make_robot() if cfg.robot is None else cfg.robot
-        self.true_world = sc.world
-        self.bounds = free_space_boundaries(self.true_world)
-        cap = cfg.capacity if cfg.capacity is not None else 2 * len(sc.obstacles) + 16
+        cap = cfg.capacity if cfg.capacity is not None else max(64, 2 * len(sc.obstacles) + 16)
+        if cap < len(sc.obstacles):
+            raise ValueError(f"capacity must be ≥ the scenario's {len(sc.obstacles)} obstacles, got capacity={cap}")
         params = {k: v for k, v in sc.params.items() if k != "capacity"}
+        # the true world, padded like the known one (one compiled controller for every scenario)
+        self.true_world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, capacity=cap, **params)
+        self.bounds = _padded_boundaries(self.true_world, cap + 1)
         self.known = World.build(sc.workspace, [], sc.robot_radius, capacity=cap, **params)
         self.known_raw: list[Squircle] = []
         self.progress = progress

@@ -1,0 +1,89 @@
+"""The hybrid online mission (htjax run): tasks completed without collisions, traces checked by the LTL
+evaluator, contingent events served first, one compilation for every scenario, clear errors."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from htjax import mission as M
+from htjax.planning.ltl_eval import satisfies
+from htjax.scenario import Event, load_scenario
+
+
+@pytest.fixture(scope="module")
+def hardware_run():
+    return M.run_mission("hardware", config=M.MissionConfig(max_time=200.0))
+
+
+def _letters(regions):
+    return [frozenset({r}) for r in regions]
+
+
+def test_hardware_mission_completes_safely(hardware_run):
+    m = hardware_run.metrics
+    assert m["finished"] and m["task_satisfied"], m
+    assert m["collisions"] == 0 and m["min_clearance_m"] > 0
+    # the trace, checked again here from the raw visits by the direct LTL evaluator
+    trace = [r for _, r in hardware_run.visits]
+    assert trace == m["trace"]
+    assert satisfies(m["task"], _letters(trace), _letters(trace[-1:]))
+    assert not satisfies(m["task"], _letters(trace[:-1]), _letters(trace[-2:-1]))  # the last visit mattered
+    # the trajectory is continuous and sampled at dt; distance is its length
+    steps = np.hypot(*np.diff(hardware_run.poses[:, :2], axis=0).T)
+    assert steps.max() <= 1.0 * 0.05 + 1e-9  # v_max · dt
+    assert m["distance_m"] == pytest.approx(steps.sum())
+    assert m["execution_s"] == pytest.approx(hardware_run.times[-1])
+    # obstacles near the path were discovered, and every discovery is logged with its cost
+    assert 0 < m["known_obstacles"] <= m["true_obstacles"]
+    assert all(u["world_s"] >= 0 and u["plan_s"] >= 0 for u in hardware_run.updates)
+    json.dumps(m)  # JSON-ready
+
+
+def test_contingent_task_is_served_first():
+    sc = load_scenario("hardware")
+    sc = dataclasses.replace(sc, events=(Event(4.0, "F d3"),))
+    res = M.run_mission(sc, config=M.MissionConfig(max_time=200.0))
+    change = [p for p in res.plan_changes if p["reason"].startswith("contingent")]
+    assert len(change) == 1 and change[0]["time"] == pytest.approx(4.0)
+    assert change[0]["prefix"][1][0] == "d3"  # the next target after the event is the urgent region
+    after = [r for t, r in res.visits if t > 4.0]
+    assert after and after[0] == "d3", res.visits
+    m = res.metrics
+    assert m["tasks"] == [sc.task, "F d3"] and m["task_satisfied"] and m["collisions"] == 0
+
+
+def test_one_compilation_for_every_scenario_and_update(hardware_run):
+    before = M.CONTROL_TRACES[0]
+    M.run_mission("cluttered", config=M.MissionConfig(max_time=5.0))  # a new world, new obstacles, new plan
+    M.run_mission("office", config=M.MissionConfig(max_time=5.0))
+    assert M.CONTROL_TRACES[0] == before
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(task="F (d1"), r"col"),
+        (dict(task="F nowhere"), r"no region: \['nowhere'\]"),
+        (dict(config=M.MissionConfig(mode="psychic")), r"mode must be one of \('oracle', 'estimate'\), got mode='psychic'"),
+        (dict(config=M.MissionConfig(tick=0.07)), r"tick must be a whole multiple of dt"),
+        (dict(config=M.MissionConfig(cycles=-1)), r"cycles must be an integer ≥ 0, got cycles=-1"),
+    ],
+)
+def test_bad_input_is_named(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        M.run_mission("hardware", **kwargs)
+
+
+def test_start_in_collision_is_rejected(tmp_path):
+    import yaml
+
+    from htjax.scenario import builtin_dir
+
+    data = yaml.safe_load((builtin_dir() / "hardware.yaml").read_text())
+    data["start"] = [1.2, 1.8, 0.0]  # inside an obstacle
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match=r"start=\[1\.2, 1\.8, 0\.0\] is in collision"):
+        M.run_mission(str(path))
