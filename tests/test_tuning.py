@@ -1,0 +1,222 @@
+"""Differentiable tuning (issue 7): gradients vs finite differences, held-out improvement in office and
+cluttered, gradient-fitted w = least squares, the CLI and the notebook.
+
+Compilation dominates (one reverse-mode kernel of the whole chain is ~1-3 min of CPU), so every rollout
+here uses the same shapes: worlds rebuilt with ``TUNING_CAPACITY`` slots (office and cluttered then share
+one kernel; asserted), B robots and a T-step horizon. The notebook uses the same B and T and reads the
+kernel from a persistent compilation cache that this module fills.
+"""
+
+import json
+import os
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from htjax import tuning
+from htjax.cli_rollout import random_free_poses
+from htjax.tuning import (BOUNDS, DEFAULT_W, Params, check_params, evaluate, fit_weights_gd, make_cost_weights,
+                          make_problem, params_of, parse_param_names, scenario_world, to_unconstrained, tune)
+
+B, T = 4, 60  # robots per kernel call and horizon (3 s): the notebook uses the same (shared kernel)
+NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "tuning.ipynb"
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory):
+    """A persistent compilation cache for this module's kernel, handed to the notebook's kernel."""
+    from jax.experimental.compilation_cache import compilation_cache as cc
+
+    d = str(tmp_path_factory.mktemp("jax_cache"))
+    old = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", d)
+    cc.reset_cache()
+    yield d
+    jax.config.update("jax_compilation_cache_dir", old)
+    cc.reset_cache()
+
+
+@pytest.fixture(scope="module")
+def worlds(scenarios, cache_dir):
+    out = {}
+    for name in ("office", "cluttered"):
+        sc = scenarios[name]
+        reg = next(iter(sc.regions.values()))
+        out[name] = (scenario_world(sc), np.array([*reg.center, reg.theta]))
+    return out
+
+
+def _poses_near(world, goal, n, seed, radius):
+    """n free poses within ``radius`` of the goal, headings uniform (so that T steps make progress)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        p = goal[:2] + rng.uniform(-radius, radius, 2)
+        if np.hypot(*(p - goal[:2])) > 0.3 and world.is_free_np(p) and world.is_free_np(p[None])[0]:
+            out.append([*p, rng.uniform(-np.pi, np.pi)])
+    return np.asarray(out)
+
+
+# ------------------------------------------------------------------------------------------ gradients
+
+
+@pytest.mark.slow
+def test_gradients_agree_with_central_differences(worlds):
+    world, goal = worlds["cluttered"]
+    poses = _poses_near(world, goal, B, seed=3, radius=1.2)
+    weights = make_cost_weights(model=1.0)  # so that w has a gradient too
+    problem = make_problem(world, goal, horizon=T, weights=weights, batch=B)
+    z = to_unconstrained(params_of(world))
+    cost, out, grads = problem.costs(z, poses)
+    assert np.all(np.isfinite(out["total"])) and not np.any(out["collided"])
+    flat = {k: np.atleast_1d(np.asarray(v)) for k, v in grads.items()}
+    assert all(np.all(np.isfinite(v)) for v in flat.values())
+    depths = set(np.asarray(world.depth)[np.asarray(world.active)].tolist())
+    h = 1e-5
+    checked = 0
+    for name, g in flat.items():
+        for i in range(g.size):
+            def at(delta):
+                zz = dict(z)
+                zz[name] = jnp.asarray(np.atleast_1d(np.asarray(z[name])) + delta * (np.arange(g.size) == i)
+                                       ).reshape(np.shape(z[name]))
+                return problem.costs(zz, poses)[0]
+            fd = (at(h) - at(-h)) / (2 * h)
+            print(f"d cost / d {name}[{i}]: autodiff {g[i]:+.10e}  central FD {fd:+.10e}")
+            if name == "xi" and i not in depths:
+                assert g[i] == 0.0  # no obstacle at this depth level: ξ_i does not enter φ
+            np.testing.assert_allclose(g[i], fd, rtol=1e-4, atol=1e-9 * max(1.0, abs(cost)))
+            checked += g[i] != 0
+    assert checked >= 9  # λ, ξ at the used depths, η_s, k_v, k_ω, w₁, w₂
+
+
+# ------------------------------------------------------------------------------------------ tuning
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
+    world, goal = worlds[name]
+    traces = tuning.KERNEL_TRACES[0]
+    train = _poses_near(world, goal, B, seed=10, radius=1.5)
+    held = _poses_near(world, goal, B, seed=20, radius=1.5)
+    res = tune(world, goal, train, params="lambda,xi,kv,kw", steps=6, learning_rate=0.1, horizon=T, batch=B)
+    problem = make_problem(world, goal, horizon=T, batch=B)
+    before, after = evaluate(problem, res.params_before, held), evaluate(problem, res.params_after, held)
+    print(f"{name}: train {res.history['cost'][0]:.4f} -> {res.history['cost'][res.best_step]:.4f}; held-out "
+          f"{before['cost']:.4f} -> {after['cost']:.4f}; collisions {before['collided'].sum()} -> "
+          f"{after['collided'].sum()}; params {tuning.params_dict(res.params_after)}")
+    assert res.history["cost"][res.best_step] < res.history["cost"][0]
+    assert after["cost"] < before["cost"]
+    assert not np.any(after["collided"] & ~before["collided"])  # no collision introduced
+    check_params(res.params_after)  # inside BOUNDS
+    assert tuning.KERNEL_TRACES[0] - traces <= 1  # office and cluttered share one kernel (0 for the second)
+
+
+@pytest.mark.slow
+def test_cli_tune_writes_json_and_figure(worlds, tmp_path):
+    from htjax.cli import main
+
+    js, png = tmp_path / "t.json", tmp_path / "t.png"
+    traces = tuning.KERNEL_TRACES[0]
+    rc = main(["tune", "cluttered", "--params", "kw", "--steps", "1", "--n", str(B), "--heldout", str(B),
+               "--horizon", str(T), "--json", str(js), "--out", str(png)])
+    assert rc == 0 and png.stat().st_size > 10_000
+    out = json.loads(js.read_text())
+    for key in ("params_before", "params_after", "cost_before_heldout", "cost_after_heldout", "collisions_after"):
+        assert key in out
+    assert out["params_before"]["lambda"] == out["params_after"]["lambda"]  # only k_ω was tuned
+    assert tuning.KERNEL_TRACES[0] == traces  # the CLI reuses the kernel (same capacity, B, T)
+
+
+def test_cli_tune_rejects_bad_parameter_names(capsys):
+    from htjax.cli import main
+
+    assert main(["tune", "cluttered", "--params", "lambda,speed"]) == 2
+    assert "unknown parameter 'speed'" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------ validation
+
+
+def test_parameter_names_and_bounds_are_validated(scenarios):
+    assert parse_param_names("lambda, xi,kw") == ("lambda", "xi", "k_w")
+    assert parse_param_names(["lam", "kv", "eta_s", "w"]) == ("lambda", "k_v", "eta_s", "w")
+    with pytest.raises(ValueError, match=r"unknown parameter 'gain'"):
+        parse_param_names("gain")
+    p = params_of(scenarios["hardware"].world)
+    check_params(p)
+    lo, hi = BOUNDS["lambda"]
+    bad = Params(lam=jnp.asarray(1e16), xi=p.xi, eta_s=p.eta_s, k_v=p.k_v, k_w=p.k_w, w=p.w)
+    with pytest.raises(ValueError, match=rf"parameter lambda must lie in \[{lo:g}, {hi:g}\]"):
+        check_params(bad)
+    z = tuning.project({"lambda": jnp.asarray(100.0), "xi": jnp.full(3, -5.0)})
+    assert np.isclose(float(jnp.exp(z["lambda"])), hi) and np.allclose(np.exp(z["xi"]), BOUNDS["xi"][0])
+    with pytest.raises(ValueError, match=r"steps must be a positive int, got steps=0"):
+        tune(scenarios["hardware"].world, [0.6, 4.6, 0.0], [[0.6, 0.6, 0.0]], steps=0)
+    with pytest.raises(ValueError, match=r"initial_poses\[0\] = \(2.6, 2.6, 0.0\) is in collision"):
+        tune(scenarios["hardware"].world, [0.6, 4.6, 0.0], [[2.6, 2.6, 0.0]])
+
+
+# ------------------------------------------------------------------------------------------ fitting w
+
+
+def _edges(seed, H=40, noise=0.05):
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(0, np.pi, (H, 2))
+    d = rng.uniform(0.2, 1.5, H)
+    gamma = d + Q @ np.array([0.17, 0.23]) + noise * rng.standard_normal(H)  # the paper's Fig. 9 weights
+    return Q, d, gamma
+
+
+@pytest.mark.parametrize("method", ["lbfgs", "sgd"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gradient_fitted_w_equals_least_squares(method, seed):
+    Q, d, gamma = _edges(seed)
+    ref = np.linalg.lstsq(Q, gamma - d, rcond=None)[0]
+    w = fit_weights_gd(Q, d, gamma, method=method)
+    np.testing.assert_allclose(w, ref, rtol=0, atol=1e-6)
+    assert np.abs(w - np.asarray(DEFAULT_W)).max() > 1e-3  # it moved from the start
+
+
+def test_gradient_fitted_w_equals_the_planning_layers_fit():
+    edge_cost = pytest.importorskip("htjax.planning.edge_cost", reason="htjax.planning.edge_cost not written yet")
+    for seed in range(3):
+        Q, d, gamma = _edges(seed)
+        np.testing.assert_allclose(fit_weights_gd(Q, d, gamma), edge_cost.fit_weights_lstsq(Q, d, gamma),
+                                   rtol=0, atol=1e-6)
+
+
+def test_fit_weights_rejects_bad_edges():
+    Q, d, gamma = _edges(0, H=5)
+    with pytest.raises(ValueError, match=r"shapes \(H, 2\), \(H,\), \(H,\)"):
+        fit_weights_gd(Q[:, :1], d, gamma)
+    with pytest.raises(ValueError, match=r"Q must have rank 2"):
+        fit_weights_gd(np.ones((5, 2)), d, gamma)
+    with pytest.raises(ValueError, match=r"gamma must be finite"):
+        fit_weights_gd(Q, d, np.where(np.arange(5) == 2, np.nan, gamma))
+
+
+# ------------------------------------------------------------------------------------------ notebook
+
+
+@pytest.mark.slow
+def test_notebook_executes(worlds, cache_dir):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    env_old = os.environ.get("JAX_COMPILATION_CACHE_DIR")
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = cache_dir  # the kernel inherits it: reuse this module's kernel
+    try:
+        nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
+                                resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
+    finally:
+        if env_old is None:
+            os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
+        else:
+            os.environ["JAX_COMPILATION_CACHE_DIR"] = env_old
+    images = sum("image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    assert images >= 2
