@@ -49,7 +49,7 @@ from jaxtyping import Array, Float, Int
 
 import htjax._config  # noqa: F401
 from htjax.numerics import safe_atan2, safe_div, safe_norm, wrap_angle
-from htjax.oriented import DEFAULT_ETA_S, oriented_directional
+from htjax.oriented import DEFAULT_ETA_S, oriented_directional, potential_and_gradient_point
 
 
 class Robot(eqx.Module):
@@ -148,24 +148,41 @@ def track_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float
     return v, w
 
 
+def gradient_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float[Array, "3"]):
+    """(v, ω) tracking −∇φ with no heading control at the goal: the navigation-function baseline (the
+    paper's "NF" in Table 1). Like :func:`track_control` with Υ replaced by −∇φ and no feed-forward term:
+    v = k_v tanh(‖q − q_G‖) a(θ − θ_∇), ω = −k_ω wrap(θ − θ_∇), θ_∇ = atan2(−∇φ); the goal heading
+    ``goal_pose[2]`` is ignored.
+    """
+    q, theta = pose[:2], pose[2]
+    _, grad = potential_and_gradient_point(world, q, goal_pose[:2])
+    theta_ref = safe_atan2(-grad[1], -grad[0])
+    err = wrap_angle(theta - theta_ref)
+    align = 1.0 - robot.alignment + robot.alignment * jnp.maximum(jnp.cos(err), 0.0)
+    v = jnp.clip(robot.k_v * jnp.tanh(safe_norm(q - goal_pose[:2])) * align, 0.0, robot.v_max)
+    w = jnp.clip(-robot.k_w * err, -robot.w_max, robot.w_max)
+    return v, w
+
+
 def waypoint_switch(robot: Robot, dist: Float[Array, ""]) -> Float[Array, ""]:
     """η_ε(x) = ½(1 + tanh(k_s (ε − x))) of eq. [25]."""
     return 0.5 * (1.0 + jnp.tanh(robot.k_s * (robot.eps - dist)))
 
 
 def waypoint_control(robot: Robot, world, waypoints: Float[Array, "W 3"], index: Int[Array, ""],
-                     pose: Float[Array, "3"]):
+                     pose: Float[Array, "3"], law=track_control):
     """(v, ω) of eq. [25] towards waypoint ``index`` of ``waypoints`` (W, 3), blended with the next one.
 
-    W is static: with W = 1 this is :func:`track_control` (no second field evaluation).
+    W is static: with W = 1 this is ``law`` (no second field evaluation). ``law`` (static) is
+    :func:`track_control` (the oriented field) or :func:`gradient_control` (the NF baseline).
     """
     w_count = waypoints.shape[0]
     current = waypoints[index]
-    v_n, w_n = track_control(robot, world, current, pose)
+    v_n, w_n = law(robot, world, current, pose)
     if w_count == 1:
         return v_n, w_n
     nxt = waypoints[jnp.minimum(index + 1, w_count - 1)]
-    v_m, w_m = track_control(robot, world, nxt, pose)
+    v_m, w_m = law(robot, world, nxt, pose)
     eta = jnp.where(index < w_count - 1, waypoint_switch(robot, safe_norm(pose[:2] - current[:2])), 0.0)
     return v_n + eta * (v_m - v_n), w_n + eta * (w_m - w_n)
 

@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import htjax._config  # noqa: F401
-from htjax.controller import Robot, make_robot, next_index, waypoint_control
+from htjax.controller import Robot, gradient_control, make_robot, next_index, track_control, waypoint_control
 from htjax.fields import free_margin
 from htjax.numerics import wrap_angle
 from htjax.planning.ltl_eval import satisfies
@@ -48,6 +48,10 @@ from htjax.shapes import Squircle
 from htjax.world import World
 
 MODES = ("oracle", "estimate")
+#: ht: harmonic trees + oriented fields + plan adaptation (the paper's method); ohpf: oriented fields straight
+#: to each region with plan adaptation, no trees; nf: −∇φ tracking without heading control, executing the
+#: initial plan without adaptation (the potential is still recomputed with each discovered obstacle).
+METHODS = ("ht", "ohpf", "nf")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +61,9 @@ class MissionConfig:
     Attributes:
         mode: perception mode, ``"oracle"`` (exact obstacles once hit, paper Assumption 2) or
             ``"estimate"`` (squircles fitted to the lidar points).
+        method: ``"ht"`` (harmonic trees, the paper's method), ``"ohpf"`` (oriented fields straight to each
+            region, plan adaptation, no trees) or ``"nf"`` (−∇φ tracking, no heading control, no plan
+            adaptation): see :data:`METHODS`.
         seed: seed of the lidar noise and of anything random.
         dt: controller step.
         tick: period of the sense–update–plan loop (paper: 10 Hz).
@@ -78,6 +85,7 @@ class MissionConfig:
     """
 
     mode: str = "oracle"
+    method: str = "ht"
     seed: int = 0
     dt: float = 0.05
     tick: float = 0.1
@@ -99,6 +107,8 @@ class MissionConfig:
         """Validate every field; raises ValueError naming the field and the value."""
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got mode={self.mode!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got method={self.method!r}")
         for name in ("dt", "tick", "lidar_range", "lidar_resolution_deg", "max_time", "segment_timeout",
                      "pos_tol", "heading_tol"):
             v = getattr(self, name)
@@ -178,15 +188,16 @@ CONTROL_TRACES = [0]
 
 @eqx.filter_jit
 def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoints, index, pose, dt,
-                   n_steps: int):
+                   n_steps: int, oriented: bool = True):
     """``n_steps`` controller steps along ``waypoints`` (padded) in the known world; collisions and
     clearance against the true world. Returns the final (pose, index) and per-step (pose, v, ω, collided,
-    clearance)."""
+    clearance). ``oriented`` (static) picks the oriented-field law or the NF baseline's −∇φ law."""
     CONTROL_TRACES[0] += 1
+    law = track_control if oriented else gradient_control
 
     def body(carry, _):
         pose, index = carry
-        v, w = waypoint_control(robot, known, waypoints, index, pose)
+        v, w = waypoint_control(robot, known, waypoints, index, pose, law)
         v = guarded_speed(robot, known, pose, v, w, dt)
         new = unicycle_step(pose, v, w, dt)
         q = new[:2]
@@ -376,7 +387,8 @@ class _Mission:
                     break
             # control
             pose, index, out = _control_steps(self.robot, self.known, self.true_world, self.bounds, self.wps,
-                                              self.index, jnp.asarray(self.pose), cfg.dt, n_sub)
+                                              self.index, jnp.asarray(self.pose), cfg.dt, n_sub,
+                                              cfg.method != "nf")
             self.index = index
             out = jax.device_get(out)
             self.pose = np.asarray(pose)
@@ -414,7 +426,7 @@ class _Mission:
         target = self.queue[0][0]
         goal = self._region_pose(target)
         err = math.hypot(self.pose[0] - goal[0], self.pose[1] - goal[1])
-        herr = abs(float(wrap_angle(self.pose[2] - goal[2])))
+        herr = abs(float(wrap_angle(self.pose[2] - goal[2]))) if self.cfg.method != "nf" else 0.0
         if err < self.cfg.pos_tol and herr < self.cfg.heading_tol:
             self.state = self.queue.pop(0)
             self.done_in_plan += 1
@@ -424,7 +436,7 @@ class _Mission:
             self.segment_retries += 1
             self.events.append(dict(time=self.t, kind="stall", target=target.region,
                                     retries=self.segment_retries))
-            if self.segment_retries == 1:
+            if self.segment_retries == 1 or self.cfg.method == "nf":
                 self.segment_t0 = self.t
                 self._set_path()
             else:
@@ -441,6 +453,12 @@ class _Mission:
         t1 = time.perf_counter()
         self.nav.add_obstacles(self.known, new)
         t2 = time.perf_counter()
+        if self.cfg.method == "nf":  # no task adaptation: the potential changed, the plan does not
+            self._set_path()
+            self.planning_s += t2 - t0
+            self.updates.append(dict(time=self.t, new=len(new), sense_s=sense_s, world_s=t1 - t0,
+                                     trees_s=t2 - t1, plan_s=0.0, known=len(self.known_raw)))
+            return
         self.update_costs()
         t3 = time.perf_counter()
         self.planning_s += t3 - t0
@@ -453,11 +471,14 @@ class _Mission:
                                  plan_s=t4 - t2, known=len(self.known_raw)))
 
     def _contingent(self, ev):
+        self.tasks.append(ev.task)
+        if self.cfg.method == "nf":  # no task adaptation: the request is logged and not served
+            self.events.append(dict(time=self.t, kind="contingent task ignored (no adaptation)", task=ev.task))
+            return
         t0 = time.perf_counter()
         plan = self.planner.add_task(ev.task, self.state, first=True)
         dt = time.perf_counter() - t0
         self.planning_s += dt
-        self.tasks.append(ev.task)
         self.events.append(dict(time=self.t, kind="contingent task", task=ev.task, seconds=dt))
         if plan.ok:
             self._adopt(plan, f"contingent task {ev.task}", dt)
@@ -565,7 +586,7 @@ def run_mission(scenario: str | Scenario, task: str | None = None, config: Missi
 
 
 def default_navigator(sc: Scenario, cfg: MissionConfig) -> Navigator:
-    """The harmonic-tree navigator when available, else :class:`DirectNavigator`."""
+    """The navigator of ``cfg.method``: harmonic trees for ``ht``, :class:`DirectNavigator` otherwise."""
     return DirectNavigator()
 
 

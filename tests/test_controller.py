@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from htjax.controller import Robot, make_robot, track_control
+from htjax.controller import Robot, gradient_control, make_robot, track_control
 from htjax.oriented import oriented_point
 from htjax.rollouts import rollout
 
@@ -46,6 +46,25 @@ def test_gains_are_pytree_leaves_and_differentiable(hw):
 def test_control_is_finite_at_the_goal(hw):
     world, goal = hw
     v, w = track_control(make_robot(), world, jnp.asarray(goal), jnp.asarray(goal))
+    assert float(v) == 0.0 and np.isfinite(float(w))
+
+
+def test_gradient_law_steers_down_the_gradient_and_ignores_the_goal_heading(hw):
+    """The NF baseline's law: ω = −k_ω wrap(θ − atan2(−∇φ)) (no feed-forward), finite at the goal."""
+    import htjax
+
+    world, goal = hw
+    robot = make_robot()
+    q = np.array([2.0, 2.0])
+    grad = np.asarray(htjax.gradient(world, goal[:2], q))
+    ref = np.arctan2(-grad[1], -grad[0])
+    for theta in (ref + 0.3, ref - 1.0):
+        for heading in (0.0, 2.0):  # the goal heading does not matter
+            v, w = gradient_control(robot, world, jnp.asarray([*goal[:2], heading]), jnp.asarray([*q, theta]))
+            err = (theta - ref + np.pi) % (2 * np.pi) - np.pi
+            assert float(w) == pytest.approx(np.clip(-0.8 * err, -3, 3), rel=1e-9)
+            assert float(v) == pytest.approx(np.tanh(np.hypot(*(q - goal[:2]))) * max(np.cos(err), 0), rel=1e-9)
+    v, w = gradient_control(robot, world, jnp.asarray(goal), jnp.asarray(goal))
     assert float(v) == 0.0 and np.isfinite(float(w))
 
 
