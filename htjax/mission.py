@@ -66,7 +66,9 @@ class MissionConfig:
             region, plan adaptation, no trees), ``"nf"`` (−∇φ tracking, no heading control, no plan
             adaptation) or ``"rrtstar"`` (Reeds–Shepp RRT* waypoints through OMPL,
             :mod:`htjax.planning.rrtstar`): see :data:`METHODS`.
-        seed: seed of the lidar noise and of anything random.
+        seed: seed of the lidar noise and of the start jitter: seed 0 starts at the scenario's start pose,
+            seed k > 0 at a pose jittered by up to ``start_jitter`` metres and 0.2 rad (reproducible).
+        start_jitter: the largest start-position jitter of seeds k > 0 [m].
         dt: controller step.
         tick: period of the sense–update–plan loop (paper: 10 Hz).
         lidar_range: lidar range (paper 1.0 m).
@@ -89,6 +91,7 @@ class MissionConfig:
     mode: str = "oracle"
     method: str = "ht"
     seed: int = 0
+    start_jitter: float = 0.05
     dt: float = 0.05
     tick: float = 0.1
     lidar_range: float = 1.0
@@ -116,6 +119,11 @@ class MissionConfig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {name}={v!r}")
+        if not (isinstance(self.start_jitter, int | float) and math.isfinite(self.start_jitter)
+                and self.start_jitter >= 0):
+            raise ValueError(f"start_jitter must be ≥ 0, got start_jitter={self.start_jitter!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer ≥ 0, got seed={self.seed!r}")
         if not (math.isfinite(self.noise) and self.noise >= 0):
             raise ValueError(f"noise must be ≥ 0, got noise={self.noise!r}")
         ratio = self.tick / self.dt
@@ -211,6 +219,21 @@ def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoi
     return pose, index, out
 
 
+def start_pose(sc: Scenario, cfg: MissionConfig) -> np.ndarray:
+    """The mission's start: the scenario's for seed 0, else jittered reproducibly (and still free)."""
+    start = np.asarray(sc.start, np.float64)
+    if cfg.seed == 0 or cfg.start_jitter == 0:
+        return start
+    rng = np.random.default_rng(cfg.seed)
+    for _ in range(100):
+        r, a = cfg.start_jitter * math.sqrt(rng.uniform()), rng.uniform(-math.pi, math.pi)
+        cand = start + np.array([r * math.cos(a), r * math.sin(a), rng.uniform(-0.2, 0.2)])
+        if bool(sc.world.is_free_np(cand[:2])):
+            cand[2] = float(wrap_angle(cand[2]))
+            return cand
+    return start
+
+
 def _padded_boundaries(world: World, n_polygons: int):
     """:func:`free_space_boundaries` padded with far-away degenerate polygons to a fixed count (shapes
     independent of the scenario)."""
@@ -291,7 +314,7 @@ class _Mission:
         t0 = time.perf_counter()
         self.nav.reset(self.known)
         regions = {n: r.center for n, r in self.sc.regions.items()}
-        self.planner = Planner(regions, self.task, start=self.sc.start, n_orientations=self.cfg.n_orientations,
+        self.planner = Planner(regions, self.task, start=tuple(self.pose), n_orientations=self.cfg.n_orientations,
                                cost=self.nav.cost)
         plan = self.planner.plan()
         dt = time.perf_counter() - t0
@@ -361,7 +384,7 @@ class _Mission:
     # ---- the loop
     def run(self):
         cfg = self.cfg
-        self.pose = np.asarray(self.sc.start, np.float64)
+        self.pose = start_pose(self.sc, cfg)
         self.blocked = False
         self.failure = None
         self.synthesise()
@@ -597,28 +620,46 @@ def default_navigator(sc: Scenario, cfg: MissionConfig) -> Navigator:
     return DirectNavigator()
 
 
-class ProximityOracle:
-    """Interim oracle perception: an obstacle becomes known once its boundary is within lidar range.
+class LidarOracle:
+    """Oracle perception (paper Assumption 2): an obstacle becomes known exactly once a lidar ray hits it.
 
-    Replaced by the lidar-based perception of :mod:`htjax.lidar` (rays, occlusion) when available.
+    The lidar (:func:`htjax.lidar.scan`, eq. [5]) casts rays against the true, un-inflated squircles and
+    the workspace boundary; rays stop at the first hit, so occluded obstacles stay unknown.
     """
 
     def __init__(self, sc: Scenario, cfg: MissionConfig):
+        from htjax import lidar
+
+        self._lidar = lidar
         self.obstacles = list(sc.obstacles)
-        self.samples = [o.boundary(256) for o in self.obstacles]
-        self.known = [False] * len(self.obstacles)
-        self.range = cfg.lidar_range
+        self.workspace = sc.workspace
+        self.centers = np.array([o.center for o in self.obstacles]).reshape(-1, 2)
+        self.radii = np.array([math.hypot(*o.half) for o in self.obstacles])  # circumradius
+        self.known = np.zeros(len(self.obstacles), bool)
+        self.cfg = cfg
+        self.key = jax.random.key(cfg.seed)
+
+    def scan(self, pose):
+        """A scan against the obstacles that can be within range (the others cannot be hit: culled on the
+        host, so the ray × obstacle kernel stays small; padded to a power of two, few compilations).
+        Returns the scan and the obstacle indices of its columns."""
+        self.key, sub = jax.random.split(self.key)
+        near = np.nonzero(np.hypot(*(self.centers - np.asarray(pose[:2])).T) - self.radii
+                          <= self.cfg.lidar_range + 1e-9)[0]
+        obs = self._lidar.Obstacles.from_squircles([self.obstacles[i] for i in near], self.workspace)
+        scan = self._lidar.scan(obs, pose, max_range=self.cfg.lidar_range,
+                                resolution_deg=self.cfg.lidar_resolution_deg, noise=self.cfg.noise, key=sub)
+        return scan, near
 
     def sense(self, pose, t):
-        q = np.asarray(pose[:2])
-        new = []
-        for i, pts in enumerate(self.samples):
-            if not self.known[i] and np.min(np.hypot(*(pts - q).T)) <= self.range:
-                self.known[i] = True
-                new.append(self.obstacles[i])
-        return new, {}
+        sc, near = self.scan(pose)
+        idx = np.asarray(sc.obstacle)
+        seen = near[np.unique(idx[idx >= 0])]
+        fresh = [int(i) for i in seen if not self.known[i]]
+        self.known[fresh] = True
+        return [self.obstacles[i] for i in fresh], {"scan": sc}
 
 
 def default_perception(sc: Scenario, cfg: MissionConfig) -> Perception:
     """The lidar perception in ``cfg.mode``."""
-    return ProximityOracle(sc, cfg)
+    return LidarOracle(sc, cfg)
