@@ -17,6 +17,9 @@ def add_parser(sub) -> None:
     )
     p.add_argument("scenario", help="built-in name (see `htjax scenarios`) or a YAML file")
     p.add_argument("--task", default=None, help="LTL task over the region names (default: the scenario's)")
+    p.add_argument("--method", choices=("ht", "ohpf", "nf", "rrtstar"), default="ht",
+                   help="ht: harmonic trees (default); ohpf: oriented fields, no trees; nf: navigation function, "
+                        "no adaptation; rrtstar: non-holonomic RRT* (needs htjax[baselines])")
     p.add_argument("--mode", choices=("oracle", "estimate"), default="oracle",
                    help="perception: exact obstacles once hit (oracle) or fitted squircles (estimate)")
     p.add_argument("--seed", type=int, default=0, help="seed of the lidar noise (default 0)")
@@ -34,7 +37,7 @@ def run_run(args) -> int:
     """Run the mission, print and save the metrics, draw the figure."""
     from htjax.mission import MissionConfig, run_mission
 
-    cfg = MissionConfig(mode=args.mode, seed=args.seed, noise=args.noise, cycles=args.cycles,
+    cfg = MissionConfig(method=args.method, mode=args.mode, seed=args.seed, noise=args.noise, cycles=args.cycles,
                         max_time=args.max_time)
     res = run_mission(args.scenario, task=args.task, config=cfg, progress=not args.quiet)
     text = json.dumps(res.metrics, indent=2, default=float)
