@@ -113,3 +113,12 @@ def test_measured_edge_costs_and_least_squares(runs):
     after = ht.trees.cost("p2", 0, "d2", 2)
     assert math.isfinite(after) and (after != before or np.allclose(fit.w, [0.1, 0.1]))
     ht.recost([0.1, 0.1])
+
+
+def test_tree_cli_validates_before_any_work(capsys):
+    from htjax.cli import main
+
+    assert main(["tree", "office", "--from", "zz", "--to", "d1"]) == 2
+    assert "--from 'zz': no such region in office" in capsys.readouterr().err
+    assert main(["tree", "office", "--from", "d1", "--to", "d1"]) == 2
+    assert main(["tree", "office", "--from", "p1", "--to", "d1", "--starts", "0"]) == 2
