@@ -23,6 +23,8 @@ _API = {
     "make_robot": "htjax.controller",
     "rollout": "htjax.rollouts",
     "RolloutResult": "htjax.rollouts",
+    "build_harmonic_trees": "htjax.harmonic_trees",
+    "execute_paths": "htjax.harmonic_trees",
     "Region": "htjax.scenario",
     "Scenario": "htjax.scenario",
     "load_scenario": "htjax.scenario",
