@@ -22,6 +22,7 @@ _API = {
     "Robot": "htjax.controller",
     "make_robot": "htjax.controller",
     "rollout": "htjax.rollouts",
+    "tune": "htjax.tuning",
     "RolloutResult": "htjax.rollouts",
     "build_harmonic_trees": "htjax.harmonic_trees",
     "execute_paths": "htjax.harmonic_trees",
