@@ -1,0 +1,528 @@
+"""Obstacle estimation from lidar scans (SPEC §11, paper §4.1.2 and §4.2.1).
+
+Two perception modes:
+
+* ``oracle`` (the paper's Assumption 2): an obstacle becomes known exactly once any ray hits it
+  (:func:`perceive` with ``mode="oracle"``, using the scan's obstacle indices and the true squircles).
+* ``estimate``: squircles are fitted to the measured points only (:class:`Mapper`, or :func:`perceive`
+  with ``mode="estimate"`` for one scan):
+
+  1. **Clustering** (:func:`cluster_scan`): hits in ray order, split where consecutive points are more
+     than ``gap`` apart or a ray misses; hits on the known workspace boundary are dropped.
+  2. **Fitting** (:func:`fit_squircles`): nonlinear least squares for (centre, half-widths, ϑ, κ),
+     batched over clusters × starting guesses in one jitted kernel (``optax.lbfgs``, a fixed number of
+     iterations; optax is already a dependency, and with six parameters L-BFGS converges as fast as
+     Levenberg–Marquardt here). The residual of a point p is the radial distance to the boundary,
+     ‖p − c‖ − ρ(n̂) (exact on the boundary, smooth everywhere), plus a penalty on *free-space samples*
+     (sensor positions and points along each ray before its hit) that the squircle would cover: the fit
+     must stay behind what the lidar saw. Half-widths are a_min + e^u: ``min_width`` for unseen sides.
+  3. **Acceptance**: RMS residual ≤ ``fit_tol``. Among comparable fits (RMS within ``comparable`` of the
+     best) the most conservative, the largest, is kept.
+  4. **Decomposition**: a rejected cluster is split at its largest change of curvature (turning angle
+     of the ordered points) and the pieces are fitted again, recursively; so is a fit that would cover
+     the robot or a region (``keep_free`` discs): estimates never cover them.
+  5. **Refinement and merging** (:class:`Mapper`): points accumulate per tracked obstacle; a new
+     cluster lying on or inside a tracked estimate (median signed distance below ``associate``) joins
+     it and the estimate is re-fitted from all its points; two tracks whose estimates overlap or explain
+     each other's points are merged when one squircle fits their union. Otherwise a cluster is a new
+     obstacle (a new star or, when it overlaps a known one, a leaf of its tree when added to the world).
+"""
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+import htjax._config  # noqa: F401
+from htjax.forest import overlaps
+from htjax.numerics import safe_norm, safe_unit
+from htjax.shapes import Squircle, as_squircle, beta_np, ray_length_np
+from htjax.squircles import ray_length
+
+N_ITER = 80  # L-BFGS iterations per fit
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimationConfig:
+    """Parameters of the ``estimate`` mode (lengths in metres).
+
+    Attributes:
+        gap: consecutive hits farther apart than this start a new cluster.
+        min_points: clusters (and split pieces) with fewer points are ignored.
+        fit_tol: a fit is accepted when its RMS residual is at most this.
+        comparable: fits with RMS ≤ best·(1 + comparable) + 1 mm are comparable; the largest is kept.
+        min_width: the smallest full width assumed for a side (unseen sides get at least this).
+        max_width: the largest full width of an estimate.
+        free_weight: weight of the free-space penalty against the point residuals.
+        associate: a cluster joins a tracked estimate when its median distance to it is below this.
+        max_splits: recursion depth of decomposition.
+        ws_margin: hits within this of the known workspace boundary are the boundary, not obstacles.
+    """
+
+    gap: float = 0.08
+    min_points: int = 5
+    fit_tol: float = 0.02
+    comparable: float = 0.3
+    min_width: float = 0.1
+    max_width: float = 3.0
+    free_weight: float = 30.0
+    associate: float = 0.05
+    max_splits: int = 3
+    ws_margin: float = 0.03
+
+
+@dataclasses.dataclass(frozen=True)
+class Estimate:
+    """A fitted squircle with its fit error and the points it explains."""
+
+    squircle: Squircle
+    rms: float
+    points: np.ndarray
+    accepted: bool
+
+
+# ---------------------------------------------------------------------------------------- clustering
+
+
+def free_samples(scan, n_per_ray: int = 4, margin: float = 0.02) -> np.ndarray:
+    """Points the lidar saw to be free: the sensor position and samples along each ray before its end
+    (before the hit minus ``margin`` + 3σ-free slack for hits, the whole range for misses)."""
+    p = np.asarray(scan.pose[:2])
+    r = np.asarray(scan.ranges)
+    hit = np.asarray(scan.hit)
+    a = np.asarray(scan.angles)
+    d = np.stack([np.cos(a), np.sin(a)], -1)
+    end = np.where(hit, np.maximum(r - margin, 0.0), r)
+    f = (np.arange(1, n_per_ray + 1) / n_per_ray)[None, :]
+    pts = p + (end[:, None] * f)[..., None] * d[:, None, :]
+    return np.concatenate([p[None], pts.reshape(-1, 2)])
+
+
+def cluster_scan(scan, workspace: Squircle | None = None, config: EstimationConfig = EstimationConfig()) -> list[np.ndarray]:
+    """Clusters of obstacle hits, each an (n, 2) array in ray order (SPEC §11, step 1).
+
+    Rays that miss, and hits on the known ``workspace`` boundary, separate clusters; so does a jump of
+    more than ``config.gap`` between consecutive hits. The scan's ring is cut at a miss, so a cluster
+    crossing angle 0 stays whole.
+    """
+    pts = np.asarray(scan.points)
+    use = np.asarray(scan.hit).copy()
+    if workspace is not None:
+        use &= _distance_np(pts, workspace, inside_positive=True) > config.ws_margin
+    n = len(pts)
+    if not use.any():
+        return []
+    start = int(np.flatnonzero(~use)[0]) + 1 if (~use).any() else 0
+    order = (start + np.arange(n)) % n
+    clusters, cur = [], []
+    for k in order:
+        if use[k] and (not cur or np.hypot(*(pts[k] - pts[cur[-1]])) <= config.gap):
+            cur.append(k)
+            continue
+        if len(cur) >= config.min_points:
+            clusters.append(pts[cur])
+        cur = [k] if use[k] else []
+    if len(cur) >= config.min_points:
+        clusters.append(pts[cur])
+    return clusters
+
+
+def _distance_np(q, sq: Squircle, inside_positive: bool = False) -> np.ndarray:
+    """Radial distance ‖q − c‖ − ρ(n̂) to a squircle's boundary (> 0 outside; sign flipped if asked)."""
+    d = np.asarray(q, np.float64) - np.asarray(sq.center)
+    r = np.hypot(d[..., 0], d[..., 1])
+    n = d / np.maximum(r, 1e-12)[..., None]
+    out = r - ray_length_np(n, sq)
+    return -out if inside_positive else out
+
+
+def turning_angles(points: np.ndarray, w: int = 2) -> np.ndarray:
+    """Curvature proxy per ordered point: the turning angle between the chords to the w-th neighbours."""
+    n = len(points)
+    out = np.zeros(n)
+    if n < 2 * w + 1:
+        return out
+    a = points[w:-w] - points[: -2 * w]
+    b = points[2 * w :] - points[w:-w]
+    ang = np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.sum(a * b, axis=-1))
+    out[w:-w] = ang
+    return out
+
+
+def split_point(points: np.ndarray) -> int:
+    """Where to cut an ordered cluster: the largest change of turning angle (else the middle)."""
+    n = len(points)
+    t = turning_angles(points)
+    change = np.abs(np.diff(t))
+    lo, hi = 3, n - 3
+    if hi <= lo:
+        return n // 2
+    k = lo + int(np.argmax(change[lo:hi]))
+    return k + 1 if change[k] > 0.2 else n // 2
+
+
+# ---------------------------------------------------------------------------------------- fitting
+
+
+def _unpack(u, a_min, a_max):
+    a = jnp.minimum(a_min + jnp.exp(u[2:4]), a_max)
+    return u[:2], a, u[4], 0.99 * jax.nn.sigmoid(u[5])
+
+
+def _radial(q, c, a, th, k):
+    d = q - c
+    return safe_norm(d) - ray_length(safe_unit(d), a, th, k)
+
+
+def _loss(u, pts, pmask, free, fmask, a_min, a_max, w_free):
+    c, a, th, k = _unpack(u, a_min, a_max)
+    res = jax.vmap(_radial, in_axes=(0, None, None, None, None))(pts, c, a, th, k)
+    data = jnp.sum(pmask * res**2) / jnp.maximum(jnp.sum(pmask), 1.0)
+    inside = jax.nn.relu(-jax.vmap(_radial, in_axes=(0, None, None, None, None))(free, c, a, th, k))
+    pen = jnp.sum(fmask * inside**2) / jnp.maximum(jnp.sum(pmask), 1.0)
+    return data + w_free * pen
+
+
+@eqx.filter_jit
+def _fit_batch(u0, pts, pmask, free, fmask, a_min, a_max, w_free):
+    """L-BFGS from every start u0 (B, 6) on its padded data; returns (u, rms, penalty)."""
+    opt = optax.lbfgs(linesearch=optax.scale_by_zoom_linesearch(max_linesearch_steps=8))
+
+    def one(u0, pts, pmask, free, fmask):
+        f = lambda u: _loss(u, pts, pmask, free, fmask, a_min, a_max, w_free)  # noqa: E731
+        vg = optax.value_and_grad_from_state(f)
+
+        def step(carry, _):
+            u, st = carry
+            v, g = vg(u, state=st)
+            upd, st = opt.update(g, st, u, value=v, grad=g, value_fn=f)
+            return (optax.apply_updates(u, upd), st), None
+
+        (u, _), _ = jax.lax.scan(step, (u0, opt.init(u0)), None, length=N_ITER)
+        u = jnp.where(jnp.all(jnp.isfinite(u)), u, u0)
+        c, a, th, k = _unpack(u, a_min, a_max)
+        res = jax.vmap(_radial, in_axes=(0, None, None, None, None))(pts, c, a, th, k)
+        rms = jnp.sqrt(jnp.sum(pmask * res**2) / jnp.maximum(jnp.sum(pmask), 1.0))
+        ins = jax.nn.relu(-jax.vmap(_radial, in_axes=(0, None, None, None, None))(free, c, a, th, k))
+        return u, rms, jnp.max(fmask * ins)
+
+    return jax.vmap(one)(u0, pts, pmask, free, fmask)
+
+
+MAX_POINTS = 128  # points per fit (larger clusters are thinned evenly)
+MAX_FREE = 256  # free-space samples per fit (the nearest to the cluster)
+
+
+def _thin(points: np.ndarray, m: int) -> np.ndarray:
+    return points if len(points) <= m else points[np.linspace(0, len(points) - 1, m).round().astype(int)]
+
+
+def _nearest(free: np.ndarray, points: np.ndarray, m: int) -> np.ndarray:
+    if len(free) <= m:
+        return free
+    d = np.min(np.linalg.norm(free[:, None] - points[None, ::4], axis=-1), axis=1)
+    return free[np.argpartition(d, m)[:m]]
+
+
+def _bucket(n: int, lo: int) -> int:
+    return max(lo, 1 << max(n - 1, 0).bit_length())
+
+
+def _starts(points: np.ndarray, origin: np.ndarray, a_min: float) -> np.ndarray:
+    """Starting guesses (S, 6) for one cluster: PCA axes, behind the points as seen from ``origin``."""
+    m = points.mean(axis=0)
+    cov = np.cov((points - m).T) if len(points) > 2 else np.eye(2)
+    w, v = np.linalg.eigh(cov + 1e-12 * np.eye(2))
+    e1 = v[:, 1]
+    ang = math.atan2(e1[1], e1[0])
+    proj = (points - m) @ v
+    L = max(np.ptp(proj[:, 1]) / 2, a_min)
+    W = max(np.ptp(proj[:, 0]) / 2, a_min)
+    n = m - origin
+    n = n / max(np.linalg.norm(n), 1e-9)
+    out = []
+    for off in (0.0, math.pi / 4, -math.pi / 4):
+        for depth, (ax, ay) in ((W + a_min, (L, W + a_min)), (L, (L, L))):
+            c = m + n * depth
+            for kap in (0.6, 0.95):
+                logit = math.log(kap / 0.99 / (1 - kap / 0.99))
+                out.append([c[0], c[1], math.log(max(ax - a_min, 1e-3)), math.log(max(ay - a_min, 1e-3)),
+                            ang + off, logit])
+    return np.asarray(out)
+
+
+def fit_squircles(clusters: Sequence[np.ndarray], free: Sequence[np.ndarray], origins: Sequence[np.ndarray],
+                  config: EstimationConfig = EstimationConfig()) -> list[Estimate]:
+    """Fit one squircle per cluster (SPEC §11, steps 2–3), batched over clusters × starts in JAX.
+
+    Args:
+        clusters: (n_i, 2) measured points per cluster.
+        free: (m_i, 2) free-space samples per cluster (sensor positions, samples along rays).
+        origins: (2,) a sensor position per cluster (for the starting guesses).
+
+    Returns:
+        One :class:`Estimate` per cluster: the most conservative among the comparable fits.
+    """
+    if not clusters:
+        return []
+    starts = [_starts(p, np.asarray(o), config.min_width / 2) for p, o in zip(clusters, origins, strict=True)]
+    S = len(starts[0])
+    # fixed padded sizes (one compiled kernel per batch bucket): thin out large point sets evenly and
+    # keep the free samples nearest to each cluster
+    clusters = [_thin(p, MAX_POINTS) for p in clusters]
+    free = [_nearest(f, p, MAX_FREE) for f, p in zip(free, clusters, strict=True)]
+    P, F = MAX_POINTS, MAX_FREE
+    B = len(clusters) * S
+    Bp = _bucket(B, 2 * S)
+
+    def pad(arrs, size):
+        out = np.zeros((len(arrs), size, 2))
+        mask = np.zeros((len(arrs), size))
+        for i, a in enumerate(arrs):
+            out[i, : len(a)] = a
+            out[i, len(a) :] = a[0] if len(a) else 0.0
+            mask[i, : len(a)] = 1.0
+        return out, mask
+
+    pts, pmask = pad(clusters, P)
+    fr, fmask = pad([f if len(f) else np.zeros((1, 2)) for f in free], F)
+    rep = lambda x: np.repeat(x, S, axis=0)  # noqa: E731
+    u0 = np.concatenate(starts)
+    args = [u0, rep(pts), rep(pmask), rep(fr), rep(fmask)]
+    args = [np.concatenate([a, np.repeat(a[:1], Bp - B, axis=0)]) for a in args]
+    u, rms, pen = _fit_batch(*(jnp.asarray(a) for a in args), config.min_width / 2, config.max_width / 2,
+                             config.free_weight)
+    u, rms, pen = np.asarray(u)[:B], np.asarray(rms)[:B], np.asarray(pen)[:B]
+    out = []
+    for i, p in enumerate(clusters):
+        sl = slice(i * S, (i + 1) * S)
+        # violations of free space count as error; then the largest of the comparable fits
+        err = np.sqrt(rms[sl] ** 2 + pen[sl] ** 2)
+        best = err.min()
+        cand = np.flatnonzero(err <= best * (1 + config.comparable) + 1e-3)
+        sqs = [_to_squircle(u[sl][j], config) for j in cand]
+        j = int(np.argmax([s.size[0] * s.size[1] for s in sqs]))
+        out.append(Estimate(sqs[j], float(err[cand[j]]), p, bool(err[cand[j]] <= config.fit_tol)))
+    return out
+
+
+def _to_squircle(u, config) -> Squircle:
+    a = np.minimum(config.min_width / 2 + np.exp(u[2:4]), config.max_width / 2)
+    k = 0.99 / (1 + np.exp(-u[5]))
+    return Squircle((float(u[0]), float(u[1])), (2 * float(a[0]), 2 * float(a[1])), float(math.remainder(u[4], math.pi)),
+                    float(min(k, 0.99)))
+
+
+# ---------------------------------------------------------------------------------------- decomposition
+
+
+def covers(sq: Squircle, keep_free: Sequence[tuple[float, float, float]]) -> bool:
+    """True when ``sq`` reaches into any disc (x, y, r) of ``keep_free`` (the robot, regions)."""
+    return any(_distance_np(np.array([x, y]), sq) < r for x, y, r in keep_free)
+
+
+def estimate_clusters(clusters, free_pts, origin, keep_free=(), config: EstimationConfig = EstimationConfig(),
+                      depth: int = 0) -> list[Estimate]:
+    """Fit, accept, and split rejected or robot/region-covering fits recursively (SPEC §11, steps 2–4)."""
+    free_each = [_near(free_pts, c) for c in clusters]
+    fits = fit_squircles(clusters, free_each, [origin] * len(clusters), config)
+    out, again = [], []
+    for c, e in zip(clusters, fits, strict=True):
+        bad = (not e.accepted) or covers(e.squircle, keep_free)
+        if not bad:
+            out.append(e)
+        elif depth < config.max_splits and len(c) >= 2 * config.min_points:
+            k = split_point(c)
+            again += [c[:k], c[k:]]
+        elif not covers(e.squircle, keep_free):
+            out.append(e)  # kept but flagged: accepted=False
+    if again:
+        out += estimate_clusters([a for a in again if len(a) >= config.min_points], free_pts, origin, keep_free,
+                                 config, depth + 1)
+    return out
+
+
+def _near(free_pts: np.ndarray, cluster: np.ndarray, pad: float = 1.0) -> np.ndarray:
+    m = cluster.mean(axis=0)
+    r = np.max(np.hypot(*(cluster - m).T)) + pad
+    return free_pts[np.hypot(*(free_pts - m).T) < r]
+
+
+# ---------------------------------------------------------------------------------------- perception
+
+
+@dataclasses.dataclass
+class Track:
+    """An estimated obstacle followed over scans: its points, free samples, current fit and version."""
+
+    id: int
+    estimate: Estimate
+    points: np.ndarray
+    free: np.ndarray
+    origin: np.ndarray
+    version: int = 0
+
+    @property
+    def squircle(self) -> Squircle:
+        return self.estimate.squircle
+
+
+class Mapper:
+    """Online estimation over many scans (SPEC §11; paper §4.2.1): cluster, associate, refine, split.
+
+    Example::
+
+        mapper = Mapper(workspace=world.raw_workspace(), keep_free=[(x, y, r)])
+        changed = mapper.update(scan)          # tracks that are new or re-fitted
+        [t.squircle for t in mapper.tracks]
+    """
+
+    def __init__(self, workspace: Squircle | None = None, keep_free=(), config: EstimationConfig = EstimationConfig()):
+        self.workspace = workspace
+        self.keep_free = list(keep_free)
+        self.config = config
+        self.tracks: list[Track] = []
+        self._next = 0
+
+    def update(self, scan, keep_free=None) -> list[Track]:
+        """Add one scan; returns the tracks that are new or were re-fitted (``version`` incremented)."""
+        keep = self.keep_free if keep_free is None else list(keep_free)
+        cfg = self.config
+        origin = np.asarray(scan.pose[:2])
+        free = free_samples(scan)
+        for t in self.tracks:
+            t.free = np.concatenate([t.free, _near(free, t.points)])
+        changed: dict[int, Track] = {}
+        fresh = []
+        for c in cluster_scan(scan, self.workspace, cfg):
+            t = self._associate(c)
+            if t is None:
+                fresh.append(c)
+            else:
+                t.points = np.concatenate([t.points, c])
+                changed[t.id] = t
+        # refit the tracks that received points, all at once
+        if changed:
+            ts = list(changed.values())
+            fits = fit_squircles([t.points for t in ts], [t.free for t in ts], [t.origin for t in ts], cfg)
+            for t, e in zip(ts, fits, strict=True):
+                if e.accepted and not covers(e.squircle, keep):
+                    t.estimate, t.version = e, t.version + 1
+        if fresh:
+            for e in estimate_clusters(fresh, free, origin, keep, cfg):
+                if not e.accepted:
+                    continue
+                t = Track(self._next, e, e.points, _near(free, e.points), origin)
+                self._next += 1
+                self.tracks.append(t)
+                changed[t.id] = t
+        for t in self._merge(list(changed.values()), keep):
+            changed[t.id] = t
+        return [t for t in changed.values() if t in self.tracks]
+
+    def _merge(self, changed: list[Track], keep) -> list[Track]:
+        """Merge a changed track with another whose estimate explains its points (the same obstacle seen
+        in pieces), when one squircle fits the union; returns the merged tracks."""
+        merged = []
+        for t in changed:
+            if t not in self.tracks:
+                continue
+            for o in self.tracks:
+                if o is t:
+                    continue
+                d_to = np.median(_distance_np(t.points, o.squircle))
+                d_from = np.median(_distance_np(o.points, t.squircle))
+                if min(d_to, d_from) >= self.config.associate and not overlaps(o.squircle, t.squircle):
+                    continue
+                pts = np.concatenate([o.points, t.points])
+                fr = np.concatenate([o.free, t.free])
+                e = fit_squircles([pts], [fr], [o.origin], self.config)[0]
+                if e.accepted and not covers(e.squircle, keep):
+                    o.points, o.free, o.estimate, o.version = pts, fr, e, o.version + 1
+                    self.tracks.remove(t)
+                    merged.append(o)
+                    break
+        return merged
+
+    def _associate(self, cluster: np.ndarray) -> Track | None:
+        best, best_d = None, self.config.associate
+        for t in self.tracks:
+            d = float(np.median(_distance_np(cluster, t.squircle)))  # inside counts as on it
+            if d < best_d:
+                best, best_d = t, d
+        return best
+
+
+@dataclasses.dataclass(frozen=True)
+class Perception:
+    """What one scan revealed: ``new`` squircles to add to the world; ``estimates`` with fit errors
+    (``estimate`` mode); ``clusters`` of points; ``indices`` of the true obstacles hit (``oracle``)."""
+
+    new: list[Squircle]
+    estimates: list[Estimate]
+    clusters: list[np.ndarray]
+    indices: list[int]
+
+
+def perceive(scan, known: Sequence[Squircle] = (), *, mode: str = "oracle", truth: Sequence[Squircle] | None = None,
+             workspace: Squircle | None = None, keep_free=(), config: EstimationConfig = EstimationConfig()) -> Perception:
+    """Turn one scan into new obstacles (SPEC §11).
+
+    Args:
+        scan: a :class:`htjax.lidar.Scan`.
+        known: obstacles already known (raw); oracle: hits on them add nothing; estimate: clusters whose
+            points lie on a known obstacle (within ``config.associate``) are explained and dropped.
+        mode: ``"oracle"`` (needs ``truth``, the list the scan was cast against) or ``"estimate"``.
+        truth: the true obstacles (oracle mode).
+        workspace: the known workspace (its boundary hits are ignored in estimate mode).
+        keep_free: discs (x, y, r) estimates must not cover (robot, regions).
+
+    Raises:
+        ValueError: unknown mode, or oracle mode without ``truth``.
+    """
+    known = [as_squircle(k) for k in known]
+    if mode == "oracle":
+        if truth is None:
+            raise ValueError("mode='oracle' needs truth=<the true obstacles the scan was cast against>")
+        idx = sorted({int(i) for i in np.asarray(scan.obstacle) if i >= 0})
+        new = [truth[i] for i in idx if truth[i] not in known]
+        return Perception(new, [], [], idx)
+    if mode != "estimate":
+        raise ValueError(f"mode must be 'oracle' or 'estimate', got mode={mode!r}")
+    clusters = []
+    for c in cluster_scan(scan, workspace, config):
+        on_known = any(np.median(np.abs(_distance_np(c, k))) < config.associate for k in known)
+        if not on_known:
+            clusters.append(c)
+    est = estimate_clusters(clusters, free_samples(scan), np.asarray(scan.pose[:2]), keep_free, config)
+    return Perception([e.squircle for e in est if e.accepted], est, clusters, [])
+
+
+def iou(a: Squircle, b: Squircle, n: int = 300) -> float:
+    """Intersection over union of two squircles, on an n × n grid over their joint bounding box."""
+    ra, rb = math.hypot(*a.half), math.hypot(*b.half)
+    lo = np.minimum(np.asarray(a.center) - ra, np.asarray(b.center) - rb)
+    hi = np.maximum(np.asarray(a.center) + ra, np.asarray(b.center) + rb)
+    X, Y = np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n))
+    q = np.stack([X, Y], -1)
+    ia, ib = beta_np(q, a) < 0, beta_np(q, b) < 0
+    union = np.sum(ia | ib)
+    return float(np.sum(ia & ib) / union) if union else 0.0
+
+
+def boundary_coverage(sq: Squircle, points: np.ndarray, tol: float = 0.02, n: int = 360) -> float:
+    """Fraction of ``sq``'s boundary (n samples equally spaced in angle) within ``tol`` of a point."""
+    if len(points) == 0:
+        return 0.0
+    b = sq.boundary(n)
+    d = np.min(np.linalg.norm(b[:, None] - np.asarray(points)[None], axis=-1), axis=1)
+    return float(np.mean(d <= tol))
+
+
+__all__ = ["EstimationConfig", "Estimate", "Track", "Mapper", "Perception", "perceive", "cluster_scan",
+           "fit_squircles", "estimate_clusters", "free_samples", "iou", "boundary_coverage", "covers"]
