@@ -42,7 +42,7 @@ import numpy as np
 
 from htjax.shapes import Squircle, beta_np, max_ray_np
 
-SPACES = ("dubins", "reedsshepp")
+SPACES = ("reedsshepp", "dubins")
 _SEEDED: list[int] = []  # the seed OMPL was given in this process, if any
 INSTALL_HINT = 'method="rrtstar" needs OMPL\'s Python bindings: pip install "htjax[baselines]" (or pip install ompl)'
 
