@@ -33,6 +33,7 @@ def runs():
     return out
 
 
+@pytest.mark.slow
 def test_oriented_vertices_use_the_oriented_field(runs):
     """Q₁ of every arc of the path is |wrap(θ_Υ(q_n) − θ_n)| with θ_Υ from htjax.oriented_field of goal v_{n+1}."""
     sc, ht, _, cmp = runs["cluttered"]
@@ -50,6 +51,7 @@ def test_oriented_vertices_use_the_oriented_field(runs):
     assert T.segment_clearance(ht.free_space, segs[:, 0], segs[:, 1]).min() >= T.SAFETY_BUFFER
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(PAIRS))
 def test_execution_visits_the_waypoints_in_order(runs, name):
     sc, ht, starts, cmp = runs[name]
@@ -69,6 +71,7 @@ def test_execution_visits_the_waypoints_in_order(runs, name):
         assert m["path_length"][i] >= path.length - 0.1 - 0.05  # start offset ≤ 0.1 m, pos_tol 0.05 m
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(PAIRS))
 def test_tree_waypoints_oscillate_less_and_reach_more(runs, name):
     *_, cmp = runs[name]
@@ -86,6 +89,7 @@ def _length_claim(name):
     return pytest.param(name, marks=marks)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [_length_claim(n) for n in PAIRS])
 def test_tree_paths_are_not_longer_on_average(runs, name):
     *_, cmp = runs[name]
@@ -122,3 +126,21 @@ def test_tree_cli_validates_before_any_work(capsys):
     assert "--from 'zz': no such region in office" in capsys.readouterr().err
     assert main(["tree", "office", "--from", "d1", "--to", "d1"]) == 2
     assert main(["tree", "office", "--from", "p1", "--to", "d1", "--starts", "0"]) == 2
+
+
+@pytest.mark.slow
+def test_revision_in_the_engine_avoids_the_new_obstacle(runs):
+    """An obstacle added above office's central table: the world gains it (same capacity: no recompilation
+    of θ_Υ), the p1 → d1 tree path is re-searched around it, every pair stays feasible."""
+    sc, ht, *_ = runs["office"]
+    old = ht.path("p1", "d1")
+    rep = H.revise_trees(ht, htjax.Squircle((2.56, 2.42), (0.4, 0.3), 0.0, 0.5))
+    new = rep.trees
+    assert new.world.n_obstacles == ht.world.n_obstacles + 1 and new.world.capacity == ht.world.capacity
+    assert rep.newly_infeasible == [] and rep.revision.removed_edges > 0
+    p = new.path("p1", "d1")
+    assert p is not None and p.cost >= old.cost - 1e-9
+    segs = np.stack([p.poses[:-1, :2], p.poses[1:, :2]], axis=1)
+    assert T.segment_clearance(new.free_space, segs[:, 0], segs[:, 1]).min() >= T.SAFETY_BUFFER
+    old_segs = np.stack([old.poses[:-1, :2], old.poses[1:, :2]], axis=1)
+    assert T.segment_clearance(new.free_space, old_segs[:, 0], old_segs[:, 1]).min() < T.SAFETY_BUFFER  # it was blocked
