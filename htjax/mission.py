@@ -189,6 +189,122 @@ class DirectNavigator:
         return math.hypot(b[0] - a[0], b[1] - a[1]) + self.w * min(d, 2 * math.pi - d)
 
 
+class TreeNavigator:
+    """Harmonic trees on the known world (paper §4.1.3, §4.2.3): region-to-region tree paths and costs.
+
+    The start pose is an extra tree vertex (``"_start"``, the planner's start node), so the first segment
+    has a tree too. A path is asked for from the robot's pose: at a region (within ``at_region`` m of its
+    centre) the tree path from that region is used; between regions (a re-plan after a discovery, or a
+    stall) the tree path from the region last left is re-searched and entered at its furthest waypoint
+    that the robot sees along a free segment of the known world — so the robot never backtracks to a
+    vertex it has passed. Discoveries revise the graph locally (:func:`htjax.planning.trees.revise`).
+
+    ``headings`` chooses θ_Υ in the arc costs (26): ``"field"`` evaluates the oriented field for every arc
+    (:func:`htjax.harmonic_trees.build_harmonic_trees`; exact, but ~2·10⁴ field evaluations per revision in
+    ``office``: seconds per discovery on 2 cores); ``"straight"`` (default online) uses the field-free
+    heading at the goal (:func:`htjax.planning.trees.straight_headings`, what −∇φ is where no obstacle bends
+    it), so that Q₁ vanishes on straight arcs and (26) prices length plus turning: a revision costs only
+    the graph operations (tens of ms).
+    """
+
+    def __init__(self, sc: Scenario, cfg: MissionConfig, start: Sequence[float], at_region: float = 0.1,
+                 headings: str = "straight"):
+        from htjax.planning.product import START
+
+        if headings not in ("straight", "field"):
+            raise ValueError(f"headings must be 'straight' or 'field', got headings={headings!r}")
+        self.regions = {n: (r.center[0], r.center[1], r.theta) for n, r in sc.regions.items()}
+        self.regions[START] = tuple(float(v) for v in start)
+        self.start_name = START
+        self.n_orientations = cfg.n_orientations
+        self.at_region = at_region
+        self.headings = headings
+        self.last = START
+        self.infeasible: list = []
+
+    def _costed(self, vg):
+        from htjax.planning import trees as T
+
+        og = T.OrientedGraph(vg, T.nav_thetas(self.n_orientations))
+        pts, goals = og.requests()
+        og.set_headings(T.straight_headings(pts, goals))
+        return og
+
+    def reset(self, world: World) -> None:
+        from htjax.planning import trees as T
+
+        self.world = world
+        if self.headings == "field":
+            from htjax.harmonic_trees import build_harmonic_trees
+
+            self.ht = build_harmonic_trees(world, self.regions, n_orientations=self.n_orientations)
+            self.vg, self.og = self.ht.graph, self.ht.oriented
+        else:
+            fs = T.free_space_of_squircles(world.workspace(), world.obstacles(), T.SAFETY_BUFFER)
+            centres = {n: np.asarray(v[:2]) for n, v in self.regions.items()}
+            self.vg = T.build_visibility_graph(fs, centres)
+            self.og = self._costed(self.vg)
+        self.trees = T.RegionTrees(self.og)
+        self._cost = self.trees.edge_cost_function()
+        self.last = self.start_name
+
+    def add_obstacles(self, world: World, new) -> None:
+        from htjax.planning import trees as T
+
+        self.world = world
+        if self.headings == "field":
+            from htjax.harmonic_trees import revise_trees
+
+            for sq in new:
+                rep = revise_trees(self.ht, sq)
+                self.ht = rep.trees
+            self.vg, self.og = self.ht.graph, self.ht.oriented
+        else:
+            r = float(world.robot_radius)
+            for sq in new:
+                self.vg = T.revise(self.vg, sq.inflated(r).boundary(256)).graph
+            self.og = self._costed(self.vg)
+        self.trees = T.RegionTrees(self.og)
+        self.infeasible = self.trees.infeasible_regions() if self.headings == "field" else []
+        self._cost = self.trees.edge_cost_function()
+
+    def cost(self, a, b):
+        return self._cost(a, b)
+
+    def _region_at(self, q) -> str | None:
+        best, name = self.at_region, None
+        for n, (x, y, _) in self.regions.items():
+            d = math.hypot(q[0] - x, q[1] - y)
+            if d < best:
+                best, name = d, n
+        return name
+
+    def path(self, pose, target):
+        here = self._region_at(pose)
+        to = self._region_at(target)
+        if to is None:
+            return np.asarray(target, np.float64)[None, :]
+        src = here if here is not None else self.last
+        theta_a = pose[2] if here is not None else self.regions[src][2]
+        from htjax.planning import trees as T
+
+        tp = T.region_path(self.og, src, to, theta_a, target[2])
+        if tp is None:
+            return None
+        wps = np.asarray(tp.poses, np.float64)
+        wps[-1] = np.asarray(target, np.float64)  # arrive with the planned heading exactly
+        if here is not None:
+            self.last = here
+            return wps[1:] if len(wps) > 1 else wps
+        # between regions: enter the path at its furthest waypoint visible along a free segment
+        world = self.world
+        for k in range(len(wps) - 1, 0, -1):
+            seg = np.linspace(0.0, 1.0, 50)[:, None] * (wps[k, :2] - np.asarray(pose[:2]))[None] + np.asarray(pose[:2])
+            if bool(np.all(world.is_free_np(seg))):
+                return wps[k:]
+        return wps[1:]
+
+
 # ---------------------------------------------------------------------------------------------- control
 
 
@@ -617,6 +733,8 @@ def default_navigator(sc: Scenario, cfg: MissionConfig) -> Navigator:
         from htjax.planning.rrtstar import RRTStarNavigator
 
         return RRTStarNavigator(seed=cfg.seed)
+    if cfg.method == "ht":
+        return TreeNavigator(sc, cfg, start_pose(sc, cfg))
     return DirectNavigator()
 
 
