@@ -475,7 +475,9 @@ class _Mission:
             self.wps = None
             return
         target = self._region_pose(self.queue[0][0])
+        t0 = time.perf_counter()
         path = self.nav.path(tuple(self.pose), target)
+        self.planning_s += time.perf_counter() - t0  # path queries are planning too (RRT* spends its time here)
         if path is None:  # the navigator says this region cannot be reached from here
             self.wps = None
             self.blocked = True
