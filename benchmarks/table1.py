@@ -1,7 +1,7 @@
 """The paper's Table 1 (§5.2): HT against the OHPF, NF and non-holonomic RRT* baselines, side by side.
 
 Usage: python benchmarks/table1.py [--quick] [--scenarios cluttered office] [--methods ht ohpf nf rrtstar]
-       [--seeds 0 1 2] [--mode oracle] [--max-time 600] [--json FILE] [--md FILE] [--fig PNG]
+       [--seeds 0 1 2] [--mode oracle] [--max-time S] [--jobs N] [--json FILE] [--md FILE] [--fig PNG]
 
 Every method runs the same online mission (:func:`htjax.run_mission`): it starts knowing only the workspace
 boundary and the regions, discovers obstacles with the same lidar perception, and is tracked by the same
@@ -25,6 +25,7 @@ and plots each world/plan update's computation time against the number of known 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import subprocess
@@ -41,6 +42,8 @@ COLORS = {"ht": "tab:red", "ohpf": "tab:green", "nf": "tab:blue", "rrtstar": "ta
 ROW_KEYS = ("method", "scenario", "seed", "planning_s", "execution_s", "distance_m", "adaptation", "oscillation",
             "collisions", "task_satisfied", "finished", "replans", "min_clearance_m", "known_obstacles",
             "update_ms_median", "wall_s", "failure")
+#: simulated time limits per mission [s]: the quick one keeps `--quick` under 10 minutes on 2 busy cores
+QUICK_MAX_TIME, FULL_MAX_TIME = 150.0, 600.0
 STAT_KEYS = ("planning_s", "execution_s", "distance_m", "oscillation", "collisions")
 
 
@@ -137,7 +140,10 @@ def ht_versus(rows: list[dict]) -> list[str]:
 
 
 def plot(path: Path, results: dict, scenarios: list[str], methods: list[str]) -> None:
-    """Final trajectories per scenario (Fig. 14a–e) and update time vs known obstacles (Fig. 14f)."""
+    """Final trajectories per scenario (Fig. 14a–e) and update time vs known obstacles (Fig. 14f).
+
+    ``results`` maps (scenario, method) to the first seed's :class:`Run` and (scenario, method, seed) to every
+    run's."""
     from matplotlib.patches import Polygon
 
     import htjax
@@ -162,13 +168,13 @@ def plot(path: Path, results: dict, scenarios: list[str], methods: list[str]) ->
             ax.plot(xy[:, 0], xy[:, 1], color=COLORS.get(m, "k"), lw=1.3, ls="-" if ok else ":",
                     label=f"{m}: {res.metrics['distance_m']:.1f} m{'' if ok else ' (failed)'}")
         ax.plot(*sc.start[:2], "ks", ms=6)
-        ax.set_title(f"{name}: final trajectories (first seed)", fontsize=10)
-        ax.legend(loc="upper right", fontsize=7)
+        ax.set_title(f"{name}: final trajectories (first seed); outlined: discovered", fontsize=10)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.04), ncol=2, fontsize=7)
     ax = axes[-1]
     for m in methods:
         pts = []
         for key, res in results.items():
-            if len(key) == 3 and key[1] == m:
+            if len(key) == 3 and key[1] == m:  # every seed
                 pts += [(u["known"], (u["world_s"] + u["trees_s"] + u["plan_s"]) * 1e3) for u in res.updates]
                 if res.plan_changes:
                     pts.append((0, res.plan_changes[0]["seconds"] * 1e3))
@@ -195,13 +201,17 @@ def main(argv=None) -> int:
     ap.add_argument("--methods", nargs="*", default=list(ALL_METHODS), choices=ALL_METHODS)
     ap.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
     ap.add_argument("--mode", default="oracle", choices=("oracle", "estimate"))
-    ap.add_argument("--max-time", type=float, default=600.0, help="simulated time limit per mission [s]")
+    ap.add_argument("--max-time", type=float, default=None,
+                    help=f"simulated time limit per mission [s] (default {FULL_MAX_TIME:g}, --quick {QUICK_MAX_TIME:g})")
+    ap.add_argument("--jobs", type=int, default=1, help="missions run in parallel processes (default 1)")
     ap.add_argument("--json", default=None, help="rows JSON (default benchmarks/results/table1[_quick].json)")
     ap.add_argument("--md", default=None, help="Markdown table (default next to the JSON)")
     ap.add_argument("--fig", default=None, help="figure PNG (default next to the JSON)")
     args = ap.parse_args(argv)
     if args.quick:
         args.scenarios, args.seeds = ["cluttered"], args.seeds[:1]
+    if args.max_time is None:
+        args.max_time = QUICK_MAX_TIME if args.quick else FULL_MAX_TIME
     results_dir = Path(__file__).parent / "results"
     stem = "table1_quick" if args.quick else "table1"
     json_path = Path(args.json) if args.json else results_dir / f"{stem}.json"
@@ -213,29 +223,35 @@ def main(argv=None) -> int:
     import jax
     from tqdm import tqdm
 
-    from htjax.mission import MissionConfig, run_mission
-
+    cache = str(results_dir / "jax_cache")
+    _setup_jax(cache)
     dev = jax.devices()[0]
     commit = _commit()
     print(f"device: {dev.platform} {dev.device_kind}; commit {commit}", file=sys.stderr)
     rows, results = [], {}
-    jobs = [(s, m, k) for s in args.scenarios for k in args.seeds for m in args.methods]
-    for name, m, seed in tqdm(jobs, desc="table1", unit="mission", file=sys.stderr):
-        t0 = time.perf_counter()
-        try:
-            res = run_mission(name, config=MissionConfig(method=m, mode=args.mode, seed=seed, max_time=args.max_time))
-        except ValueError as err:  # no plan, OMPL missing, ...: the method reports failure
-            rows.append(row_from_metrics(m, name, seed, None, time.perf_counter() - t0, failure=str(err)))
-            continue
-        wall = time.perf_counter() - t0
-        rows.append(row_from_metrics(m, name, seed, res.metrics, wall))
-        results[(name, m, seed)] = res
-        if seed == args.seeds[0]:
-            results[(name, m)] = res
-        r = rows[-1]
-        print(f"{name} {m} seed {seed}: satisfied={r['task_satisfied']} {r['distance_m']:.2f} m "
-              f"{r['execution_s']:.1f} s planning {r['planning_s']:.2f} s collisions {r['collisions']} "
-              f"(wall {wall:.0f} s)", file=sys.stderr)
+    jobs = [(s, m, k, args.mode, args.max_time) for s in args.scenarios for k in args.seeds for m in args.methods]
+    if args.jobs > 1:  # missions in parallel processes (each compiles once; the persistent cache helps)
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(args.jobs, mp_context=mp.get_context("spawn"), initializer=_setup_jax,
+                                 initargs=(cache,)) as pool:
+            done = list(tqdm(pool.map(run_one, jobs), total=len(jobs), desc="table1", unit="mission", file=sys.stderr))
+    else:
+        done = [run_one(j) for j in tqdm(jobs, desc="table1", unit="mission", file=sys.stderr)]
+    for (name, m, seed, *_), (row, res) in zip(jobs, done):
+        rows.append(row)
+        if res is not None:
+            results[(name, m, seed)] = res
+            if seed == args.seeds[0]:
+                results[(name, m)] = res
+        r = row
+        if r["distance_m"] is None:
+            print(f"{name} {m} seed {seed}: FAILED: {r['failure']}", file=sys.stderr)
+        else:
+            print(f"{name} {m} seed {seed}: satisfied={r['task_satisfied']} {r['distance_m']:.2f} m "
+                  f"{r['execution_s']:.1f} s planning {r['planning_s']:.2f} s collisions {r['collisions']} "
+                  f"(wall {r['wall_s']:.0f} s)", file=sys.stderr)
     summary = summarise(rows)
     table = markdown(summary)
     notes = ht_versus(rows) if "ht" in args.methods else []
@@ -251,6 +267,40 @@ def main(argv=None) -> int:
     plot(fig_path, results, args.scenarios, args.methods)
     print(f"rows: {json_path}\ntable: {md_path}\nfigure: {fig_path}")
     return 0
+
+
+def _setup_jax(cache: str) -> None:
+    """JAX's persistent compilation cache under benchmarks/results (a second run skips most compilation)."""
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+@dataclasses.dataclass
+class Run:
+    """What the table and the figure need of a :class:`htjax.mission.MissionResult` (picklable)."""
+
+    metrics: dict
+    poses: np.ndarray
+    updates: list
+    plan_changes: list
+    known_obstacles: list
+
+
+def run_one(job) -> tuple[dict, Run | None]:
+    """One mission: its row, and its :class:`Run` (None when the mission raised)."""
+    from htjax.mission import MissionConfig, run_mission
+
+    name, method, seed, mode, max_time = job
+    t0 = time.perf_counter()
+    try:
+        res = run_mission(name, config=MissionConfig(method=method, mode=mode, seed=seed, max_time=max_time))
+    except ValueError as err:  # no plan, OMPL missing, ...: the method reports failure
+        return row_from_metrics(method, name, seed, None, time.perf_counter() - t0, failure=str(err)), None
+    wall = time.perf_counter() - t0
+    run = Run(res.metrics, np.asarray(res.poses), list(res.updates), list(res.plan_changes), list(res.known_obstacles))
+    return row_from_metrics(method, name, seed, res.metrics, wall), run
 
 
 def _commit() -> str:
