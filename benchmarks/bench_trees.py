@@ -37,12 +37,22 @@ def bench(name: str, jax_part: bool) -> dict:
     sc = htjax.load_scenario(name)
     r = sc.robot_radius
     centres = {k: v.center for k, v in sc.regions.items()}
-    fs, t_fs = _timed(T.free_space_of_squircles, sc.workspace.inflated(-r), [o.inflated(r) for o in sc.obstacles])
+    fs, t_fs = _timed(
+        T.free_space_of_squircles, sc.workspace.inflated(-r), [o.inflated(r) for o in sc.obstacles]
+    )
     vg, t_vg = _timed(T.build_visibility_graph, fs, centres)
     og, t_og = _timed(T.OrientedGraph, vg, T.nav_thetas(8))
     pts, goals = og.requests()
-    row = dict(scenario=name, vertices=len(vg.points), edges=len(vg.edges), arcs=og.n_arcs, theta_requests=len(pts),
-               free_space_s=t_fs, visibility_s=t_vg, oriented_s=t_og)
+    row = dict(
+        scenario=name,
+        vertices=len(vg.points),
+        edges=len(vg.edges),
+        arcs=og.n_arcs,
+        theta_requests=len(pts),
+        free_space_s=t_fs,
+        visibility_s=t_vg,
+        oriented_s=t_og,
+    )
     if jax_part:
         from htjax.harmonic_trees import HEADING_CHUNK, oriented_headings
 
@@ -61,9 +71,17 @@ def bench(name: str, jax_part: bool) -> dict:
     costs, t_all = _timed(rt.costs)
     blocker = Squircle(tuple(np.mean(vg.points[:2], axis=0)), (0.3, 0.3), 0.0, 0.5).inflated(r)
     rev, t_rev = _timed(T.revise, vg, blocker.boundary(256))
-    row.update(cost_s=t_cost, astar_s=t_astar, astar_cost=None if p is None else p.cost, all_pairs_s=t_all,
-               pairs=len(costs), infeasible_pairs=int(sum(np.isinf(list(costs.values())))), revise_s=t_rev,
-               revise_added=int(len(rev.added_vertices)), revise_removed_edges=rev.removed_edges)
+    row.update(
+        cost_s=t_cost,
+        astar_s=t_astar,
+        astar_cost=None if p is None else p.cost,
+        all_pairs_s=t_all,
+        pairs=len(costs),
+        infeasible_pairs=int(sum(np.isinf(list(costs.values())))),
+        revise_s=t_rev,
+        revise_added=int(len(rev.added_vertices)),
+        revise_removed_edges=rev.removed_edges,
+    )
     return row
 
 
@@ -80,12 +98,28 @@ def main() -> int:
         device = str(jax.devices()[0])
     print(f"device: {device}; {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
     rows = [bench(n, not args.quick) for n in names]
-    keys = ["scenario", "vertices", "edges", "arcs", "visibility_s", "oriented_s", "theta_ups_per_s", "cost_s",
-            "astar_s", "all_pairs_s", "pairs", "revise_s"]
+    keys = [
+        "scenario",
+        "vertices",
+        "edges",
+        "arcs",
+        "visibility_s",
+        "oriented_s",
+        "theta_ups_per_s",
+        "cost_s",
+        "astar_s",
+        "all_pairs_s",
+        "pairs",
+        "revise_s",
+    ]
     print(" ".join(f"{k:>14}" for k in keys))
     for r in rows:
-        print(" ".join(f"{r.get(k, float('nan')):>14.4g}" if not isinstance(r.get(k), str) else f"{r[k]:>14}"
-                       for k in keys))
+        print(
+            " ".join(
+                f"{r.get(k, float('nan')):>14.4g}" if not isinstance(r.get(k), str) else f"{r[k]:>14}"
+                for k in keys
+            )
+        )
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as fh:
         json.dump(dict(device=device, rows=rows), fh, indent=2)

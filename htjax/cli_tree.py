@@ -8,12 +8,12 @@ def add_parser(sub) -> None:
     """Register the ``tree`` verb."""
     p = sub.add_parser(
         "tree",
-        help="harmonic tree between two regions: visibility graph, A* path, executions with/without waypoints",
-        description="Builds the visibility graph (safety buffer around the inflated obstacles and the workspace "
-                    "boundary), costs its oriented arcs by eq. (26) with θ_Υ from the oriented field, finds the "
-                    "A* path from one region's pose to another's, and drives unicycles from a few starts near "
-                    "the first region along the tree's waypoints and, for comparison, with one potential "
-                    "straight to the far region. Prints a JSON summary; draws the graph, path and trajectories.",
+        help="harmonic tree between two regions: visibility graph, A* path, runs with/without waypoints",
+        description="Builds the visibility graph (safety buffer around the inflated obstacles and the "
+        "workspace boundary), costs its oriented arcs by eq. (26) with θ_Υ from the oriented field, "
+        "finds the A* path from one region's pose to another's, and drives unicycles from a few starts near "
+        "the first region along the tree's waypoints and, for comparison, with one potential "
+        "straight to the far region. Prints a JSON summary; draws the graph, path and trajectories.",
     )
     p.add_argument("scenario", help="built-in name (see `htjax scenarios`) or a YAML file")
     p.add_argument("--from", dest="src", required=True, metavar="REGION", help="start region")
@@ -22,8 +22,11 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the start poses (default 0)")
     p.add_argument("--steps", type=int, default=600, help="steps of dt = 0.1 s per execution (default 600)")
     p.add_argument("--buffer", type=float, default=0.15, help="safety buffer [m] (default 0.15, the paper's)")
-    p.add_argument("--learn", action="store_true",
-                   help="measure the path's edges by rollouts, refit w by least squares, report R², re-plan")
+    p.add_argument(
+        "--learn",
+        action="store_true",
+        help="measure the path's edges by rollouts, refit w by least squares, report R², re-plan",
+    )
     p.add_argument("--json", default=None, help="write the JSON summary here (it is printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: tree_<scenario>_<from>_<to>.png)")
     p.set_defaults(func=run_tree)
@@ -44,7 +47,9 @@ def run_tree(args) -> int:
     sc = load_scenario(args.scenario)
     for flag, name in (("--from", args.src), ("--to", args.dst)):
         if name not in sc.regions:
-            raise ValueError(f"{flag} {name!r}: no such region in {sc.name} (regions: {', '.join(sc.regions)})")
+            raise ValueError(
+                f"{flag} {name!r}: no such region in {sc.name} (regions: {', '.join(sc.regions)})"
+            )
     if args.src == args.dst:
         raise ValueError(f"--from and --to must differ, got {args.src!r} twice")
     t0 = time.perf_counter()
@@ -56,12 +61,20 @@ def run_tree(args) -> int:
         arcs = H.tree_arcs(ht, paths)[:64]
         meas = H.measure_edges(ht, arcs)
         fit = H.learn_weights(ht, meas)
-        summary.update(w_lstsq=fit.w_lstsq.tolist(), w=fit.w.tolist(), r2_initial=fit.r2_initial,
-                       r2_fitted=fit.r2_fitted, edges_measured=fit.n_measured, edges_driven=fit.n_edges)
+        summary.update(
+            w_lstsq=fit.w_lstsq.tolist(),
+            w=fit.w.tolist(),
+            r2_initial=fit.r2_initial,
+            r2_fitted=fit.r2_fitted,
+            edges_measured=fit.n_measured,
+            edges_driven=fit.n_edges,
+        )
     path = ht.path(args.src, args.dst)
     if path is None:
-        raise ValueError(f"no tree path from {args.src} to {args.dst}: the pair is infeasible "
-                         f"(infeasible pairs: {ht.trees.infeasible_regions()})")
+        raise ValueError(
+            f"no tree path from {args.src} to {args.dst}: the pair is infeasible "
+            f"(infeasible pairs: {ht.trees.infeasible_regions()})"
+        )
     a = sc.regions[args.src]
     starts = H.start_poses(a.center, a.theta, args.starts, seed=args.seed)
     cmp = H.compare_with_direct(ht, args.src, args.dst, starts, steps=args.steps)
@@ -109,19 +122,38 @@ def plot_tree(path_png, sc, ht, cmp) -> None:
         ax.plot(*vg.points[[i, j]].T, color="0.75", lw=0.3, zorder=1)
     ax.plot(*vg.points.T, ".", color="0.4", ms=3, zorder=2)
     p = cmp["path"].poses
-    ax.plot(p[:, 0], p[:, 1], "--", color="tab:red", lw=1.5, zorder=4, label=f"tree path (cost {cmp['path'].cost:.2f})")
-    ax.quiver(p[:, 0], p[:, 1], np.cos(p[:, 2]), np.sin(p[:, 2]), color="tab:red", scale=25, width=0.004, zorder=5)
+    ax.plot(
+        p[:, 0],
+        p[:, 1],
+        "--",
+        color="tab:red",
+        lw=1.5,
+        zorder=4,
+        label=f"tree path (cost {cmp['path'].cost:.2f})",
+    )
+    ax.quiver(
+        p[:, 0], p[:, 1], np.cos(p[:, 2]), np.sin(p[:, 2]), color="tab:red", scale=25, width=0.004, zorder=5
+    )
     res, n = cmp["result"], cmp["n"]
     for i in range(2 * n):
         tr = res.poses[i]
         k = int(res.metrics["steps_run"][i]) + 1
         color = "tab:green" if i < n else "tab:orange"
-        ax.plot(tr[:k, 0], tr[:k, 1], color=color, lw=0.9, zorder=3,
-                label=("with tree" if i < n else "direct") if i in (0, n) else None)
+        ax.plot(
+            tr[:k, 0],
+            tr[:k, 1],
+            color=color,
+            lw=0.9,
+            zorder=3,
+            label=("with tree" if i < n else "direct") if i in (0, n) else None,
+        )
         ax.plot(*tr[0, :2], marker="*", color=color, ms=7, zorder=6)
-    ax.set_title(f"{sc.name}: tree reached {cmp['reached_with_tree']}/{n}, osc {cmp['oscillation_with_tree']:.2f}/m, "
-                 f"length {cmp['length_with_tree']:.2f} m | direct reached {cmp['reached_direct']}/{n}, "
-                 f"osc {cmp['oscillation_direct']:.2f}/m, length {cmp['length_direct']:.2f} m", fontsize=9)
+    ax.set_title(
+        f"{sc.name}: tree reached {cmp['reached_with_tree']}/{n}, osc {cmp['oscillation_with_tree']:.2f}/m, "
+        f"length {cmp['length_with_tree']:.2f} m | direct reached {cmp['reached_direct']}/{n}, "
+        f"osc {cmp['oscillation_direct']:.2f}/m, length {cmp['length_direct']:.2f} m",
+        fontsize=9,
+    )
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path_png, dpi=120)

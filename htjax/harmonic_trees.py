@@ -38,8 +38,17 @@ from htjax.numerics import safe_atan2
 from htjax.oriented import DEFAULT_ETA_S, check_eta_s, check_world, oriented_point
 from htjax.planning import trees as T
 from htjax.planning.edge_cost import DEFAULT_WEIGHTS, check_weights, edge_cost, fit_weights_lstsq, r_squared
-from htjax.rollouts import (Boundaries, RolloutResult, _initial_state, _positive, _Settings, _step, check_poses,
-                            free_space_boundaries)
+from htjax.planning.product import START
+from htjax.rollouts import (
+    Boundaries,
+    RolloutResult,
+    _initial_state,
+    _positive,
+    _Settings,
+    _step,
+    check_poses,
+    free_space_boundaries,
+)
 from htjax.shapes import as_squircle
 from htjax.world import World
 
@@ -58,8 +67,13 @@ def _heading_batch(world, qs, goals, eta_s):
     return jax.vmap(one)(qs, goals)
 
 
-def oriented_headings(world: World, points: npt.ArrayLike, goals: npt.ArrayLike, eta_s: float = DEFAULT_ETA_S,
-                      progress: bool = False) -> np.ndarray:
+def oriented_headings(
+    world: World,
+    points: npt.ArrayLike,
+    goals: npt.ArrayLike,
+    eta_s: float = DEFAULT_ETA_S,
+    progress: bool = False,
+) -> np.ndarray:
     """θ_Υ = atan2(Υ₂, Υ₁) of the oriented field of goal pose ``goals[i]`` at ``points[i]`` (SPEC §6).
 
     Args:
@@ -92,7 +106,10 @@ def oriented_headings(world: World, points: npt.ArrayLike, goals: npt.ArrayLike,
         from tqdm import tqdm
 
         ks = tqdm(ks, desc="theta_ups", unit="chunk", file=sys.stderr)
-    out = [np.asarray(_heading_batch(world, jnp.asarray(pp[k:k + m]), jnp.asarray(gg[k:k + m]), eta)) for k in ks]
+    out = [
+        np.asarray(_heading_batch(world, jnp.asarray(pp[k : k + m]), jnp.asarray(gg[k : k + m]), eta))
+        for k in ks
+    ]
     return np.concatenate(out)[:n]
 
 
@@ -123,7 +140,9 @@ class HarmonicTrees:
     eta_s: float
     timings: dict
 
-    def path(self, a: str, b: str, theta_a: float | None = None, theta_b: float | None = None) -> "T.TreePath | None":
+    def path(
+        self, a: str, b: str, theta_a: float | None = None, theta_b: float | None = None
+    ) -> "T.TreePath | None":
         """The A* tree path from region a to region b (headings default to the regions' own), or None."""
         ta = self.region_thetas[a] if theta_a is None else theta_a
         tb = self.region_thetas[b] if theta_b is None else theta_b
@@ -136,7 +155,7 @@ class HarmonicTrees:
         return self
 
     def edge_cost_function(self):
-        """The navigation map's ``EdgeCost`` (see :meth:`htjax.planning.trees.RegionTrees.edge_cost_function`)."""
+        """The navigation map's ``EdgeCost`` (:meth:`htjax.planning.trees.RegionTrees.edge_cost_function`)."""
         return self.trees.edge_cost_function()
 
 
@@ -149,10 +168,18 @@ def _regions(regions) -> tuple[dict, dict]:
     return centres, thetas
 
 
-def build_harmonic_trees(world: World, regions, buffer: float = T.SAFETY_BUFFER, n_orientations: int = 8,
-                         w: npt.ArrayLike = DEFAULT_WEIGHTS, generator: T.Generator = T.corner_vertices,
-                         max_length: float = math.inf, eta_s: float = DEFAULT_ETA_S,
-                         progress: bool = False) -> HarmonicTrees:
+def build_harmonic_trees(
+    world: World,
+    regions,
+    buffer: float = T.SAFETY_BUFFER,
+    n_orientations: int = 8,
+    w: npt.ArrayLike = DEFAULT_WEIGHTS,
+    generator: T.Generator = T.corner_vertices,
+    max_length: float = math.inf,
+    eta_s: float = DEFAULT_ETA_S,
+    progress: bool = False,
+    start: npt.ArrayLike | None = None,
+) -> HarmonicTrees:
     """Visibility graph, oriented vertices, θ_Υ and costs (26) for the regions of a world.
 
     Args:
@@ -165,6 +192,9 @@ def build_harmonic_trees(world: World, regions, buffer: float = T.SAFETY_BUFFER,
         max_length: longest visibility edge [m].
         eta_s: η_s of the oriented field.
         progress: tqdm bar over the θ_Υ chunks.
+        start: the robot's start pose (x, y, θ): added as the pseudo-region ``"_start"``
+            (:data:`htjax.planning.product.START`), so that the navigation map's start node gets tree costs
+            too (its heading is snapped to Θ like every departure).
 
     Raises:
         ValueError: a region centre outside free space, w < 0, bad buffer.
@@ -172,6 +202,11 @@ def build_harmonic_trees(world: World, regions, buffer: float = T.SAFETY_BUFFER,
     check_world(world)
     w = check_weights(w)
     centres, thetas = _regions(regions)
+    if start is not None:
+        st = np.asarray(start, np.float64).reshape(-1)
+        if st.shape != (3,) or not np.all(np.isfinite(st)):
+            raise ValueError(f"start must be a finite pose (x, y, theta), got start={start!r}")
+        centres[START], thetas[START] = st[:2], float(st[2])
     for name, c in centres.items():
         if not bool(world.is_free_np(c)):
             raise ValueError(f"region {name!r} centre {tuple(c.tolist())} is not in free space")
@@ -214,8 +249,16 @@ def revise_trees(ht: HarmonicTrees, obstacle, generator: T.Generator = T.corner_
     pts, goals = og.requests()
     t0 = time.perf_counter()
     og.set_headings(oriented_headings(world, pts, goals, ht.eta_s), ht.oriented.w)
-    new = HarmonicTrees(world, rev.graph.free_space, rev.graph, og, T.RegionTrees(og), ht.region_thetas, ht.eta_s,
-                        dict(theta_ups_s=time.perf_counter() - t0, n_theta_ups=len(pts)))
+    new = HarmonicTrees(
+        world,
+        rev.graph.free_space,
+        rev.graph,
+        og,
+        T.RegionTrees(og),
+        ht.region_thetas,
+        ht.eta_s,
+        dict(theta_ups_s=time.perf_counter() - t0, n_theta_ups=len(pts)),
+    )
     after = new.trees.infeasible_regions()
     return RevisionReport(new, rev, sorted(set(after) - before), after)
 
@@ -273,10 +316,21 @@ def pad_waypoints(paths, min_count: int = 16) -> tuple[np.ndarray, np.ndarray]:
     return padded, np.array([len(a) - 1 for a in arrs], np.int64)
 
 
-def rollout_waypoints(world: World, waypoints, initial_poses: npt.ArrayLike, steps: int = 600,
-                      dt: float = 0.1, robot=None, *, pos_tol: float = 0.05, heading_tol: float = 0.1,
-                      osc_threshold: float = 0.2, record: bool = True, chunk: int = 100,
-                      min_batch: int = MIN_BATCH) -> RolloutResult:
+def rollout_waypoints(
+    world: World,
+    waypoints,
+    initial_poses: npt.ArrayLike,
+    steps: int = 600,
+    dt: float = 0.1,
+    robot=None,
+    *,
+    pos_tol: float = 0.05,
+    heading_tol: float = 0.1,
+    osc_threshold: float = 0.2,
+    record: bool = True,
+    chunk: int = 100,
+    min_batch: int = MIN_BATCH,
+) -> RolloutResult:
     """Unicycle rollouts like :func:`htjax.rollout`, but robot i follows its own waypoints ``waypoints[i]``.
 
     Args:
@@ -307,9 +361,18 @@ def rollout_waypoints(world: World, waypoints, initial_poses: npt.ArrayLike, ste
         raise ValueError(f"waypoints must be finite and free; waypoint {divmod(i, wps.shape[1])} is not")
     steps = _positive("steps", steps, integer=True)
     chunk = min(_positive("chunk", chunk, integer=True), steps)
-    cfg = _Settings(*(jnp.asarray(_positive(n, v), jnp.float64) for n, v in
-                      (("dt", dt), ("pos_tol", pos_tol), ("heading_tol", heading_tol),
-                       ("osc_threshold", osc_threshold))), stop_at_goal=jnp.asarray(True))
+    cfg = _Settings(
+        *(
+            jnp.asarray(_positive(n, v), jnp.float64)
+            for n, v in (
+                ("dt", dt),
+                ("pos_tol", pos_tol),
+                ("heading_tol", heading_tol),
+                ("osc_threshold", osc_threshold),
+            )
+        ),
+        stop_at_goal=jnp.asarray(True),
+    )
     n = len(poses0)
     size = max(int(min_batch), 1 << max(n - 1, 0).bit_length())
     pad = size - n
@@ -325,8 +388,19 @@ def rollout_waypoints(world: World, waypoints, initial_poses: npt.ArrayLike, ste
     done = 0
     while done < steps:
         n_left = min(chunk, steps - done)
-        states, ys = _advance_each(robot, world, bounds, cfg, wps_d, last_d, states, jnp.asarray(done * float(dt)),
-                                   jnp.asarray(n_left, jnp.int64), chunk, record)
+        states, ys = _advance_each(
+            robot,
+            world,
+            bounds,
+            cfg,
+            wps_d,
+            last_d,
+            states,
+            jnp.asarray(done * float(dt)),
+            jnp.asarray(n_left, jnp.int64),
+            chunk,
+            record,
+        )
         if record:
             traj.append(np.asarray(ys[0])[:, :n_left])
             ctrl.append(np.asarray(ys[1])[:, :n_left])
@@ -355,12 +429,20 @@ def rollout_waypoints(world: World, waypoints, initial_poses: npt.ArrayLike, ste
         waypoint_index=np.minimum(fs.index, last).astype(np.int64),
         steps_run=fs.steps_run.astype(np.int64),
     )
-    return RolloutResult(poses=traj, controls=ctrl, times=float(dt) * np.arange(steps + 1), metrics=metrics,
-                         wall_s=time.perf_counter() - t_start, robot_steps=int(fs.steps_run.sum()), devices=1)
+    return RolloutResult(
+        poses=traj,
+        controls=ctrl,
+        times=float(dt) * np.arange(steps + 1),
+        metrics=metrics,
+        wall_s=time.perf_counter() - t_start,
+        robot_steps=int(fs.steps_run.sum()),
+        devices=1,
+    )
 
 
-def execute_paths(world: World, paths, initial_poses: npt.ArrayLike, steps: int = 600, dt: float = 0.1,
-                  **kw) -> RolloutResult:
+def execute_paths(
+    world: World, paths, initial_poses: npt.ArrayLike, steps: int = 600, dt: float = 0.1, **kw
+) -> RolloutResult:
     """Execution along harmonic-tree paths (paper §4.1.4): robot i starts at ``initial_poses[i]`` and follows
     the oriented waypoints ``paths[i]`` (a :class:`htjax.planning.trees.TreePath` or (W, 3) poses), switching
     from waypoint to waypoint by eq. (25). A TreePath's first pose (the start vertex) is skipped.
@@ -415,8 +497,17 @@ def measure_edges(ht: HarmonicTrees, arcs, steps: int = 400, dt: float = 0.1, ro
     Q = np.array([f[0] for f in feats]).reshape(-1, 2)
     d = np.array([f[1] for f in feats])
     eps = float(robot.eps)
-    res = rollout_waypoints(ht.world, list(ends[:, None, :]), starts, steps, dt, robot, pos_tol=eps,
-                            heading_tol=math.pi, record=True)  # record: the same kernel as execute_paths
+    res = rollout_waypoints(
+        ht.world,
+        list(ends[:, None, :]),
+        starts,
+        steps,
+        dt,
+        robot,
+        pos_tol=eps,
+        heading_tol=math.pi,
+        record=True,
+    )  # record: the same kernel as execute_paths
     m = res.metrics
     gamma = np.where(m["reached"], m["path_length"] + eps, np.nan)
     return EdgeMeasurement(starts, ends, Q, d, gamma, res)
@@ -451,8 +542,9 @@ def learn_weights(ht: HarmonicTrees, measurement: EdgeMeasurement) -> CostFit:
 # ------------------------------------------------------------------------------------------ the claim
 
 
-def start_poses(center, theta: float, n: int, radius: float = 0.1, heading_spread: float = 0.3,
-                seed: int = 0) -> np.ndarray:
+def start_poses(
+    center, theta: float, n: int, radius: float = 0.1, heading_spread: float = 0.3, seed: int = 0
+) -> np.ndarray:
     """n start poses in a disk of ``radius`` around ``center`` with headings θ ± ``heading_spread``."""
     rng = np.random.default_rng(seed)
     r = radius * np.sqrt(rng.uniform(0, 1, n))
@@ -462,13 +554,15 @@ def start_poses(center, theta: float, n: int, radius: float = 0.1, heading_sprea
     return np.column_stack([c[0] + r * np.cos(a), c[1] + r * np.sin(a), np.angle(np.exp(1j * th))])
 
 
-def compare_with_direct(ht: HarmonicTrees, a: str, b: str, starts: npt.ArrayLike, steps: int = 600,
-                        dt: float = 0.1, robot=None) -> dict:
+def compare_with_direct(
+    ht: HarmonicTrees, a: str, b: str, starts: npt.ArrayLike, steps: int = 600, dt: float = 0.1, robot=None
+) -> dict:
     """Remark 3, measured: from the same starts, follow the tree path a → b, or one potential straight to b.
 
     One batch (both modes share a compiled kernel). Returns a dict with the path, its cost, the results of
     both modes and the means of path length and oscillation over the starts (keys ``length_with_tree``,
-    ``length_direct``, ``oscillation_with_tree``, ``oscillation_direct``, ``reached_with_tree``, ``reached_direct``).
+    ``length_direct``, ``oscillation_with_tree``, ``oscillation_direct``, ``reached_with_tree``,
+    ``reached_direct``).
     """
     path = ht.path(a, b)
     if path is None:
@@ -476,8 +570,9 @@ def compare_with_direct(ht: HarmonicTrees, a: str, b: str, starts: npt.ArrayLike
     starts = np.asarray(starts, np.float64).reshape(-1, 3)
     n = len(starts)
     goal = path.poses[-1:]
-    res = execute_paths(ht.world, [path.poses[1:]] * n + [goal] * n, np.concatenate([starts, starts]), steps, dt,
-                        robot=robot)
+    res = execute_paths(
+        ht.world, [path.poses[1:]] * n + [goal] * n, np.concatenate([starts, starts]), steps, dt, robot=robot
+    )
     m = res.metrics
     tree, direct = slice(0, n), slice(n, 2 * n)
     out = dict(path=path, result=res, n=n)

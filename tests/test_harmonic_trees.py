@@ -35,7 +35,7 @@ def runs():
 
 @pytest.mark.slow
 def test_oriented_vertices_use_the_oriented_field(runs):
-    """Q₁ of every arc of the path is |wrap(θ_Υ(q_n) − θ_n)| with θ_Υ from htjax.oriented_field of goal v_{n+1}."""
+    """Q₁ of every arc is |wrap(θ_Υ(q_n) − θ_n)|, θ_Υ from htjax.oriented_field of the goal v_{n+1}."""
     sc, ht, _, cmp = runs["cluttered"]
     og, path = ht.oriented, cmp["path"]
     assert len(path.nodes) >= 3
@@ -82,10 +82,14 @@ def test_tree_waypoints_oscillate_less_and_reach_more(runs, name):
 def _length_claim(name):
     marks = []
     if name == "office":
-        marks = pytest.mark.xfail(strict=False, reason=(
-            "measured (4 starts at p2, to d2): with the tree 7.9 m and 4/4 reached; the direct potential "
-            "stalls after 0.9 m (0/4 reached, 5.0 m short, 17 reversals/m), so its shorter length is no "
-            "benefit: 'not longer' only holds where the direct run gets somewhere"))
+        marks = pytest.mark.xfail(
+            strict=False,
+            reason=(
+                "measured (4 starts at p2, to d2): with the tree 7.9 m and 4/4 reached; the direct potential "
+                "stalls after 0.9 m (0/4 reached, 5.0 m short, 17 reversals/m), so its shorter length is no "
+                "benefit: 'not longer' only holds where the direct run gets somewhere"
+            ),
+        )
     return pytest.param(name, marks=marks)
 
 
@@ -143,4 +147,6 @@ def test_revision_in_the_engine_avoids_the_new_obstacle(runs):
     segs = np.stack([p.poses[:-1, :2], p.poses[1:, :2]], axis=1)
     assert T.segment_clearance(new.free_space, segs[:, 0], segs[:, 1]).min() >= T.SAFETY_BUFFER
     old_segs = np.stack([old.poses[:-1, :2], old.poses[1:, :2]], axis=1)
-    assert T.segment_clearance(new.free_space, old_segs[:, 0], old_segs[:, 1]).min() < T.SAFETY_BUFFER  # it was blocked
+    assert (
+        T.segment_clearance(new.free_space, old_segs[:, 0], old_segs[:, 1]).min() < T.SAFETY_BUFFER
+    )  # it was blocked

@@ -34,8 +34,13 @@ def wrap(a: npt.ArrayLike) -> np.ndarray:
     return np.angle(np.exp(1j * np.asarray(a, np.float64)))
 
 
-def edge_features(theta_ups: npt.ArrayLike, theta_n: npt.ArrayLike, q_n: npt.ArrayLike,
-                  q_next: npt.ArrayLike, theta_next: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def edge_features(
+    theta_ups: npt.ArrayLike,
+    theta_n: npt.ArrayLike,
+    q_n: npt.ArrayLike,
+    q_next: npt.ArrayLike,
+    theta_next: npt.ArrayLike,
+) -> tuple[np.ndarray, np.ndarray]:
     """The features (Q, d) of eq. (26) for H edges.
 
     Args:
@@ -83,12 +88,16 @@ def _check_fit_arrays(Q, d, gamma):
         raise ValueError(f"Q must have shape (H, 2), got shape {Q.shape}")
     h = Q.shape[0]
     if d.shape != (h,) or g.shape != (h,):
-        raise ValueError(f"d and gamma_measured must have shape ({h},) like Q's rows, got {d.shape} and {g.shape}")
+        raise ValueError(
+            f"d and gamma_measured must have shape ({h},) like Q's rows, got {d.shape} and {g.shape}"
+        )
     if h < 2:
         raise ValueError(f"need at least 2 measured edges to fit w (2 unknowns), got H={h}")
     for name, a in (("Q", Q), ("d", d), ("gamma_measured", g)):
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} must be finite; first bad row {int(np.argwhere(~np.isfinite(a))[0][0])}")
+            raise ValueError(
+                f"{name} must be finite; first bad row {int(np.argwhere(~np.isfinite(a))[0][0])}"
+            )
     return Q, d, g
 
 
@@ -117,7 +126,9 @@ def r_squared(predicted: npt.ArrayLike, measured: npt.ArrayLike) -> float:
     p = np.asarray(predicted, np.float64).reshape(-1)
     m = np.asarray(measured, np.float64).reshape(-1)
     if p.shape != m.shape or p.size < 2:
-        raise ValueError(f"predicted and measured must be equal-length 1-D arrays of ≥ 2 values, got {p.shape}, {m.shape}")
+        raise ValueError(
+            f"predicted and measured must be equal-length 1-D arrays of ≥ 2 values, got {p.shape}, {m.shape}"
+        )
     ss_tot = float(np.sum((m - m.mean()) ** 2))
     ss_res = float(np.sum((m - p) ** 2))
     return 1.0 - ss_res / ss_tot if ss_tot > 0 else (1.0 if ss_res == 0 else -np.inf)

@@ -11,7 +11,8 @@ and ~10× faster than a per-segment Python loop. Three nested distances are used
 
 * ``buffer`` b: the guarantee. Every edge stays ≥ b from the keep-out geometry.
 * ``buffer + margin`` (margin 5 mm): what edges are checked against. It covers the polygons' chord error
-  (256-point squircle polygons and shapely's rounded buffers are inscribed in the true shapes, sagitta < 1 mm).
+  (256-point squircle polygons and shapely's rounded buffers are inscribed in the true shapes, sagitta
+  < 1 mm).
 * ``buffer + offset`` (offset 5 cm): where candidate vertices sit, on the simplified boundary of the
   free space at that distance. The simplification tolerance (3 cm) is below offset − margin, so the chord
   between two neighbouring corners of one obstacle is still admissible.
@@ -99,8 +100,13 @@ def _free(ws: Polygon, obstacles: Sequence[Polygon], dist: float):
     return inner.difference(unary_union([o.buffer(dist) for o in obstacles]))
 
 
-def make_free_space(workspace: npt.ArrayLike, obstacles: Sequence[npt.ArrayLike], buffer: float = SAFETY_BUFFER,
-                    margin: float = CHECK_MARGIN, offset: float = VERTEX_OFFSET) -> FreeSpace:
+def make_free_space(
+    workspace: npt.ArrayLike,
+    obstacles: Sequence[npt.ArrayLike],
+    buffer: float = SAFETY_BUFFER,
+    margin: float = CHECK_MARGIN,
+    offset: float = VERTEX_OFFSET,
+) -> FreeSpace:
     """The buffered free space of a workspace polygon (P, 2) and obstacle polygons [(P_i, 2)].
 
     Raises:
@@ -115,12 +121,20 @@ def make_free_space(workspace: npt.ArrayLike, obstacles: Sequence[npt.ArrayLike]
     check = _free(ws, obs, buffer + margin)
     shapely.prepare(check)
     corners = _free(ws, obs, buffer + offset)
-    return FreeSpace(np.asarray(workspace, np.float64), [np.asarray(o, np.float64) for o in obstacles],
-                     float(buffer), float(margin), float(offset), check, corners)
+    return FreeSpace(
+        np.asarray(workspace, np.float64),
+        [np.asarray(o, np.float64) for o in obstacles],
+        float(buffer),
+        float(margin),
+        float(offset),
+        check,
+        corners,
+    )
 
 
-def free_space_of_squircles(workspace, obstacles: Sequence, buffer: float = SAFETY_BUFFER, n: int = 256,
-                            **kw) -> FreeSpace:
+def free_space_of_squircles(
+    workspace, obstacles: Sequence, buffer: float = SAFETY_BUFFER, n: int = 256, **kw
+) -> FreeSpace:
     """:func:`make_free_space` of shapes with a ``boundary(n) -> (n, 2)`` method (e.g. the
     :class:`htjax.shapes.Squircle` values of ``World.workspace()`` and ``World.obstacles()``: the deflated
     workspace and the inflated obstacles)."""
@@ -172,8 +186,9 @@ def _reflex_vertices(ring_coords: np.ndarray, min_turn: float) -> np.ndarray:
     return p[turn < -min_turn]
 
 
-def corner_vertices(fs: FreeSpace, tolerance: float = SIMPLIFY_TOLERANCE, min_turn: float = 0.05,
-                    region: object | None = None) -> np.ndarray:
+def corner_vertices(
+    fs: FreeSpace, tolerance: float = SIMPLIFY_TOLERANCE, min_turn: float = 0.05, region: object | None = None
+) -> np.ndarray:
     """Visibility-graph vertices: the reflex corners of the free space at distance buffer + offset, after
     Douglas–Peucker simplification (a few per obstacle), (V, 2).
 
@@ -184,8 +199,10 @@ def corner_vertices(fs: FreeSpace, tolerance: float = SIMPLIFY_TOLERANCE, min_tu
         region: optional shapely geometry: keep only corners within it (local regeneration).
     """
     if not 0 < tolerance < fs.offset - fs.margin:
-        raise ValueError(f"tolerance must lie in (0, offset - margin) = (0, {fs.offset - fs.margin:g}), "
-                         f"got tolerance={tolerance!r}")
+        raise ValueError(
+            f"tolerance must lie in (0, offset - margin) = (0, {fs.offset - fs.margin:g}), "
+            f"got tolerance={tolerance!r}"
+        )
     out = []
     for poly in _polygons(fs.corners.simplify(tolerance, preserve_topology=True)):
         poly = orient(poly, 1.0)  # exterior CCW, holes CW: free space on the left of every ring
@@ -264,8 +281,12 @@ def _visibility(fs: FreeSpace, pts: np.ndarray, pairs: np.ndarray, max_length: f
     return ok
 
 
-def build_visibility_graph(fs: FreeSpace, regions: Mapping[str, npt.ArrayLike], generator: Generator = corner_vertices,
-                           max_length: float = math.inf) -> VisibilityGraph:
+def build_visibility_graph(
+    fs: FreeSpace,
+    regions: Mapping[str, npt.ArrayLike],
+    generator: Generator = corner_vertices,
+    max_length: float = math.inf,
+) -> VisibilityGraph:
     """The visibility graph of the regions' centres and the generator's vertices.
 
     Args:
@@ -300,8 +321,12 @@ class Revision:
     old_to_new: np.ndarray  # (V_old,) new index or −1
 
 
-def revise(vg: VisibilityGraph, obstacle: npt.ArrayLike, generator: Generator = corner_vertices,
-           vicinity: float = 0.5) -> Revision:
+def revise(
+    vg: VisibilityGraph,
+    obstacle: npt.ArrayLike,
+    generator: Generator = corner_vertices,
+    vicinity: float = 0.5,
+) -> Revision:
     """Local revision after an obstacle polygon (P, 2) is added (paper §4.2.3, steps I–II).
 
     I. Trimming: corner vertices now in the keep-out set are dropped, and every edge that is no longer
@@ -443,7 +468,11 @@ class OrientedGraph:
         self._arc_u = np.asarray(arc_u, np.int64)
         self._arc_v = np.asarray(arc_v, np.int64)
         self._arc_theta_next = np.asarray(arc_theta_next, np.float64)
-        self._req = (np.asarray(req_u, np.int64), np.asarray(req_goal_v, np.int64), np.asarray(req_goal_theta))
+        self._req = (
+            np.asarray(req_u, np.int64),
+            np.asarray(req_goal_v, np.int64),
+            np.asarray(req_goal_theta),
+        )
         self.Q = np.zeros((len(arcs_src), 2))
         self.d = np.zeros(len(arcs_src))
 
@@ -466,10 +495,13 @@ class OrientedGraph:
         t = np.asarray(theta_ups, np.float64).reshape(-1)
         n_req = len(self._req[0])
         if t.shape != (n_req,) or not np.all(np.isfinite(t)):
-            raise ValueError(f"theta_ups must be {n_req} finite headings answering requests(), got shape {t.shape}")
+            raise ValueError(
+                f"theta_ups must be {n_req} finite headings answering requests(), got shape {t.shape}"
+            )
         pts = self.vg.points
-        self.Q, self.d = edge_features(t[self._arc_req], self._arc_theta_n, pts[self._arc_u], pts[self._arc_v],
-                                       self._arc_theta_next)
+        self.Q, self.d = edge_features(
+            t[self._arc_req], self._arc_theta_n, pts[self._arc_u], pts[self._arc_v], self._arc_theta_next
+        )
         g = nx.DiGraph()
         for k, (src, dst) in enumerate(zip(*self._arcs, strict=True)):
             g.add_edge(src, dst, arc=k)
@@ -612,7 +644,9 @@ class RegionTrees:
         regions = self.og.vg.regions
         n = len(self.og.thetas)
         if pairs is None:
-            pairs = [(a, i, b, j) for a in regions for b in regions if a != b for i in range(n) for j in range(n)]
+            pairs = [
+                (a, i, b, j) for a in regions for b in regions if a != b for i in range(n) for j in range(n)
+            ]
         return {p: self.cost(*p) for p in pairs}
 
     def infeasible_regions(self) -> list[tuple[str, str]]:
@@ -621,8 +655,11 @@ class RegionTrees:
         out = []
         for a in regions:
             for b in regions:
-                if a != b and all(math.isinf(self.cost(a, i, b, j)) for i in range(len(self.og.thetas))
-                                  for j in range(len(self.og.thetas))):
+                if a != b and all(
+                    math.isinf(self.cost(a, i, b, j))
+                    for i in range(len(self.og.thetas))
+                    for j in range(len(self.og.thetas))
+                ):
                     out.append((a, b))
         return out
 
@@ -671,7 +708,26 @@ def segment_clearance(fs: FreeSpace, a: npt.ArrayLike, b: npt.ArrayLike) -> np.n
     return np.asarray(d, np.float64)
 
 
-__all__ = ["FreeSpace", "OrientedGraph", "RegionTrees", "Revision", "TreePath", "VisibilityGraph",
-           "astar_path", "build_visibility_graph", "corner_vertices", "dijkstra_cost", "free_space_of_squircles", "make_free_space",
-           "nav_thetas", "points_free", "region_path", "revise", "sampled_vertices", "segment_clearance",
-           "segments_free", "straight_headings", "with_obstacle"]
+__all__ = [
+    "FreeSpace",
+    "OrientedGraph",
+    "RegionTrees",
+    "Revision",
+    "TreePath",
+    "VisibilityGraph",
+    "astar_path",
+    "build_visibility_graph",
+    "corner_vertices",
+    "dijkstra_cost",
+    "free_space_of_squircles",
+    "make_free_space",
+    "nav_thetas",
+    "points_free",
+    "region_path",
+    "revise",
+    "sampled_vertices",
+    "segment_clearance",
+    "segments_free",
+    "straight_headings",
+    "with_obstacle",
+]

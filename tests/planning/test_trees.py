@@ -92,8 +92,12 @@ def test_buffer_is_not_vacuous():
 def test_sampled_generator_is_safe_and_connected(graphs):
     sc, ws, obs, vg, _ = graphs["hardware"]
     fs = vg.free_space
-    svg = T.build_visibility_graph(fs, {k: v.center for k, v in sc.regions.items()},
-                                   lambda f: T.sampled_vertices(f, 120, seed=1), max_length=1.5)
+    svg = T.build_visibility_graph(
+        fs,
+        {k: v.center for k, v in sc.regions.items()},
+        lambda f: T.sampled_vertices(f, 120, seed=1),
+        max_length=1.5,
+    )
     e = svg.edges
     assert _min_clearance(ws, obs, svg.points[e[:, 0]], svg.points[e[:, 1]]).min() >= T.SAFETY_BUFFER
     assert np.linalg.norm(svg.points[e[:, 1]] - svg.points[e[:, 0]], axis=1).max() <= 1.5
@@ -114,7 +118,9 @@ def test_astar_returns_the_dijkstra_cost(graphs, name):
             ref = T.dijkstra_cost(og, src, dst)
             assert p is not None and math.isfinite(ref)
             assert p.cost == pytest.approx(ref, rel=1e-12, abs=1e-12)
-            assert p.cost >= np.linalg.norm(vg.points[src[1]] - vg.points[dst[1]]) - 1e-12  # the heuristic bound
+            assert (
+                p.cost >= np.linalg.norm(vg.points[src[1]] - vg.points[dst[1]]) - 1e-12
+            )  # the heuristic bound
             # the waypoints are oriented along their outgoing edge, the last one with the goal heading
             step = np.diff(p.poses[:, :2], axis=0)
             np.testing.assert_allclose(p.poses[1:-1, 2], np.arctan2(step[1:, 1], step[1:, 0]), atol=1e-12)
@@ -142,7 +148,9 @@ def test_least_squares_recovers_known_weights():
     np.testing.assert_allclose(fit_weights_lstsq(Q, d, gamma), w_true, rtol=1e-12)
     noisy = gamma + rng.normal(0, 0.01, h)
     w = fit_weights_lstsq(Q, d, noisy)
-    np.testing.assert_allclose(w, np.linalg.solve(Q.T @ Q, Q.T @ (noisy - d)), rtol=1e-10)  # the normal equations
+    np.testing.assert_allclose(
+        w, np.linalg.solve(Q.T @ Q, Q.T @ (noisy - d)), rtol=1e-10
+    )  # the normal equations
     assert np.all(np.abs(w - w_true) < 0.02)
     assert r_squared(edge_cost(Q, d, np.clip(w, 0, None)), noisy) > 0.99
     with pytest.raises(ValueError, match="shape"):
@@ -172,8 +180,9 @@ def test_revision_avoids_a_blocking_obstacle_or_reports_infeasible(graphs):
     blocker = Squircle((2.56, 2.45), (0.7, 0.5), 0.0, 0.5)
     inflated = blocker.inflated(r)
     s0 = _segments_of(p0)
-    assert np.any(shapely.intersects(Polygon(inflated.boundary(256)).buffer(T.SAFETY_BUFFER),
-                                     shapely.linestrings(s0))), "the old path used that passage"
+    assert np.any(
+        shapely.intersects(Polygon(inflated.boundary(256)).buffer(T.SAFETY_BUFFER), shapely.linestrings(s0))
+    ), "the old path used that passage"
     rev = T.revise(vg, inflated.boundary(256))
     assert len(rev.added_vertices) > 0 and rev.removed_edges > 0
     og2 = _oriented(rev.graph)
@@ -199,10 +208,16 @@ def test_revision_avoids_a_blocking_obstacle_or_reports_infeasible(graphs):
 def test_tree_costs_plug_into_the_navigation_map(graphs):
     sc, *_, og = graphs["cluttered"]
     rt = T.RegionTrees(og)
-    nav = NavigationMap({k: v.center for k, v in sc.regions.items()}, start=(*sc.regions["d1"].center, 0.0),
-                        n_orientations=8, cost=rt.edge_cost_function())
+    nav = NavigationMap(
+        {k: v.center for k, v in sc.regions.items()},
+        start=(*sc.regions["d1"].center, 0.0),
+        n_orientations=8,
+        cost=rt.edge_cost_function(),
+    )
     a, b = nav.node("d1", 0.0), nav.node("d3", math.pi / 2)
     assert nav.graph[a][b]["weight"] == pytest.approx(rt.cost("d1", 0, "d3", 2))
-    assert nav.graph[a][b]["weight"] >= np.linalg.norm(np.subtract(sc.regions["d1"].center, sc.regions["d3"].center))
+    assert nav.graph[a][b]["weight"] >= np.linalg.norm(
+        np.subtract(sc.regions["d1"].center, sc.regions["d3"].center)
+    )
     # the start node sits on region d1: it gets the same out-edges
     assert nav.graph[nav.start][b]["weight"] == pytest.approx(nav.graph[a][b]["weight"])
