@@ -10,9 +10,10 @@ Two perception modes:
   1. **Clustering** (:func:`cluster_scan`): hits in ray order, split where consecutive points are more
      than ``gap`` apart or a ray misses; hits on the known workspace boundary are dropped.
   2. **Fitting** (:func:`fit_squircles`): nonlinear least squares for (centre, half-widths, ϑ, κ),
-     batched over clusters × starting guesses in one jitted kernel (``optax.lbfgs``, a fixed number of
-     iterations; optax is already a dependency, and with six parameters L-BFGS converges as fast as
-     Levenberg–Marquardt here). The residual of a point p is the radial distance to the boundary,
+     batched over clusters × starting guesses in one jitted kernel with optimistix's
+     Levenberg–Marquardt (at most ``N_ITER`` steps). optax has no least-squares solver, and its L-BFGS
+     stalled at ~1 mm RMS on noise-free data (IoU 0.87 at 65% coverage) where LM reaches 1e-5 m
+     (IoU 0.999). The residual of a point p is the radial distance to the boundary,
      ‖p − c‖ − ρ(n̂) (exact on the boundary, smooth everywhere), plus a penalty on *free-space samples*
      (sensor positions and points along each ray before its hit) that the squircle would cover: the fit
      must stay behind what the lidar saw. Half-widths are a_min + e^u: ``min_width`` for unseen sides.
@@ -36,7 +37,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
+import optimistix as optx
 
 import htjax._config  # noqa: F401
 from htjax.forest import overlaps
@@ -44,7 +45,7 @@ from htjax.numerics import safe_norm, safe_unit
 from htjax.shapes import Squircle, as_squircle, beta_np, ray_length_np
 from htjax.squircles import ray_length
 
-N_ITER = 80  # L-BFGS iterations per fit
+N_ITER = 60  # Levenberg–Marquardt steps per fit (at most)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,6 +60,8 @@ class EstimationConfig:
         min_width: the smallest full width assumed for a side (unseen sides get at least this).
         max_width: the largest full width of an estimate.
         free_weight: weight of the free-space penalty against the point residuals.
+        size_weight: weight [1/m²] of a small area penalty, so that sides nothing constrains shrink to
+            ``min_width`` (the paper's minimum width for unseen sides) instead of drifting.
         associate: a cluster joins a tracked estimate when its median distance to it is below this.
         max_splits: recursion depth of decomposition.
         ws_margin: hits within this of the known workspace boundary are the boundary, not obstacles.
@@ -71,6 +74,7 @@ class EstimationConfig:
     min_width: float = 0.1
     max_width: float = 3.0
     free_weight: float = 30.0
+    size_weight: float = 1e-5
     associate: float = 0.05
     max_splits: int = 3
     ws_margin: float = 0.03
@@ -179,39 +183,34 @@ def _radial(q, c, a, th, k):
     return safe_norm(d) - ray_length(safe_unit(d), a, th, k)
 
 
-def _loss(u, pts, pmask, free, fmask, a_min, a_max, w_free):
+def _residuals(u, data):
+    """Residual vector of one fit: point residuals, free-space violations, the small area term."""
+    pts, pmask, free, fmask, a_max, a_min, w_free, w_size = data
     c, a, th, k = _unpack(u, a_min, a_max)
+    scale = 1.0 / jnp.sqrt(jnp.maximum(jnp.sum(pmask), 1.0))
     res = jax.vmap(_radial, in_axes=(0, None, None, None, None))(pts, c, a, th, k)
-    data = jnp.sum(pmask * res**2) / jnp.maximum(jnp.sum(pmask), 1.0)
     inside = jax.nn.relu(-jax.vmap(_radial, in_axes=(0, None, None, None, None))(free, c, a, th, k))
-    pen = jnp.sum(fmask * inside**2) / jnp.maximum(jnp.sum(pmask), 1.0)
-    return data + w_free * pen
+    return jnp.concatenate([pmask * res * scale, jnp.sqrt(w_free) * fmask * inside * scale,
+                            jnp.sqrt(w_size * a[0] * a[1])[None]])
 
 
 @eqx.filter_jit
-def _fit_batch(u0, pts, pmask, free, fmask, a_min, a_max, w_free):
-    """L-BFGS from every start u0 (B, 6) on its padded data; returns (u, rms, penalty)."""
-    opt = optax.lbfgs(linesearch=optax.scale_by_zoom_linesearch(max_linesearch_steps=8))
+def _fit_batch(u0, pts, pmask, free, fmask, a_max, a_min, w_free, w_size):
+    """Levenberg–Marquardt (optimistix) from every start u0 (B, 6) on its padded data, half-widths in
+    [a_min, a_max (B,)], at most ``N_ITER`` steps; returns (u, rms, largest free-space violation)."""
+    solver = optx.LevenbergMarquardt(rtol=1e-9, atol=1e-12)
 
-    def one(u0, pts, pmask, free, fmask):
-        f = lambda u: _loss(u, pts, pmask, free, fmask, a_min, a_max, w_free)  # noqa: E731
-        vg = optax.value_and_grad_from_state(f)
-
-        def step(carry, _):
-            u, st = carry
-            v, g = vg(u, state=st)
-            upd, st = opt.update(g, st, u, value=v, grad=g, value_fn=f)
-            return (optax.apply_updates(u, upd), st), None
-
-        (u, _), _ = jax.lax.scan(step, (u0, opt.init(u0)), None, length=N_ITER)
-        u = jnp.where(jnp.all(jnp.isfinite(u)), u, u0)
+    def one(u0, pts, pmask, free, fmask, a_max):
+        data = (pts, pmask, free, fmask, a_max, a_min, w_free, w_size)
+        sol = optx.least_squares(_residuals, solver, u0, args=data, max_steps=N_ITER, throw=False)
+        u = jnp.where(jnp.all(jnp.isfinite(sol.value)), sol.value, u0)
         c, a, th, k = _unpack(u, a_min, a_max)
         res = jax.vmap(_radial, in_axes=(0, None, None, None, None))(pts, c, a, th, k)
         rms = jnp.sqrt(jnp.sum(pmask * res**2) / jnp.maximum(jnp.sum(pmask), 1.0))
         ins = jax.nn.relu(-jax.vmap(_radial, in_axes=(0, None, None, None, None))(free, c, a, th, k))
         return u, rms, jnp.max(fmask * ins)
 
-    return jax.vmap(one)(u0, pts, pmask, free, fmask)
+    return jax.vmap(one)(u0, pts, pmask, free, fmask, a_max)
 
 
 MAX_POINTS = 128  # points per fit (larger clusters are thinned evenly)
@@ -246,8 +245,8 @@ def _starts(points: np.ndarray, origin: np.ndarray, a_min: float) -> np.ndarray:
     n = m - origin
     n = n / max(np.linalg.norm(n), 1e-9)
     out = []
-    for off in (0.0, math.pi / 4, -math.pi / 4):
-        for depth, (ax, ay) in ((W + a_min, (L, W + a_min)), (L, (L, L))):
+    for off in (0.0, math.pi / 4):
+        for depth, (ax, ay) in ((W + a_min, (L, W + a_min)), (L, (L, L)), (0.0, (L, max(W, a_min)))):
             c = m + n * depth
             for kap in (0.6, 0.95):
                 logit = math.log(kap / 0.99 / (1 - kap / 0.99))
@@ -293,10 +292,11 @@ def fit_squircles(clusters: Sequence[np.ndarray], free: Sequence[np.ndarray], or
     fr, fmask = pad([f if len(f) else np.zeros((1, 2)) for f in free], F)
     rep = lambda x: np.repeat(x, S, axis=0)  # noqa: E731
     u0 = np.concatenate(starts)
-    args = [u0, rep(pts), rep(pmask), rep(fr), rep(fmask)]
+    a_max = np.array([_max_half(p, config) for p in clusters])
+    args = [u0, rep(pts), rep(pmask), rep(fr), rep(fmask), rep(a_max)]
     args = [np.concatenate([a, np.repeat(a[:1], Bp - B, axis=0)]) for a in args]
-    u, rms, pen = _fit_batch(*(jnp.asarray(a) for a in args), config.min_width / 2, config.max_width / 2,
-                             config.free_weight)
+    u, rms, pen = _fit_batch(*(jnp.asarray(a) for a in args), config.min_width / 2, config.free_weight,
+                             config.size_weight)
     u, rms, pen = np.asarray(u)[:B], np.asarray(rms)[:B], np.asarray(pen)[:B]
     out = []
     for i, p in enumerate(clusters):
@@ -305,14 +305,21 @@ def fit_squircles(clusters: Sequence[np.ndarray], free: Sequence[np.ndarray], or
         err = np.sqrt(rms[sl] ** 2 + pen[sl] ** 2)
         best = err.min()
         cand = np.flatnonzero(err <= best * (1 + config.comparable) + 1e-3)
-        sqs = [_to_squircle(u[sl][j], config) for j in cand]
+        sqs = [_to_squircle(u[sl][j], config, a_max[i]) for j in cand]
         j = int(np.argmax([s.size[0] * s.size[1] for s in sqs]))
         out.append(Estimate(sqs[j], float(err[cand[j]]), p, bool(err[cand[j]] <= config.fit_tol)))
     return out
 
 
-def _to_squircle(u, config) -> Squircle:
-    a = np.minimum(config.min_width / 2 + np.exp(u[2:4]), config.max_width / 2)
+def _max_half(points: np.ndarray, config: EstimationConfig) -> float:
+    """The largest half-width of a fit: 0.6 × the cluster's diameter + the minimum half-width, at most
+    ``max_width``/2 (a side is never much longer than what was seen of the obstacle)."""
+    diam = float(np.hypot(*np.ptp(points, axis=0)))
+    return min(0.6 * diam + config.min_width / 2, config.max_width / 2)
+
+
+def _to_squircle(u, config, a_max) -> Squircle:
+    a = np.minimum(config.min_width / 2 + np.exp(u[2:4]), a_max)
     k = 0.99 / (1 + np.exp(-u[5]))
     return Squircle((float(u[0]), float(u[1])), (2 * float(a[0]), 2 * float(a[1])), float(math.remainder(u[4], math.pi)),
                     float(min(k, 0.99)))
