@@ -10,10 +10,10 @@ import sys
 
 def _verbs():
     # Imported lazily so that ``htjax ltl`` does not pay for importing jax.
-    from htjax import cli_field, cli_rollout, cli_run, cli_tree, cli_tune
+    from htjax import cli_field, cli_rollout, cli_run, cli_sense, cli_tree, cli_tune
     from htjax.planning import cli as planning_cli
 
-    return [cli_field, cli_rollout, cli_run, cli_tree, cli_tune, planning_cli]
+    return [cli_field, cli_rollout, cli_run, cli_sense, cli_tree, cli_tune, planning_cli]
 
 
 def build_parser() -> argparse.ArgumentParser:
