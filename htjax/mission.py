@@ -76,8 +76,11 @@ class MissionConfig:
         noise: standard deviation of the lidar range noise.
         cycles: turns of the suffix cycle to execute after the prefix.
         max_time: stop after this much simulated time.
-        segment_timeout: a segment not completed in this time is re-planned from the current pose; the
-            second time its map edge is marked infeasible.
+        segment_timeout: a segment not completed in this time counts as a stall.
+        stall_window: the robot is stalled when it moved less than ``stall_distance`` and turned less than
+            0.05 rad over this long; it then backs off to the freest nearby point and re-paths from there
+            (a recovery waypoint); after ``max_stalls`` stalls on one segment its map edge is marked
+            infeasible and the task re-planned.
         pos_tol, heading_tol: a planned node (region, θ) is reached within these tolerances.
         waypoint_capacity: the padded length of a waypoint path (static).
         capacity: obstacle capacity of the known world and of the padded true world used for collision
@@ -100,6 +103,9 @@ class MissionConfig:
     cycles: int = 1
     max_time: float = 900.0
     segment_timeout: float = 90.0
+    stall_window: float = 5.0
+    stall_distance: float = 0.03
+    max_stalls: int = 3
     pos_tol: float = 0.05
     heading_tol: float = 0.15
     waypoint_capacity: int = 32
@@ -115,7 +121,7 @@ class MissionConfig:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got method={self.method!r}")
         for name in ("dt", "tick", "lidar_range", "lidar_resolution_deg", "max_time", "segment_timeout",
-                     "pos_tol", "heading_tol"):
+                     "pos_tol", "heading_tol", "stall_window", "stall_distance"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {name}={v!r}")
@@ -129,7 +135,7 @@ class MissionConfig:
         ratio = self.tick / self.dt
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(f"tick must be a whole multiple of dt, got tick={self.tick}, dt={self.dt}")
-        for name in ("cycles", "waypoint_capacity", "n_orientations", "record_every"):
+        for name in ("cycles", "waypoint_capacity", "n_orientations", "record_every", "max_stalls"):
             v = getattr(self, name)
             lo = 0 if name == "cycles" else 1
             if not isinstance(v, int) or v < lo:
@@ -468,16 +474,20 @@ class _Mission:
     def _new_segment(self):
         self.segment_t0 = self.t
         self.segment_retries = 0
+        self._history = []
         self._set_path()
 
-    def _set_path(self):
+    def _set_path(self, via=None):
+        """The waypoint path to the next planned node, from the robot's pose (or through ``via`` first)."""
         if not self.queue:
             self.wps = None
             return
         target = self._region_pose(self.queue[0][0])
         t0 = time.perf_counter()
-        path = self.nav.path(tuple(self.pose), target)
+        path = self.nav.path(tuple(self.pose) if via is None else tuple(via), target)
         self.planning_s += time.perf_counter() - t0  # path queries are planning too (RRT* spends its time here)
+        if path is not None and via is not None:
+            path = np.concatenate([np.asarray(via, np.float64)[None, :], np.asarray(path, np.float64)])
         if path is None:  # the navigator says this region cannot be reached from here
             self.wps = None
             self.blocked = True
@@ -575,16 +585,47 @@ class _Mission:
             self.done_in_plan += 1
             self._new_segment()
             return
-        if self.t - self.segment_t0 > self.cfg.segment_timeout:
+        self._history.append((self.t, self.pose.copy()))
+        while self._history and self._history[0][0] < self.t - self.cfg.stall_window - 1e-9:
+            self._history.pop(0)
+        t_old, p_old = self._history[0]
+        still = (self.t - t_old >= self.cfg.stall_window - 1e-9
+                 and math.hypot(*(self.pose[:2] - p_old[:2])) < self.cfg.stall_distance
+                 and abs(float(wrap_angle(self.pose[2] - p_old[2]))) < 0.05)
+        if still or self.t - self.segment_t0 > self.cfg.segment_timeout:
             self.segment_retries += 1
+            self._history = []
             self.events.append(dict(time=self.t, kind="stall", target=target.region,
                                     retries=self.segment_retries))
-            if self.segment_retries == 1 or self.cfg.method == "nf":
+            if self.segment_retries < self.cfg.max_stalls or self.cfg.method == "nf":
                 self.segment_t0 = self.t
-                self._set_path()
+                self._recover(goal)
             else:
                 self.planner.remove_edge(self.state[0], target.region)
                 self._replan(f"stalled on the way to {target.region}")
+
+    def _recover(self, goal):
+        """Back off to the freest point 0.25 m around the robot (known world), then re-path from there."""
+        q = self.pose[:2]
+        ang = np.linspace(-math.pi, math.pi, 36, endpoint=False)
+        cand = q[None, :] + 0.25 * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        ws, obs = self.known.workspace(), self.known.obstacles()
+        from htjax.shapes import beta_np
+
+        def margin(p):
+            vals = [-beta_np(p, ws)] + [beta_np(p, o) for o in obs]
+            return np.min(np.stack(vals), axis=0)
+
+        seg_ok = np.ones(len(cand), bool)
+        for f in np.linspace(0.1, 1.0, 6):
+            seg_ok &= margin(q[None, :] + f * (cand - q[None, :])) > 0
+        score = np.where(seg_ok, margin(cand), -np.inf)
+        k = int(np.argmax(score))
+        if not np.isfinite(score[k]):
+            self._set_path()
+            return
+        back = np.array([*cand[k], ang[k]])
+        self._set_path(via=back)
 
     def _integrate(self, new: list[Squircle], sense_s: float):
         t0 = time.perf_counter()
