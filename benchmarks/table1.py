@@ -41,7 +41,7 @@ ADAPTS = {"ht": True, "ohpf": True, "nf": False, "rrtstar": True}
 COLORS = {"ht": "tab:red", "ohpf": "tab:green", "nf": "tab:blue", "rrtstar": "tab:orange"}
 ROW_KEYS = ("method", "scenario", "seed", "planning_s", "execution_s", "distance_m", "adaptation", "oscillation",
             "collisions", "task_satisfied", "finished", "replans", "min_clearance_m", "known_obstacles",
-            "update_ms_median", "wall_s", "failure")
+            "update_ms_median", "wall_s", "trace", "failure")
 #: simulated time limits per mission [s]: the quick one keeps `--quick` under 10 minutes on 2 busy cores
 QUICK_MAX_TIME, FULL_MAX_TIME = 150.0, 600.0
 STAT_KEYS = ("planning_s", "execution_s", "distance_m", "oscillation", "collisions")
@@ -54,7 +54,7 @@ def row_from_metrics(method: str, scenario: str, seed: int, metrics: dict | None
         return dict(method=method, scenario=scenario, seed=seed, planning_s=None, execution_s=None,
                     distance_m=None, adaptation=ADAPTS.get(method, False), oscillation=None, collisions=None,
                     task_satisfied=False, finished=False, replans=None, min_clearance_m=None, known_obstacles=None,
-                    update_ms_median=None, wall_s=wall_s, failure=failure)
+                    update_ms_median=None, wall_s=wall_s, trace=[], failure=failure)
     row = {k: metrics.get(k) for k in ROW_KEYS if k in metrics}
     row.update(method=method, scenario=scenario, seed=seed, adaptation=ADAPTS.get(method, False), wall_s=wall_s,
                failure=metrics.get("failure") if failure is None else failure)
