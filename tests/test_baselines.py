@@ -4,6 +4,7 @@ the known world and re-plans around new obstacles; a clear error without OMPL; t
 import builtins
 import importlib.util
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,7 @@ START, GOAL = (0.6, 2.0, 0.0), (3.4, 2.0, 0.0)
 def _module(path: Path, name: str):
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # its dataclasses look their module up
     spec.loader.exec_module(mod)
     return mod
 
