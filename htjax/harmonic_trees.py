@@ -33,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 import htjax._config  # noqa: F401
-from htjax.controller import make_robot
+from htjax.controller import check_robot, make_robot
 from htjax.numerics import safe_atan2
 from htjax.oriented import DEFAULT_ETA_S, check_eta_s, check_world, oriented_point
 from htjax.planning import trees as T
@@ -346,7 +346,7 @@ def rollout_waypoints(
     """
     t_start = time.perf_counter()
     check_world(world)
-    robot = make_robot() if robot is None else robot
+    robot = make_robot() if robot is None else check_robot(robot)
     wps, last = waypoints if isinstance(waypoints, tuple) else pad_waypoints(waypoints)
     wps = np.asarray(wps, np.float64)
     last = np.asarray(last, np.int64).reshape(-1)
@@ -396,7 +396,7 @@ def rollout_waypoints(
             wps_d,
             last_d,
             states,
-            jnp.asarray(done * float(dt)),
+            jnp.asarray(done * float(dt), jnp.float64),
             jnp.asarray(n_left, jnp.int64),
             chunk,
             record,

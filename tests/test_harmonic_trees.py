@@ -85,9 +85,10 @@ def _length_claim(name):
         marks = pytest.mark.xfail(
             strict=False,
             reason=(
-                "measured (4 starts at p2, to d2): with the tree 7.9 m and 4/4 reached; the direct potential "
-                "stalls after 0.9 m (0/4 reached, 5.0 m short, 17 reversals/m), so its shorter length is no "
-                "benefit: 'not longer' only holds where the direct run gets somewhere"
+                "measured (4 starts at p2, to d2, 35 s): with the tree 7.8 m, 0.77 reversals/m, 4/4 reached; "
+                "the direct potential stalls after 1.0 m (0/4 reached, 5.0 m short, 15.9 reversals/m), so its "
+                "shorter length is no benefit: 'not longer' only holds where the direct run gets somewhere "
+                "(cluttered: 5.8 m with the tree against 6.7 m direct, 1/4 reached)"
             ),
         )
     return pytest.param(name, marks=marks)
