@@ -86,9 +86,9 @@ def _length_claim(name):
             strict=False,
             reason=(
                 "measured (4 starts at p2, to d2, 35 s): with the tree 7.8 m, 0.77 reversals/m, 4/4 reached; "
-                "the direct potential stalls after 1.0 m (0/4 reached, 5.0 m short, 15.9 reversals/m), so its "
-                "shorter length is no benefit: 'not longer' only holds where the direct run gets somewhere "
-                "(cluttered: 5.8 m with the tree against 6.7 m direct, 1/4 reached)"
+                "the direct potential stalls after 1.0 m (0/4 reached, 5.0 m short, 15.9 reversals/m), so "
+                "its shorter length is no benefit: 'not longer' only holds where the direct run gets "
+                "somewhere (cluttered: 5.8 m with the tree against 6.7 m direct, 1/4 reached)"
             ),
         )
     return pytest.param(name, marks=marks)
