@@ -31,6 +31,11 @@ _API = {
     "load_scenario": "htjax.scenario",
     "read_scenario": "htjax.scenario",
     "list_scenarios": "htjax.scenario",
+    "scan": "htjax.lidar",
+    "Scan": "htjax.lidar",
+    "perceive": "htjax.estimation",
+    "Mapper": "htjax.estimation",
+    "IncrementalField": "htjax.incremental",
 }
 
 __all__ = sorted(_API)
