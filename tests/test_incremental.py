@@ -78,3 +78,29 @@ def test_validation():
     with pytest.raises(ValueError, match="points"):
         IncrementalField.build(w, (1.0, 1.0), np.zeros((3, 3)))
     assert htjax.World is World
+
+
+def test_fast_add_obstacle_matches_build():
+    """The fast path of World.add_obstacle keeps the forest World.build would make: identical arrays for
+    independent stars (δ, K, sphere radii, purge order), the same trees and overlap edges for a forest."""
+    ws, obs = random_stars(1, 12, avoid=(1.0, 1.0))
+    inc = World.build(ws, [], robot_radius=0.1, capacity=16)
+    for o in obs:
+        inc = inc.add_obstacle(o)
+    ref = World.build(ws, obs, robot_radius=0.1, capacity=16)
+    for name in ("centers", "half", "theta", "kappa", "active", "parent", "depth", "p", "sphere_radius", "order",
+                 "order_mask", "rank", "delta", "K", "rho0"):
+        np.testing.assert_allclose(np.asarray(getattr(inc, name)), np.asarray(getattr(ref, name)), rtol=1e-12,
+                                   err_msg=name)
+    ws, obs = random_forest(2, 14, 3, (6.0, 6.0), gap=0.25, inflate=0.1)
+    inc = World.build(ws, [], robot_radius=0.1, capacity=16)
+    for o in obs:
+        inc = inc.add_obstacle(o)
+    ref = World.build(ws, obs, robot_radius=0.1, capacity=16)
+
+    def edges(w):
+        par = np.asarray(w.parent)[: w.n_obstacles]
+        return {frozenset((i, int(p))) for i, p in enumerate(par) if p >= 0}
+
+    assert edges(inc) == edges(ref) and inc.n_trees == ref.n_trees and float(inc.K) == float(ref.K)
+    assert np.array_equal(np.asarray(inc.parent) == -2, np.asarray(ref.parent) == -2)  # the same walls
