@@ -42,8 +42,9 @@ COLORS = {"ht": "tab:red", "ohpf": "tab:green", "nf": "tab:blue", "rrtstar": "ta
 ROW_KEYS = ("method", "scenario", "seed", "planning_s", "execution_s", "distance_m", "adaptation", "oscillation",
             "collisions", "task_satisfied", "finished", "replans", "min_clearance_m", "known_obstacles",
             "update_ms_median", "wall_s", "trace", "failure")
-#: simulated time limits per mission [s]: the quick one keeps `--quick` under 10 minutes on 2 busy cores
-QUICK_MAX_TIME, FULL_MAX_TIME = 150.0, 600.0
+#: simulated time limits per mission [s]: HT needs ~105 s and RRT* ~235 s for cluttered's task (prefix and one
+#: suffix turn); 300 s keeps `--quick` (2 processes) under 10 minutes on 2 busy cores
+QUICK_MAX_TIME, FULL_MAX_TIME = 300.0, 600.0
 STAT_KEYS = ("planning_s", "execution_s", "distance_m", "oscillation", "collisions")
 
 
@@ -203,7 +204,7 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", default="oracle", choices=("oracle", "estimate"))
     ap.add_argument("--max-time", type=float, default=None,
                     help=f"simulated time limit per mission [s] (default {FULL_MAX_TIME:g}, --quick {QUICK_MAX_TIME:g})")
-    ap.add_argument("--jobs", type=int, default=1, help="missions run in parallel processes (default 1)")
+    ap.add_argument("--jobs", type=int, default=2, help="missions run in parallel processes (default 2)")
     ap.add_argument("--json", default=None, help="rows JSON (default benchmarks/results/table1[_quick].json)")
     ap.add_argument("--md", default=None, help="Markdown table (default next to the JSON)")
     ap.add_argument("--fig", default=None, help="figure PNG (default next to the JSON)")
