@@ -116,3 +116,19 @@ def test_validation(kwargs, match):
     with pytest.raises(ValueError, match=match):
         scan(WALLS, args.pop("pose"), **args)
     assert htjax.lidar.scan is scan
+
+
+def test_sense_cli(tmp_path, capsys):
+    from htjax.cli import main
+
+    out, js = tmp_path / "s.png", tmp_path / "s.json"
+    assert main(["sense", "cluttered", "--pose", "1.8", "2.1", "0.0", "--mode", "oracle", "--out", str(out),
+                 "--json", str(js)]) == 0
+    import json
+
+    summary = json.loads(js.read_text())
+    assert out.stat().st_size > 10_000 and summary["n_rays"] == 360
+    assert summary["obstacles_hit"] and len(summary["known"]) == len(summary["obstacles_hit"])
+    capsys.readouterr()
+    assert main(["sense", "cluttered", "--pose", "1.4511", "1.6134", "0.0", "--out", str(out)]) == 2
+    assert "not in free space" in capsys.readouterr().err
