@@ -167,8 +167,9 @@ class Navigator(Protocol):
 class Perception(Protocol):
     """Turns a lidar scan at a pose into newly known obstacles."""
 
-    def sense(self, pose: Sequence[float], t: float) -> tuple[list[Squircle], dict]:
-        """Obstacles (raw squircles) that became known at this pose, and scan data for the log/plot."""
+    def sense(self, pose: Sequence[float], t: float) -> tuple[list[tuple[object, Squircle]], dict]:
+        """Obstacles (raw squircles) that became known or whose estimate changed at this pose, each with a
+        key (the true index in oracle mode, a track id in estimate mode), and scan data for the log."""
 
 
 class DirectNavigator:
@@ -253,6 +254,12 @@ class TreeNavigator:
         self.trees = T.RegionTrees(self.og)
         self._cost = self.trees.edge_cost_function()
         self.last = self.start_name
+
+    def rebuild(self, world: World) -> None:
+        """Rebuild everything for a changed world (refined estimates), keeping the region last left."""
+        last = self.last
+        self.reset(world)
+        self.last = last
 
     def add_obstacles(self, world: World, new) -> None:
         from htjax.planning import trees as T
@@ -419,6 +426,7 @@ class _Mission:
         self.bounds = _padded_boundaries(self.true_world, cap + 1)
         self.known = World.build(sc.workspace, [], sc.robot_radius, capacity=cap, **params)
         self.known_raw: list[Squircle] = []
+        self.known_by_key: dict = {}
         self.progress = progress
         self.plan_changes: list[dict] = []
         self.updates: list[dict] = []
@@ -627,32 +635,57 @@ class _Mission:
         back = np.array([*cand[k], ang[k]])
         self._set_path(via=back)
 
-    def _integrate(self, new: list[Squircle], sense_s: float):
+    def _integrate(self, changes: list, sense_s: float):
+        """Add new obstacles (fast path: same shapes) or, when an estimate was refined, rebuild the known
+        world from all current estimates (same capacity: same shapes, no compilation)."""
         t0 = time.perf_counter()
+        added = [(k, sq) for k, sq in changes if k not in self.known_by_key]
+        refined = [(k, sq) for k, sq in changes if k in self.known_by_key]
         known = self.known
-        for sq in new:
-            known = known.add_obstacle(sq)
+        new = []
+        try:
+            if refined:
+                trial = dict(self.known_by_key)
+                trial.update(dict(changes))
+                params = {k: v for k, v in self.sc.params.items() if k != "capacity"}
+                known = World.build(self.sc.workspace, list(trial.values()), self.sc.robot_radius,
+                                    capacity=self.known.capacity, **params)
+                self.known_by_key = trial
+            else:
+                for k, sq in added:
+                    known = known.add_obstacle(sq)
+                    self.known_by_key[k] = sq
+                    new.append(sq)
+        except ValueError as err:  # e.g. estimates whose overlaps are no forest: keep the last valid world
+            self.events.append(dict(time=self.t, kind="update rejected", reason=str(err)))
+            if known is self.known:
+                return
         self.known = known
-        self.known_raw.extend(new)
+        self.known_raw = list(self.known_by_key.values())
         t1 = time.perf_counter()
-        self.nav.add_obstacles(self.known, new)
+        if refined:
+            getattr(self.nav, "rebuild", self.nav.reset)(self.known)
+        else:
+            self.nav.add_obstacles(self.known, new)
         t2 = time.perf_counter()
+        n = len(changes)
+        what = f"{len(added)} new, {len(refined)} refined obstacle(s)" if refined else f"{n} new obstacle(s)"
         if self.cfg.method == "nf":  # no task adaptation: the potential changed, the plan does not
             self._set_path()
             self.planning_s += t2 - t0
-            self.updates.append(dict(time=self.t, new=len(new), sense_s=sense_s, world_s=t1 - t0,
-                                     trees_s=t2 - t1, plan_s=0.0, known=len(self.known_raw)))
+            self.updates.append(dict(time=self.t, new=len(added), refined=len(refined), sense_s=sense_s,
+                                     world_s=t1 - t0, trees_s=t2 - t1, plan_s=0.0, known=len(self.known_raw)))
             return
         self.update_costs()
         t3 = time.perf_counter()
         self.planning_s += t3 - t0
         old = [s[0] for s in self.queue]
-        ok = self._replan(f"{len(new)} new obstacle(s)")  # adds its own time to planning_s
+        ok = self._replan(what)  # adds its own time to planning_s
         t4 = time.perf_counter()
         if ok and [s[0] for s in self.queue] == old:  # same plan: only the current segment's path changed
             self.plan_changes.pop()
-        self.updates.append(dict(time=self.t, new=len(new), sense_s=sense_s, world_s=t1 - t0, trees_s=t2 - t1,
-                                 plan_s=t4 - t2, known=len(self.known_raw)))
+        self.updates.append(dict(time=self.t, new=len(added), refined=len(refined), sense_s=sense_s,
+                                 world_s=t1 - t0, trees_s=t2 - t1, plan_s=t4 - t2, known=len(self.known_raw)))
 
     def _contingent(self, ev):
         self.tasks.append(ev.task)
@@ -818,9 +851,58 @@ class LidarOracle:
         seen = near[np.unique(idx[idx >= 0])]
         fresh = [int(i) for i in seen if not self.known[i]]
         self.known[fresh] = True
-        return [self.obstacles[i] for i in fresh], {"scan": sc}
+        return [(i, self.obstacles[i]) for i in fresh], {"scan": sc}
+
+
+class LidarEstimate(LidarOracle):
+    """Estimate perception (SPEC §11): squircles fitted to the lidar points only
+    (:class:`htjax.estimation.Mapper`: clustering, batched Levenberg–Marquardt fits, refinement, merging).
+
+    Estimates never cover the regions or the robot (``keep_free`` discs). A track is reported when it is
+    new, and again when its refined estimate reaches more than ``grow`` metres beyond the one reported
+    last (a conservative estimate that only shrinks or shifts inside itself is kept: re-planning for every
+    millimetre of refinement would cost a world rebuild per scan). Fitting runs every ``period`` seconds
+    (default 0.5 s, 2 Hz): the robot moves at most v_max·period = 0.5 m between fits, half the lidar range.
+    """
+
+    def __init__(self, sc: Scenario, cfg: MissionConfig, grow: float = 0.02, period: float = 0.5):
+        super().__init__(sc, cfg)
+        self.period = period
+        self.next_t = 0.0
+        from htjax.estimation import Mapper
+
+        self.region_discs = [(r.center[0], r.center[1], r.radius) for r in sc.regions.values()]
+        self.robot_radius = sc.robot_radius
+        self.mapper = Mapper(workspace=sc.workspace, keep_free=self.region_discs)
+        self.reported: dict[int, Squircle] = {}
+        self.grow = grow
+
+    def _extends(self, new: Squircle, old: Squircle) -> bool:
+        from htjax.estimation import _distance_np
+
+        return bool(np.max(_distance_np(new.boundary(128), old)) > self.grow)
+
+    def sense(self, pose, t):
+        if t < self.next_t - 1e-9:  # the fits run at 1/period Hz (the robot moves ≤ v_max·period between)
+            return [], {}
+        self.next_t = t + self.period
+        sc, _ = self.scan(pose)
+        keep = self.region_discs + [(float(pose[0]), float(pose[1]), self.robot_radius + 0.05)]
+        changed = self.mapper.update(sc, keep_free=keep)
+        alive = {tr.id for tr in self.mapper.tracks}
+        out = []
+        for tr in changed:
+            sq = tr.squircle
+            old = self.reported.get(tr.id)
+            if old is None or self._extends(sq, old):
+                self.reported[tr.id] = sq
+                out.append((tr.id, sq))
+        for k in list(self.reported):  # merged-away tracks: their obstacle lives on in the merged one
+            if k not in alive:
+                del self.reported[k]
+        return out, {"scan": sc}
 
 
 def default_perception(sc: Scenario, cfg: MissionConfig) -> Perception:
-    """The lidar perception in ``cfg.mode``."""
-    return LidarOracle(sc, cfg)
+    """The lidar perception in ``cfg.mode``: :class:`LidarOracle` or :class:`LidarEstimate`."""
+    return LidarEstimate(sc, cfg) if cfg.mode == "estimate" else LidarOracle(sc, cfg)
