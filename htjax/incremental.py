@@ -56,7 +56,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import htjax._config  # noqa: F401
-from htjax.api import _goal, check_world, points_array
+from htjax.api import CHUNK, _goal, check_world, points_array
 from htjax.fields import free_margin
 from htjax.forest import ROOT
 from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_unit, sigmoid
@@ -116,29 +116,38 @@ def _new_star_terms(world, q, k):
     return log_rescaled(beta(q, c, h, th, ka)), disp
 
 
-def _assemble(world, q_goal, c: Cache) -> jax.Array:
-    """φ from the cached star-stage terms: switches by log-sums, then sphere → point → potential."""
+def _assemble_point(world, x_goal, p_obs, c: Cache) -> jax.Array:
+    """φ at one point from its cached star-stage terms: switches by log-sums, sphere → point → potential."""
     stars = world.active & (world.parent == ROOT)
     base = c.log_gamma - jnp.log(world.lam)
-    arg = (base + c.total)[:, None] - 2.0 * c.log_b
-    sigma = jnp.where(stars[None, :], sigmoid(arg), 0.0)
+    sigma = jnp.where(stars, sigmoid(base + c.total - 2.0 * c.log_b), 0.0)
     sigma0 = sigmoid(base + c.total - 2.0 * c.log_b0)
-    q_sphere = c.q_star + jnp.einsum("mc,mcd->md", sigma, c.disp) + sigma0[:, None] * c.disp0
-    x = jax.vmap(lambda p: point_to_unbounded(world, sphere_to_point(world, p)))(q_sphere)
-    x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
-    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
-    d2 = jnp.sum((x[:, None, :] - p_obs[None]) ** 2, axis=-1)
-    log_pi_k = jnp.sum(jnp.where(stars[None, :], safe_log(d2), 0.0), axis=1) / world.K
-    G = jnp.sum((x - x_goal) ** 2, axis=-1)
+    q_sphere = c.q_star + jnp.sum(sigma[:, None] * c.disp, axis=0) + sigma0 * c.disp0
+    x = point_to_unbounded(world, sphere_to_point(world, q_sphere))
+    d2 = jnp.sum((x[None, :] - p_obs) ** 2, axis=-1)
+    log_pi_k = jnp.sum(jnp.where(stars, safe_log(d2), 0.0)) / world.K
+    G = jnp.sum((x - x_goal) ** 2)
     small = G < 1e-200
     phi = world.mu * jax.nn.sigmoid(jnp.log(jnp.where(small, 1.0, G)) - log_pi_k)
     phi = jnp.where(small, world.mu * G * jnp.exp(-log_pi_k), phi)
     return jnp.where(c.margin > 0, phi, world.mu)
 
 
+def _assemble(world, q_goal, c: Cache) -> jax.Array:
+    """φ on all cached points (in chunks of ``CHUNK`` points: cache-sized intermediates)."""
+    x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
+    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
+    return _map(lambda ci: _assemble_point(world, x_goal, p_obs, ci), c)
+
+
+def _map(f, xs):
+    """f over the leading axis in vmapped chunks of CHUNK (as the public API batches)."""
+    return jax.lax.map(f, xs, batch_size=CHUNK)
+
+
 def _full_cache(world, q_goal, q, margin) -> Cache:
-    q_star = jax.vmap(forest_to_star, in_axes=(None, 0, None))(world, q, q_goal)
-    lg, lb, lb0, disp, disp0 = jax.vmap(_star_terms, in_axes=(None, 0, None))(world, q_star, q_goal)
+    q_star = _map(lambda p: forest_to_star(world, p, q_goal), q)
+    lg, lb, lb0, disp, disp0 = _map(lambda p: _star_terms(world, p, q_goal), q_star)
     c = Cache(q, margin, q_star, lg, lb, lb0, jnp.sum(lb, axis=1) + lb0, disp, disp0, jnp.zeros_like(margin))
     return eqx.tree_at(lambda c: c.phi, c, _assemble(world, q_goal, c))
 
@@ -168,7 +177,7 @@ def _update(world, q_goal, c: Cache, k, mode):
         return _full_cache(world, q_goal, c.q, margin)
 
     def star(c):
-        lb_k, disp_k = jax.vmap(_new_star_terms, in_axes=(None, 0, None))(world, c.q_star, k)
+        lb_k, disp_k = _map(lambda p: _new_star_terms(world, p, k), c.q_star)
         c = Cache(c.q, margin, c.q_star, c.log_gamma, c.log_b.at[:, k].set(lb_k), c.log_b0, c.total + lb_k,
                   c.disp.at[:, k].set(disp_k), c.disp0, c.phi)
         return eqx.tree_at(lambda c: c.phi, c, _assemble(world, q_goal, c))
