@@ -539,7 +539,7 @@ class _Mission:
                 self._integrate(new, sense_s)
             while pending and pending[0].time <= self.t + 1e-9:
                 self._contingent(pending.pop(0))
-            if not self.queue:
+            if not self.queue or self.failure is not None:  # done, or no plan is left: stop and report
                 break
             if self.wps is None:
                 if self.blocked and not self._on_blocked():

@@ -54,6 +54,71 @@ def test_contingent_task_is_served_first():
     assert m["tasks"] == [sc.task, "F d3"] and m["task_satisfied"] and m["collisions"] == 0
 
 
+BLOCKED = """
+name: blocked
+workspace: {center: [3.0, 1.5], size: [6.0, 3.0], theta: 0.0, s: 0.99}
+robot_radius: 0.1
+start: [0.5, 1.3, 0.0]
+obstacles:
+  - {center: [3.0, 0.45], size: [0.2, 1.1], theta: 0.0, s: 0.99}   # wall from the bottom
+  - {center: [3.0, 1.9], size: [0.2, 0.7], theta: 0.0, s: 0.99}    # a free-standing piece
+  - {center: [3.0, 1.25], size: [0.3, 0.7], theta: 0.0, s: 0.9}    # blocks the lower gap
+regions:
+  b: {center: [5.5, 1.3], radius: 0.2, theta: 0.0}
+task: "F b"
+"""
+
+POCKET = """
+name: pocket
+workspace: {center: [3.0, 1.5], size: [6.0, 3.0], theta: 0.0, s: 0.99}
+robot_radius: 0.1
+start: [0.5, 1.3, 0.0]
+obstacles:
+  - {center: [5.35, 2.35], size: [3.0, 0.1], theta: -0.7853981633974483, s: 0.99}  # cuts off a corner
+regions:
+  a: {center: [2.0, 1.0], radius: 0.2, theta: 0.0}
+  b: {center: [5.65, 2.65], radius: 0.2, theta: 0.0}
+task: "F a & F b"
+"""
+
+
+def _write(tmp_path, text, name):
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_a_blocked_passage_is_avoided_by_replanning(tmp_path):
+    """The straight way to b runs through the lower gap, which an obstacle blocks that the robot only
+    sees on approach: the revised trees send it through the upper gap, and it gets there."""
+    res = M.run_mission(_write(tmp_path, BLOCKED, "blocked"), config=M.MissionConfig(max_time=120.0))
+    m = res.metrics
+    assert m["task_satisfied"] and m["collisions"] == 0, m
+    x, y = res.poses[:, 0], res.poses[:, 1]
+    k = int(np.argmax(x > 3.0))  # first crossing of the wall line
+    assert y[k] > 2.2, f"crossed x = 3 at y = {y[k]:.2f}: not through the upper gap"
+    assert m["known_obstacles"] == 3
+    assert any(u["trees_s"] > 0 for u in res.updates)  # the trees were revised on discovery
+
+
+def test_an_enclosed_region_is_reported_infeasible_and_the_robot_stops(tmp_path):
+    """b lies behind a wall discovered on the way: the mission reports why no plan is left, and stops
+    before touching anything."""
+    res = M.run_mission(_write(tmp_path, POCKET, "pocket"), config=M.MissionConfig(max_time=120.0))
+    m = res.metrics
+    assert not m["task_satisfied"] and not m["finished"]
+    assert "no accepting run" in m["failure"]
+    assert m["collisions"] == 0 and m["min_clearance_m"] > 0.05
+    assert m["execution_s"] < 60.0
+    assert any("no plan" in p["reason"] for p in res.plan_changes)
+
+
+def test_an_unreachable_region_at_the_start_is_a_clear_error(tmp_path):
+    text = POCKET.replace("[5.65, 2.65]", "[5.77, 2.77]")  # too close to the corner for the safety buffer
+    with pytest.raises(ValueError, match=r"no initial plan for task 'F a & F b': no accepting run"):
+        M.run_mission(_write(tmp_path, text, "corner"), config=M.MissionConfig(max_time=10.0))
+
+
 def test_one_compilation_for_every_scenario_and_update(hardware_run):
     before = M.CONTROL_TRACES[0]
     M.run_mission("cluttered", config=M.MissionConfig(max_time=5.0))  # a new world, new obstacles, new plan
