@@ -15,7 +15,8 @@ of the initial synthesis and of every adaptation), ``execution_s`` (simulated), 
 ``adaptation`` (whether the method revises its task plan online: a property of the method, with ``replans``
 the number it made), ``oscillation`` (sign changes of ω above 0.2 rad/s per metre travelled),
 ``collisions`` (entries into the true inflated obstacles) and ``task_satisfied`` (the trace checked by the
-LTL evaluator). The figure overlays the final trajectories of all methods per scenario (paper Fig. 14a–e)
+LTL evaluator); the table adds ``region visits`` (the trace's length: a method that re-plans late may
+execute more than one suffix turn, since each plan is followed for its prefix and one turn). The figure overlays the final trajectories of all methods per scenario (paper Fig. 14a–e)
 and plots each world/plan update's computation time against the number of known obstacles (Fig. 14f).
 
 ``--quick`` (one seed, ``cluttered``) writes ``benchmarks/results/table1_quick.{json,md,png}`` unless
@@ -83,6 +84,7 @@ def summarise(rows: list[dict]) -> list[dict]:
                      replans=_mean_std([r["replans"] for r in ran]))
             for k in STAT_KEYS:
                 s[k] = _mean_std([r[k] for r in ran])
+            s["visits"] = _mean_std([len(r.get("trace") or []) for r in ran])
             s["collisions_total"] = sum(r["collisions"] or 0 for r in ran)
             s["failures"] = sorted({str(r["failure"]) for r in rs if r["failure"]})
             out.append(s)
@@ -92,11 +94,11 @@ def summarise(rows: list[dict]) -> list[dict]:
 def markdown(summary: list[dict]) -> str:
     """The Markdown table (one line per scenario and method)."""
     head = ("| scenario | method | planning [s] | execution [s] | distance [m] | adaptation | oscillation [1/m] "
-            "| re-plans | collisions | satisfied |")
-    lines = [head, "|" + "---|" * 10]
+            "| re-plans | region visits | collisions | satisfied |")
+    lines = [head, "|" + "---|" * 11]
     for s in summary:
         lines.append(f"| {s['scenario']} | {s['method']} | {s['planning_s']} | {s['execution_s']} | {s['distance_m']} "
-                     f"| {s['adaptation']} | {s['oscillation']} | {s['replans']} | {s['collisions_total']} "
+                     f"| {s['adaptation']} | {s['oscillation']} | {s['replans']} | {s['visits']} | {s['collisions_total']} "
                      f"| {s['satisfied']}/{s['runs']} |")
     return "\n".join(lines)
 
@@ -138,6 +140,16 @@ def ht_versus(rows: list[dict]) -> list[str]:
                 text += f"; {m} failed where HT succeeded (seeds {won})"
             notes.append(text)
     return notes
+
+
+def report(rows: list[dict], title: str) -> str:
+    """The title, the Markdown table, the HT-vs-baseline notes and the failures."""
+    summary = summarise(rows)
+    text = f"{title}\n\n{markdown(summary)}\n\n" + "\n".join(f"- {n}" for n in ht_versus(rows))
+    fails = [f"- {s['scenario']} {s['method']}: {'; '.join(s['failures'])}" for s in summary if s["failures"]]
+    if fails:
+        text += "\n\nFailures:\n" + "\n".join(fails)
+    return text
 
 
 def plot(path: Path, results: dict, scenarios: list[str], methods: list[str]) -> None:
@@ -208,7 +220,15 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="rows JSON (default benchmarks/results/table1[_quick].json)")
     ap.add_argument("--md", default=None, help="Markdown table (default next to the JSON)")
     ap.add_argument("--fig", default=None, help="figure PNG (default next to the JSON)")
+    ap.add_argument("--rows", nargs="*", default=None, metavar="JSON",
+                    help="run nothing: summarise the rows of earlier runs' JSON files (Markdown only)")
     args = ap.parse_args(argv)
+    if args.rows:
+        rows = [r for f in args.rows for r in json.loads(Path(f).read_text())]
+        print(report(rows, f"Table 1 from {', '.join(args.rows)}"))
+        if args.md:
+            Path(args.md).write_text(report(rows, f"Table 1 from {', '.join(args.rows)}") + "\n")
+        return 0
     if args.quick:
         args.scenarios, args.seeds = ["cluttered"], args.seeds[:1]
     if args.max_time is None:
@@ -253,16 +273,9 @@ def main(argv=None) -> int:
             print(f"{name} {m} seed {seed}: satisfied={r['task_satisfied']} {r['distance_m']:.2f} m "
                   f"{r['execution_s']:.1f} s planning {r['planning_s']:.2f} s collisions {r['collisions']} "
                   f"(wall {r['wall_s']:.0f} s)", file=sys.stderr)
-    summary = summarise(rows)
-    table = markdown(summary)
-    notes = ht_versus(rows) if "ht" in args.methods else []
-    text = (f"Table 1 as measured: mode {args.mode}, seeds {args.seeds}, max_time {args.max_time:g} s, "
-            f"{dev.platform} {dev.device_kind}, commit {commit}\n\n{table}\n\n" + "\n".join(f"- {n}" for n in notes))
+    text = report(rows, f"Table 1 as measured: mode {args.mode}, seeds {args.seeds}, max_time {args.max_time:g} s, "
+                        f"{dev.platform} {dev.device_kind}, commit {commit}")
     print(text)
-    fails = [f"- {s['scenario']} {s['method']}: {'; '.join(s['failures'])}" for s in summary if s["failures"]]
-    if fails:
-        text += "\n\nFailures:\n" + "\n".join(fails)
-        print("\n".join(fails))
     md_path.write_text(text + "\n")
     json_path.write_text(json.dumps(rows, indent=2, default=float) + "\n")
     plot(fig_path, results, args.scenarios, args.methods)
