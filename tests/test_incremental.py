@@ -69,10 +69,10 @@ def test_overlapping_forest_equals_from_scratch_without_recompiling():
 
 def test_validation():
     ws, obs = random_stars(0, 2)
-    w = World.build(ws, obs[:1], capacity=4)
-    field = IncrementalField.build(w, (1.0, 1.0), grid(ws, 4))
+    w = World.build(ws, obs[:1], robot_radius=0.1, capacity=CAP)  # the shapes of the tests above: no compile
+    field = IncrementalField.build(w, (1.0, 1.0), grid(ws))
     with pytest.raises(ValueError, match="exactly one obstacle"):
-        field.with_world(World.build(ws, obs, capacity=4).add_obstacle(Squircle((6.0, 6.0), (0.2, 0.2))))
+        field.with_world(World.build(ws, obs, capacity=CAP).add_obstacle(Squircle((6.0, 6.0), (0.2, 0.2))))
     with pytest.raises(ValueError, match="covers the goal"):
         field.add_obstacle(Squircle((1.0, 1.0), (0.3, 0.3)))
     with pytest.raises(ValueError, match="points"):
