@@ -50,8 +50,10 @@ def worlds(quick: bool):
     full = World.build(ws_f, forest, robot_radius=0.1, capacity=CAP)
     cand = np.stack(np.meshgrid(np.linspace(0.3, 6.7, 30), np.linspace(0.3, 6.7, 30)), -1).reshape(-1, 2)
     goal_f = cand[np.flatnonzero(full.is_free_np(cand))[0]]
-    out = [("random_stars", ws_s, stars, sc.robot_radius, (1.0, 1.0)), ("cluttered", sc.workspace, sc.obstacles,
-                                                                         sc.robot_radius, goal)]
+    out = [
+        ("random_stars", ws_s, stars, sc.robot_radius, (1.0, 1.0)),
+        ("cluttered", sc.workspace, sc.obstacles, sc.robot_radius, goal),
+    ]
     if not quick:
         out.append(("random_forest", ws_f, forest, 0.1, goal_f))
     return out
@@ -89,9 +91,18 @@ def run_world(name, ws, obs, r, goal, n_grid):
         ref = htjax.potential(new, goal, pts).block_until_ready()
         t4 = time.perf_counter()
         a, b = np.asarray(field.phi), np.asarray(ref)
-        rows.append(dict(n=n, mode=field.last_mode, world_inc_s=min(world_s), world_scratch_s=t3 - t2,
-                         grid_inc_s=t2 - t1, grid_scratch_s=t4 - t3, compiles=compiled,
-                         rel_diff=float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300)))))
+        rows.append(
+            dict(
+                n=n,
+                mode=field.last_mode,
+                world_inc_s=min(world_s),
+                world_scratch_s=t3 - t2,
+                grid_inc_s=t2 - t1,
+                grid_scratch_s=t4 - t3,
+                compiles=compiled,
+                rel_diff=float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300))),
+            )
+        )
     return rows, _COMPILES[0] - compiles_first
 
 
@@ -113,8 +124,15 @@ def main(argv=None) -> int:
         return (row["world_scratch_s"] + row["grid_scratch_s"]) / (row["world_inc_s"] + row["grid_inc_s"])
 
     by_world = {
-        name: {str(r["n"]): dict(total=ratio(r), grid=r["grid_scratch_s"] / r["grid_inc_s"],
-                                 world=r["world_scratch_s"] / r["world_inc_s"], mode=r["mode"]) for r in rows}
+        name: {
+            str(r["n"]): dict(
+                total=ratio(r),
+                grid=r["grid_scratch_s"] / r["grid_inc_s"],
+                world=r["world_scratch_s"] / r["world_inc_s"],
+                mode=r["mode"],
+            )
+            for r in rows
+        }
         for name, rows in results.items()
     }
     out = dict(
@@ -124,19 +142,42 @@ def main(argv=None) -> int:
         compilations_after_first=after_first,
         speedup={k: v["total"] for k, v in by_world["random_stars"].items()},
         speedup_by_world=by_world,
-        world_update_ms_median={k: 1e3 * float(np.median([r["world_inc_s"] for r in rows])) for k, rows in results.items()},
-        world_update_ms_max={k: 1e3 * float(np.max([r["world_inc_s"] for r in rows])) for k, rows in results.items()},
+        world_update_ms_median={
+            k: 1e3 * float(np.median([r["world_inc_s"] for r in rows])) for k, rows in results.items()
+        },
+        world_update_ms_max={
+            k: 1e3 * float(np.max([r["world_inc_s"] for r in rows])) for k, rows in results.items()
+        },
         steps=results,
     )
     text = json.dumps(out, indent=1)
     if args.json:
         with open(args.json, "w") as fh:
             fh.write(text + "\n")
-    print(json.dumps({k: out[k] for k in ("grid", "max_rel_diff", "compilations_after_first",
-                                          "world_update_ms_median", "world_update_ms_max")}, indent=1))
+    print(
+        json.dumps(
+            {
+                k: out[k]
+                for k in (
+                    "grid",
+                    "max_rel_diff",
+                    "compilations_after_first",
+                    "world_update_ms_median",
+                    "world_update_ms_max",
+                )
+            },
+            indent=1,
+        )
+    )
     for name, d in by_world.items():
-        print(name, {n: f"{v['total']:.2f} (grid {v['grid']:.2f}, world {v['world']:.1f}, {v['mode']})"
-                     for n, v in d.items() if n in ("1", "5", "10", "20", "30")})
+        print(
+            name,
+            {
+                n: f"{v['total']:.2f} (grid {v['grid']:.2f}, world {v['world']:.1f}, {v['mode']})"
+                for n, v in d.items()
+                if n in ("1", "5", "10", "20", "30")
+            },
+        )
     plot(args.plot, results)
     print(f"figure: {args.plot}")
     return 0
@@ -150,9 +191,15 @@ def plot(path, results) -> None:
     for k, (name, rows) in enumerate(results.items()):
         n = [r["n"] for r in rows]
         c = plt.cm.tab10(k)
-        ax.semilogy(n, [1e3 * r["world_inc_s"] for r in rows], "-o", ms=3, color=c, label=f"{name} incremental")
-        ax.semilogy(n, [1e3 * r["world_scratch_s"] for r in rows], "--", color=c, label=f"{name} from scratch")
-        bx.semilogy(n, [1e3 * r["grid_inc_s"] for r in rows], "-o", ms=3, color=c, label=f"{name} incremental")
+        ax.semilogy(
+            n, [1e3 * r["world_inc_s"] for r in rows], "-o", ms=3, color=c, label=f"{name} incremental"
+        )
+        ax.semilogy(
+            n, [1e3 * r["world_scratch_s"] for r in rows], "--", color=c, label=f"{name} from scratch"
+        )
+        bx.semilogy(
+            n, [1e3 * r["grid_inc_s"] for r in rows], "-o", ms=3, color=c, label=f"{name} incremental"
+        )
         bx.semilogy(n, [1e3 * r["grid_scratch_s"] for r in rows], "--", color=c, label=f"{name} from scratch")
     ax.axhline(5.0, color="k", lw=0.8, ls=":", label="5 ms")
     ax.set(xlabel="number of obstacles", ylabel="ms per added obstacle", title="world parameters")

@@ -1,4 +1,4 @@
-"""``htjax sense``: one lidar scan of a scenario; clusters, fitted squircles against the truth, IoU; figure."""
+"""``htjax sense``: one lidar scan of a scenario; clusters, fitted vs true squircles, IoU; a figure."""
 
 import json
 
@@ -9,15 +9,25 @@ def add_parser(sub) -> None:
         "sense",
         help="simulate a lidar scan and estimate the obstacles it sees",
         description="Cast a 360° lidar scan (paper eq. 5) from a pose in the true world of a scenario; in "
-                    "estimate mode cluster the hits and fit squircles (SPEC §11); report fit errors and the "
-                    "IoU of each estimate with the true obstacle it overlaps most, and draw rays, hits, "
-                    "clusters and fits.",
+        "estimate mode cluster the hits and fit squircles (SPEC §11); report fit errors and the "
+        "IoU of each estimate with the true obstacle it overlaps most, and draw rays, hits, "
+        "clusters and fits.",
     )
     p.add_argument("scenario", help="built-in name (see `htjax scenarios`) or a YAML file")
-    p.add_argument("--pose", nargs=3, type=float, metavar=("X", "Y", "THETA"), required=True,
-                   help="sensor pose [m, m, rad]")
-    p.add_argument("--mode", choices=("oracle", "estimate"), default="estimate",
-                   help="oracle: hit obstacles become known exactly; estimate: fit squircles (default)")
+    p.add_argument(
+        "--pose",
+        nargs=3,
+        type=float,
+        metavar=("X", "Y", "THETA"),
+        required=True,
+        help="sensor pose [m, m, rad]",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("oracle", "estimate"),
+        default="estimate",
+        help="oracle: hit obstacles become known exactly; estimate: fit squircles (default)",
+    )
     p.add_argument("--noise", type=float, default=0.0, help="Gaussian range noise σ [m] (default 0)")
     p.add_argument("--range", type=float, default=1.0, dest="max_range", help="sensor range [m] (default 1)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
@@ -43,27 +53,48 @@ def run_sense(args) -> int:
         raise ValueError(f"--pose must be finite, got {args.pose}")
     inside = [i for i, o in enumerate(truth) if o.beta(pose[:2]) <= 0]
     if inside or world.raw_workspace().beta(pose[:2]) >= 0:
-        raise ValueError(f"--pose {tuple(pose[:2])} is not in free space "
-                         f"({'inside obstacle ' + str(inside[0]) if inside else 'outside the workspace'})")
+        raise ValueError(
+            f"--pose {tuple(pose[:2])} is not in free space "
+            f"({'inside obstacle ' + str(inside[0]) if inside else 'outside the workspace'})"
+        )
     if args.noise < 0:
         raise ValueError(f"--noise must be ≥ 0, got {args.noise}")
     s = scan(world, pose, max_range=args.max_range, noise=args.noise, key=jax.random.key(args.seed))
     per = perceive(s, mode=args.mode, truth=truth, workspace=world.raw_workspace())
     idx = np.asarray(s.obstacle)
     summary = dict(
-        scenario=sc.name, pose=pose.tolist(), mode=args.mode, noise=args.noise, n_rays=int(len(idx)),
-        n_hits=int(np.asarray(s.hit).sum()), n_obstacle_hits=int((idx >= 0).sum()),
-        obstacles_hit=sorted({int(i) for i in idx if i >= 0}), n_clusters=len(per.clusters), estimates=[],
+        scenario=sc.name,
+        pose=pose.tolist(),
+        mode=args.mode,
+        noise=args.noise,
+        n_rays=int(len(idx)),
+        n_hits=int(np.asarray(s.hit).sum()),
+        n_obstacle_hits=int((idx >= 0).sum()),
+        obstacles_hit=sorted({int(i) for i in idx if i >= 0}),
+        n_clusters=len(per.clusters),
+        estimates=[],
     )
     for e in per.estimates:
         ious = [iou(e.squircle, t) for t in truth]
         j = int(np.argmax(ious)) if ious else -1
         q = e.squircle
-        summary["estimates"].append(dict(
-            center=list(q.center), size=list(q.size), theta=q.theta, s=q.s, rms=e.rms, accepted=e.accepted,
-            n_points=int(len(e.points)), true_obstacle=j, iou=ious[j] if ious else 0.0))
+        summary["estimates"].append(
+            dict(
+                center=list(q.center),
+                size=list(q.size),
+                theta=q.theta,
+                s=q.s,
+                rms=e.rms,
+                accepted=e.accepted,
+                n_points=int(len(e.points)),
+                true_obstacle=j,
+                iou=ious[j] if ious else 0.0,
+            )
+        )
     if args.mode == "oracle":
-        summary["known"] = [dict(center=list(q.center), size=list(q.size), theta=q.theta, s=q.s) for q in per.new]
+        summary["known"] = [
+            dict(center=list(q.center), size=list(q.size), theta=q.theta, s=q.s) for q in per.new
+        ]
     text = json.dumps(summary, indent=2)
     print(text)
     if args.json:
@@ -105,8 +136,10 @@ def plot_sense(path, sc, s, per) -> None:
     ax.plot(*p, "b^", ms=8, label="sensor")
     ax.set_aspect("equal")
     ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(f"{sc.name}: {len(per.clusters)} clusters, {len(per.estimates) or len(per.new)} obstacles "
-                 "(blue dashed: fits, green: oracle)")
+    ax.set_title(
+        f"{sc.name}: {len(per.clusters)} clusters, {len(per.estimates) or len(per.new)} obstacles "
+        "(blue dashed: fits, green: oracle)"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -107,7 +107,9 @@ def free_samples(scan, n_per_ray: int = 4, margin: float = 0.02) -> np.ndarray:
     return np.concatenate([p[None], pts.reshape(-1, 2)])
 
 
-def cluster_scan(scan, workspace: Squircle | None = None, config: EstimationConfig = EstimationConfig()) -> list[np.ndarray]:
+def cluster_scan(
+    scan, workspace: Squircle | None = None, config: EstimationConfig = EstimationConfig()
+) -> list[np.ndarray]:
     """Clusters of obstacle hits, each an (n, 2) array in ray order (SPEC §11, step 1).
 
     Rays that miss, and hits on the known ``workspace`` boundary, separate clusters; so does a jump of
@@ -190,8 +192,9 @@ def _residuals(u, data):
     scale = 1.0 / jnp.sqrt(jnp.maximum(jnp.sum(pmask), 1.0))
     res = jax.vmap(_radial, in_axes=(0, None, None, None, None))(pts, c, a, th, k)
     inside = jax.nn.relu(-jax.vmap(_radial, in_axes=(0, None, None, None, None))(free, c, a, th, k))
-    return jnp.concatenate([pmask * res * scale, jnp.sqrt(w_free) * fmask * inside * scale,
-                            jnp.sqrt(w_size * a[0] * a[1])[None]])
+    return jnp.concatenate(
+        [pmask * res * scale, jnp.sqrt(w_free) * fmask * inside * scale, jnp.sqrt(w_size * a[0] * a[1])[None]]
+    )
 
 
 @eqx.filter_jit
@@ -250,13 +253,25 @@ def _starts(points: np.ndarray, origin: np.ndarray, a_min: float) -> np.ndarray:
             c = m + n * depth
             for kap in (0.6, 0.95):
                 logit = math.log(kap / 0.99 / (1 - kap / 0.99))
-                out.append([c[0], c[1], math.log(max(ax - a_min, 1e-3)), math.log(max(ay - a_min, 1e-3)),
-                            ang + off, logit])
+                out.append(
+                    [
+                        c[0],
+                        c[1],
+                        math.log(max(ax - a_min, 1e-3)),
+                        math.log(max(ay - a_min, 1e-3)),
+                        ang + off,
+                        logit,
+                    ]
+                )
     return np.asarray(out)
 
 
-def fit_squircles(clusters: Sequence[np.ndarray], free: Sequence[np.ndarray], origins: Sequence[np.ndarray],
-                  config: EstimationConfig = EstimationConfig()) -> list[Estimate]:
+def fit_squircles(
+    clusters: Sequence[np.ndarray],
+    free: Sequence[np.ndarray],
+    origins: Sequence[np.ndarray],
+    config: EstimationConfig = EstimationConfig(),
+) -> list[Estimate]:
     """Fit one squircle per cluster (SPEC §11, steps 2–3), batched over clusters × starts in JAX.
 
     Args:
@@ -295,8 +310,9 @@ def fit_squircles(clusters: Sequence[np.ndarray], free: Sequence[np.ndarray], or
     a_max = np.array([_max_half(p, config) for p in clusters])
     args = [u0, rep(pts), rep(pmask), rep(fr), rep(fmask), rep(a_max)]
     args = [np.concatenate([a, np.repeat(a[:1], Bp - B, axis=0)]) for a in args]
-    u, rms, pen = _fit_batch(*(jnp.asarray(a) for a in args), config.min_width / 2, config.free_weight,
-                             config.size_weight)
+    u, rms, pen = _fit_batch(
+        *(jnp.asarray(a) for a in args), config.min_width / 2, config.free_weight, config.size_weight
+    )
     u, rms, pen = np.asarray(u)[:B], np.asarray(rms)[:B], np.asarray(pen)[:B]
     out = []
     for i, p in enumerate(clusters):
@@ -321,8 +337,12 @@ def _max_half(points: np.ndarray, config: EstimationConfig) -> float:
 def _to_squircle(u, config, a_max) -> Squircle:
     a = np.minimum(config.min_width / 2 + np.exp(u[2:4]), a_max)
     k = 0.99 / (1 + np.exp(-u[5]))
-    return Squircle((float(u[0]), float(u[1])), (2 * float(a[0]), 2 * float(a[1])), float(math.remainder(u[4], math.pi)),
-                    float(min(k, 0.99)))
+    return Squircle(
+        (float(u[0]), float(u[1])),
+        (2 * float(a[0]), 2 * float(a[1])),
+        float(math.remainder(u[4], math.pi)),
+        float(min(k, 0.99)),
+    )
 
 
 # ---------------------------------------------------------------------------------------- decomposition
@@ -333,8 +353,9 @@ def covers(sq: Squircle, keep_free: Sequence[tuple[float, float, float]]) -> boo
     return any(_distance_np(np.array([x, y]), sq) < r for x, y, r in keep_free)
 
 
-def estimate_clusters(clusters, free_pts, origin, keep_free=(), config: EstimationConfig = EstimationConfig(),
-                      depth: int = 0) -> list[Estimate]:
+def estimate_clusters(
+    clusters, free_pts, origin, keep_free=(), config: EstimationConfig = EstimationConfig(), depth: int = 0
+) -> list[Estimate]:
     """Fit, accept, and split rejected or robot/region-covering fits recursively (SPEC §11, steps 2–4)."""
     free_each = [_near(free_pts, c) for c in clusters]
     fits = fit_squircles(clusters, free_each, [origin] * len(clusters), config)
@@ -349,8 +370,9 @@ def estimate_clusters(clusters, free_pts, origin, keep_free=(), config: Estimati
         elif not covers(e.squircle, keep_free):
             out.append(e)  # kept but flagged: accepted=False
     if again:
-        out += estimate_clusters([a for a in again if len(a) >= config.min_points], free_pts, origin, keep_free,
-                                 config, depth + 1)
+        out += estimate_clusters(
+            [a for a in again if len(a) >= config.min_points], free_pts, origin, keep_free, config, depth + 1
+        )
     return out
 
 
@@ -389,7 +411,9 @@ class Mapper:
         [t.squircle for t in mapper.tracks]
     """
 
-    def __init__(self, workspace: Squircle | None = None, keep_free=(), config: EstimationConfig = EstimationConfig()):
+    def __init__(
+        self, workspace: Squircle | None = None, keep_free=(), config: EstimationConfig = EstimationConfig()
+    ):
         self.workspace = workspace
         self.keep_free = list(keep_free)
         self.config = config
@@ -476,8 +500,16 @@ class Perception:
     indices: list[int]
 
 
-def perceive(scan, known: Sequence[Squircle] = (), *, mode: str = "oracle", truth: Sequence[Squircle] | None = None,
-             workspace: Squircle | None = None, keep_free=(), config: EstimationConfig = EstimationConfig()) -> Perception:
+def perceive(
+    scan,
+    known: Sequence[Squircle] = (),
+    *,
+    mode: str = "oracle",
+    truth: Sequence[Squircle] | None = None,
+    workspace: Squircle | None = None,
+    keep_free=(),
+    config: EstimationConfig = EstimationConfig(),
+) -> Perception:
     """Turn one scan into new obstacles (SPEC §11).
 
     Args:
@@ -531,5 +563,18 @@ def boundary_coverage(sq: Squircle, points: np.ndarray, tol: float = 0.02, n: in
     return float(np.mean(d <= tol))
 
 
-__all__ = ["EstimationConfig", "Estimate", "Track", "Mapper", "Perception", "perceive", "cluster_scan",
-           "fit_squircles", "estimate_clusters", "free_samples", "iou", "boundary_coverage", "covers"]
+__all__ = [
+    "EstimationConfig",
+    "Estimate",
+    "Track",
+    "Mapper",
+    "Perception",
+    "perceive",
+    "cluster_scan",
+    "fit_squircles",
+    "estimate_clusters",
+    "free_samples",
+    "iou",
+    "boundary_coverage",
+    "covers",
+]

@@ -95,7 +95,9 @@ def _star_terms(world, q, q_goal):
     n_hat = safe_unit(d)
     rho_dir = obstacle_ray_lengths(world, n_hat)
     g = jnp.maximum(r / rho_dir, 1e-3)
-    disp = jnp.where(stars[:, None], (r * (world.sphere_radius / rho_dir - 1.0) * g**-4)[:, None] * n_hat, 0.0)
+    disp = jnp.where(
+        stars[:, None], (r * (world.sphere_radius / rho_dir - 1.0) * g**-4)[:, None] * n_hat, 0.0
+    )
     d0 = q - world.ws_center
     r0 = safe_norm(d0)
     n0 = safe_unit(d0)
@@ -178,8 +180,18 @@ def _update(world, q_goal, c: Cache, k, mode):
 
     def star(c):
         lb_k, disp_k = _map(lambda p: _new_star_terms(world, p, k), c.q_star)
-        c = Cache(c.q, margin, c.q_star, c.log_gamma, c.log_b.at[:, k].set(lb_k), c.log_b0, c.total + lb_k,
-                  c.disp.at[:, k].set(disp_k), c.disp0, c.phi)
+        c = Cache(
+            c.q,
+            margin,
+            c.q_star,
+            c.log_gamma,
+            c.log_b.at[:, k].set(lb_k),
+            c.log_b0,
+            c.total + lb_k,
+            c.disp.at[:, k].set(disp_k),
+            c.disp0,
+            c.phi,
+        )
         return eqx.tree_at(lambda c: c.phi, c, _assemble(world, q_goal, c))
 
     return jax.lax.switch(mode, [full, star], c)
@@ -230,7 +242,9 @@ class IncrementalField:
         pts, lead = points_array("points", points)
         q, margin = _margin(world, g, pts)
         # the build is a full update of slot 0 (a no-op on the margin): one kernel for build and updates
-        cache = _update(world, g, _empty_cache(q, margin, world.capacity), jnp.asarray(0), jnp.asarray(MODE_FULL))
+        cache = _update(
+            world, g, _empty_cache(q, margin, world.capacity), jnp.asarray(0), jnp.asarray(MODE_FULL)
+        )
         return cls(world, g, cache, lead, "build")
 
     @property
@@ -249,8 +263,10 @@ class IncrementalField:
         check_world(new)
         k = self.world.n_obstacles
         if new.capacity != self.world.capacity or new.n_obstacles != k + 1:
-            raise ValueError(f"new world must add exactly one obstacle to the {k} of this one "
-                             f"(same capacity {self.world.capacity}), got {new.n_obstacles} in capacity {new.capacity}")
+            raise ValueError(
+                f"new world must add exactly one obstacle to the {k} of this one "
+                f"(same capacity {self.world.capacity}), got {new.n_obstacles} in capacity {new.capacity}"
+            )
         mode = update_mode(self.world, new, k)
         cache = _update(new, self.goal, self.cache, jnp.asarray(k), jnp.asarray(mode))
         return IncrementalField(new, self.goal, cache, self._lead, "star" if mode == MODE_STAR else "full")
@@ -267,8 +283,14 @@ class IncrementalField:
         return self.with_world(new)
 
 
-def random_stars(seed: int, n: int, size: tuple[float, float] = (8.0, 8.0), gap: float = 0.25,
-                 margin: float = 0.4, avoid=(1.0, 1.0)) -> tuple[Squircle, list[Squircle]]:
+def random_stars(
+    seed: int,
+    n: int,
+    size: tuple[float, float] = (8.0, 8.0),
+    gap: float = 0.25,
+    margin: float = 0.4,
+    avoid=(1.0, 1.0),
+) -> tuple[Squircle, list[Squircle]]:
     """A workspace and n disjoint squircles (independent stars: the exact incremental path), NumPy.
 
     Bounding circles keep ``gap`` from each other and from the point ``avoid`` (e.g. a goal), and
@@ -289,7 +311,11 @@ def random_stars(seed: int, n: int, size: tuple[float, float] = (8.0, 8.0), gap:
         if np.hypot(*(c - np.asarray(avoid))) > r + gap and all(
             np.hypot(*(c - o.center)) > r + float(np.hypot(*o.half)) + gap for o in obs
         ):
-            obs.append(Squircle(tuple(c), (2 * a, 2 * b), float(rng.uniform(-np.pi, np.pi)), float(rng.uniform(0.3, 0.95))))
+            obs.append(
+                Squircle(
+                    tuple(c), (2 * a, 2 * b), float(rng.uniform(-np.pi, np.pi)), float(rng.uniform(0.3, 0.95))
+                )
+            )
     if len(obs) < n:
         raise ValueError(f"could not place {n} disjoint squircles in {size} (seed {seed})")
     return Squircle((W / 2, H / 2), (W, H), 0.0, 0.99), obs

@@ -97,8 +97,18 @@ class Obstacles(eqx.Module):
         k = np.array([o.s for o in obs] + [0.0] * pad, np.float64)
         ws = as_squircle(workspace) if workspace is not None else Squircle((0.0, 0.0), (1.0, 1.0))
         f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
-        return cls(f(c), f(h), f(t), f(k), jnp.asarray(np.arange(cap) < len(obs)), f(ws.center), f(ws.half),
-                   f(ws.theta), f(ws.s), jnp.asarray(workspace is not None))
+        return cls(
+            f(c),
+            f(h),
+            f(t),
+            f(k),
+            jnp.asarray(np.arange(cap) < len(obs)),
+            f(ws.center),
+            f(ws.half),
+            f(ws.theta),
+            f(ws.s),
+            jnp.asarray(workspace is not None),
+        )
 
 
 def _gauge_along(z0, m, kappa, t):
@@ -109,7 +119,8 @@ def _gauge_along(z0, m, kappa, t):
 def ray_entry(z0, m, kappa, t_max):
     """First t ∈ [0, t_max] with g(z0 + t m) = 1 along one ray (unit coordinates), and whether it exists.
 
-    Convex f(t) = g − 1: golden-section minimum t_m on [0, t_max], then bisection on [0, t_m] (f(0) > 0 ≥ f(t_m)),
+    Convex f(t) = g − 1: golden-section minimum t_m on [0, t_max], then bisection on [0, t_m]
+    (f(0) > 0 ≥ f(t_m)),
     then two Newton steps (monotone from the outer side for a convex decreasing f). A start inside
     (f(0) ≤ 0) returns t = 0, hit.
     """
@@ -235,7 +246,9 @@ def scan(
         try:
             obs = Obstacles.from_squircles(list(obstacles), workspace)
         except TypeError:
-            raise ValueError(f"obstacles must be Squircles, an Obstacles or a World, got {obstacles!r}") from None
+            raise ValueError(
+                f"obstacles must be Squircles, an Obstacles or a World, got {obstacles!r}"
+            ) from None
     pose = np.asarray(pose, np.float64).reshape(-1)
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
         raise ValueError(f"pose must be a finite (x, y, theta), got pose={pose.tolist()!r}")
@@ -249,8 +262,9 @@ def scan(
         raise ValueError("noise > 0 needs an explicit PRNG key: scan(..., noise=s, key=jax.random.key(0))")
     n_rays = int(round(360.0 / resolution_deg))
     key = jax.random.key(0) if key is None else key
-    angles, r, pts, hit, idx, true_r = _cast(obs, jnp.asarray(pose), n_rays, jnp.asarray(float(max_range)),
-                                            jnp.asarray(float(noise)), key)
+    angles, r, pts, hit, idx, true_r = _cast(
+        obs, jnp.asarray(pose), n_rays, jnp.asarray(float(max_range)), jnp.asarray(float(noise)), key
+    )
     return Scan(jnp.asarray(pose), angles, r, pts, hit, idx, true_r, float(max_range))
 
 

@@ -23,7 +23,11 @@ def scan_until_covered(truth: Squircle, seed: int, noise: float, coverage: float
     for k in range(max_scans):
         ang += rng.uniform(0.6, 1.2)
         dist = max(truth.half) + rng.uniform(0.3, 0.6)
-        pose = (truth.center[0] + dist * np.cos(ang), truth.center[1] + dist * np.sin(ang), rng.uniform(-3, 3))
+        pose = (
+            truth.center[0] + dist * np.cos(ang),
+            truth.center[1] + dist * np.sin(ang),
+            rng.uniform(-3, 3),
+        )
         s = scan(obs, pose, noise=noise, key=jax.random.key(1000 * seed + k))
         hit = np.asarray(s.obstacle) >= 0
         dirs = np.stack([np.cos(np.asarray(s.angles)), np.sin(np.asarray(s.angles))], -1)
@@ -38,7 +42,9 @@ def scan_until_covered(truth: Squircle, seed: int, noise: float, coverage: float
 
 def random_truth(rng) -> Squircle:
     a, b = rng.uniform(0.1, 0.5, 2)
-    return Squircle(tuple(rng.uniform(-1, 1, 2)), (2 * a, 2 * b), rng.uniform(-np.pi, np.pi), rng.uniform(0.0, 0.98))
+    return Squircle(
+        tuple(rng.uniform(-1, 1, 2)), (2 * a, 2 * b), rng.uniform(-np.pi, np.pi), rng.uniform(0.0, 0.98)
+    )
 
 
 @pytest.mark.slow
@@ -47,8 +53,10 @@ def test_iou_of_random_squircles(noise, threshold):
     rng = np.random.default_rng(7 if noise else 3)
     stats = [scan_until_covered(random_truth(rng), seed, noise) for seed in range(5)]
     ious = np.array([s[0] for s in stats])
-    print(f"σ={noise}: IoU min {ious.min():.3f} median {np.median(ious):.3f} mean {ious.mean():.3f}; "
-          f"coverage {[round(s[1], 2) for s in stats]}; tracks {[s[2] for s in stats]}")
+    print(
+        f"σ={noise}: IoU min {ious.min():.3f} median {np.median(ious):.3f} mean {ious.mean():.3f}; "
+        f"coverage {[round(s[1], 2) for s in stats]}; tracks {[s[2] for s in stats]}"
+    )
     assert all(s[1] >= 0.6 for s in stats)
     assert ious.min() >= threshold, ious
 
@@ -74,8 +82,11 @@ def test_l_shaped_cluster_is_split_and_never_covers_the_robot_or_a_region():
 
 
 def test_oracle_mode_and_known_obstacles():
-    truth = [Squircle((0.6, 0.0), (0.3, 0.3), 0.0, 0.9), Squircle((-0.5, 0.5), (0.4, 0.2), 0.4, 0.5),
-             Squircle((3.0, 3.0), (0.3, 0.3), 0.0, 0.9)]
+    truth = [
+        Squircle((0.6, 0.0), (0.3, 0.3), 0.0, 0.9),
+        Squircle((-0.5, 0.5), (0.4, 0.2), 0.4, 0.5),
+        Squircle((3.0, 3.0), (0.3, 0.3), 0.0, 0.9),
+    ]
     s = scan(Obstacles.from_squircles(truth), (0.0, 0.0, 0.0))
     per = perceive(s, mode="oracle", truth=truth)
     assert per.indices == [0, 1] and per.new == truth[:2]

@@ -88,10 +88,26 @@ def test_fast_add_obstacle_matches_build():
     for o in obs:
         inc = inc.add_obstacle(o)
     ref = World.build(ws, obs, robot_radius=0.1, capacity=16)
-    for name in ("centers", "half", "theta", "kappa", "active", "parent", "depth", "p", "sphere_radius", "order",
-                 "order_mask", "rank", "delta", "K", "rho0"):
-        np.testing.assert_allclose(np.asarray(getattr(inc, name)), np.asarray(getattr(ref, name)), rtol=1e-12,
-                                   err_msg=name)
+    for name in (
+        "centers",
+        "half",
+        "theta",
+        "kappa",
+        "active",
+        "parent",
+        "depth",
+        "p",
+        "sphere_radius",
+        "order",
+        "order_mask",
+        "rank",
+        "delta",
+        "K",
+        "rho0",
+    ):
+        np.testing.assert_allclose(
+            np.asarray(getattr(inc, name)), np.asarray(getattr(ref, name)), rtol=1e-12, err_msg=name
+        )
     ws, obs = random_forest(2, 14, 3, (6.0, 6.0), gap=0.25, inflate=0.1)
     inc = World.build(ws, [], robot_radius=0.1, capacity=16)
     for o in obs:

@@ -18,12 +18,19 @@ WALLS = [
     Squircle((-0.6, -0.7), (0.4, 0.3), 0.7, 0.6),
     Squircle((0.9, 1.6), (0.5, 0.5), 0.0, 0.0),
 ]
-POSES = [(-1.2, 0.56, 0.0), (1.05, 0.5251, 0.01), (0.0, 0.3, 1.3), (2.2, -0.2, -2.0), (-1.35, -2.05, 0.5),
-         (-0.9, 0.0, 0.0), (0.6, 1.0, 0.0)]
+POSES = [
+    (-1.2, 0.56, 0.0),
+    (1.05, 0.5251, 0.01),
+    (0.0, 0.3, 1.3),
+    (2.2, -0.2, -2.0),
+    (-1.35, -2.05, 0.5),
+    (-0.9, 0.0, 0.0),
+    (0.6, 1.0, 0.0),
+]
 
 
 def first_inside(obs, p, dirs, r_max, step=5e-4):
-    """Brute force: per ray, the first sample t (every ``step`` m) along p + t d inside any obstacle, or inf."""
+    """Brute force: per ray, the first sample t (every ``step`` m) along p + t d in an obstacle, or inf."""
     t = np.arange(0.0, r_max, step)
     pts = p + t[None, :, None] * dirs[:, None, :]
     inside = np.zeros(pts.shape[:2], bool)
@@ -57,7 +64,6 @@ def test_hits_lie_on_true_boundaries(thin_scans, scenarios):
 
 
 def test_no_ray_passes_through_thin_walls_at_grazing_angles(thin_scans):
-    grazing = 0
     for pose, s in zip(POSES, thin_scans, strict=True):
         p = np.asarray(pose[:2])
         assert all(beta_np(p, o) > 0 for o in WALLS)
@@ -108,8 +114,13 @@ def test_oracle_indices_noise_and_workspace():
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [(dict(pose=(0, 0)), "pose"), (dict(max_range=0.0), "max_range"), (dict(noise=-1.0), "noise"),
-     (dict(noise=0.1), "PRNG key"), (dict(resolution_deg=0.0), "resolution_deg")],
+    [
+        (dict(pose=(0, 0)), "pose"),
+        (dict(max_range=0.0), "max_range"),
+        (dict(noise=-1.0), "noise"),
+        (dict(noise=0.1), "PRNG key"),
+        (dict(resolution_deg=0.0), "resolution_deg"),
+    ],
 )
 def test_validation(kwargs, match):
     args = dict(pose=(0.0, 0.0, 0.0)) | kwargs
@@ -122,8 +133,25 @@ def test_sense_cli(tmp_path, capsys):
     from htjax.cli import main
 
     out, js = tmp_path / "s.png", tmp_path / "s.json"
-    assert main(["sense", "cluttered", "--pose", "1.8", "2.1", "0.0", "--mode", "oracle", "--out", str(out),
-                 "--json", str(js)]) == 0
+    assert (
+        main(
+            [
+                "sense",
+                "cluttered",
+                "--pose",
+                "1.8",
+                "2.1",
+                "0.0",
+                "--mode",
+                "oracle",
+                "--out",
+                str(out),
+                "--json",
+                str(js),
+            ]
+        )
+        == 0
+    )
     import json
 
     summary = json.loads(js.read_text())
