@@ -58,9 +58,13 @@ def overlaps(a: Squircle, b: Squircle) -> bool:
     return bool(np.any(beta_np(interior_samples_np(a), b) < 0) or np.any(beta_np(interior_samples_np(b), a) < 0))
 
 
-def common_center(child: Squircle, parent: Squircle, n_ang: int = 192, n_rad: int = 48) -> np.ndarray:
+def common_center(
+    child: Squircle, parent: Squircle, n_ang: int = 192, n_rad: int = 48
+) -> np.ndarray:
     """p_i: the centroid of O_i ∩ O_{i*}, from samples (SPEC §2: strictly inside the overlap)."""
-    pts = np.concatenate([interior_samples_np(child, n_ang, n_rad), interior_samples_np(parent, n_ang, n_rad)])
+    pts = np.concatenate(
+        [interior_samples_np(child, n_ang, n_rad), interior_samples_np(parent, n_ang, n_rad)]
+    )
     both = (beta_np(pts, child) < 0) & (beta_np(pts, parent) < 0)
     if not np.any(both):
         raise ValueError(f"obstacles {child} and {parent} do not overlap; cannot place p_i")

@@ -266,7 +266,9 @@ def _add_fast(world: "World", new: Squircle) -> "World | None":
     if att is None:
         return None
     if att.depth >= world.xi.shape[0]:
-        raise ValueError(f"the forest would be {att.depth} levels deep; build with depth_capacity > {att.depth}")
+        raise ValueError(
+            f"the forest would be {att.depth} levels deep; build with depth_capacity > {att.depth}"
+        )
     parent, tree = np.asarray(world.parent).copy(), np.asarray(world.tree).copy()
     parent[n], depth[n] = att.parent, att.depth
     if att.parent == ROOT:
@@ -284,7 +286,7 @@ def _add_fast(world: "World", new: Squircle) -> "World | None":
         rho0, c0 = float(world.rho0), np.asarray(world.ws_center)
         c, rho = centers[roots], radius[roots]
         gaps = [rho0 - np.hypot(*(c - c0).T) - rho]
-        d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1]) - rho[:, None] - rho[None, :]
+        d = np.hypot(*(c[:, None, :] - c[None, :, :]).transpose(2, 0, 1)) - rho[:, None] - rho[None, :]
         gaps.append(d[np.triu_indices(len(roots), 1)])
         gap = float(np.concatenate(gaps).min())
         if gap <= 0:
