@@ -65,6 +65,8 @@ class EstimationConfig:
         associate: a cluster joins a tracked estimate when its median distance to it is below this.
         max_splits: recursion depth of decomposition.
         ws_margin: hits within this of the known workspace boundary are the boundary, not obstacles.
+        explained: a cluster whose every point lies within this of its track's estimate adds nothing
+            (:class:`Mapper` skips the refit: scans of an already mapped obstacle are free).
     """
 
     gap: float = 0.08
@@ -78,6 +80,7 @@ class EstimationConfig:
     associate: float = 0.05
     max_splits: int = 3
     ws_margin: float = 0.03
+    explained: float = 0.01
 
 
 @dataclasses.dataclass(frozen=True)
@@ -426,17 +429,21 @@ class Mapper:
         cfg = self.config
         origin = np.asarray(scan.pose[:2])
         free = free_samples(scan)
-        for t in self.tracks:
-            t.free = np.concatenate([t.free, _near(free, t.points)])
         changed: dict[int, Track] = {}
+        for t in self.tracks:
+            near = _near(free, t.points)
+            t.free = np.concatenate([t.free, near])
+            if len(near) and np.min(_distance_np(near, t.squircle)) < -cfg.explained:
+                changed[t.id] = t  # the lidar saw through part of the estimate: refit it smaller
         fresh = []
         for c in cluster_scan(scan, self.workspace, cfg):
             t = self._associate(c)
             if t is None:
                 fresh.append(c)
-            else:
+            elif np.max(np.abs(_distance_np(c, t.squircle))) > cfg.explained:  # news: refit with them
                 t.points = np.concatenate([t.points, c])
                 changed[t.id] = t
+            # else: every point lies on the current estimate already; a refit would not move it
         # refit the tracks that received points, all at once
         if changed:
             ts = list(changed.values())

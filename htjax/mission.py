@@ -863,10 +863,14 @@ class LidarEstimate(LidarOracle):
     last (a conservative estimate that only shrinks or shifts inside itself is kept: re-planning for every
     millimetre of refinement would cost a world rebuild per scan). Fitting runs every ``period`` seconds
     (default 0.5 s, 2 Hz): the robot moves at most v_max·period = 0.5 m between fits, half the lidar range.
+    Estimates enter the known world grown by ``margin`` (3 cm: a side seen at a grazing angle or an unseen
+    thickness is otherwise under-estimated by a few cm; measured in ``office``: −1.7 cm clearance without it).
     """
 
-    def __init__(self, sc: Scenario, cfg: MissionConfig, grow: float = 0.02, period: float = 0.5):
+    def __init__(self, sc: Scenario, cfg: MissionConfig, grow: float = 0.02, period: float = 0.5,
+                 margin: float = 0.03):
         super().__init__(sc, cfg)
+        self.margin = margin
         self.period = period
         self.next_t = 0.0
         from htjax.estimation import Mapper
@@ -896,7 +900,7 @@ class LidarEstimate(LidarOracle):
             old = self.reported.get(tr.id)
             if old is None or self._extends(sq, old):
                 self.reported[tr.id] = sq
-                out.append((tr.id, sq))
+                out.append((tr.id, sq.inflated(self.margin)))
         for k in list(self.reported):  # merged-away tracks: their obstacle lives on in the merged one
             if k not in alive:
                 del self.reported[k]
