@@ -36,7 +36,8 @@ def run_tune(args) -> int:
 
     from htjax.cli_rollout import random_free_poses
     from htjax.scenario import load_scenario
-    from htjax.tuning import TUNING_CAPACITY, evaluate, make_problem, params_dict, parse_param_names, scenario_world, tune
+    from htjax.tuning import (TUNING_CAPACITY, evaluate, make_cost_weights, make_problem, params_dict,
+                              parse_param_names, scenario_world, tune)
 
     names = parse_param_names(args.params)
     for flag in ("steps", "n", "heldout", "horizon"):
@@ -55,9 +56,10 @@ def run_tune(args) -> int:
     train = random_free_poses(world, args.n, args.seed)
     held = random_free_poses(world, args.heldout, args.seed + 1000)
     t0 = time.perf_counter()
+    weights = make_cost_weights(model=1.0 if "w" in names else 0.0)  # w enters the cost through the edge model
     res = tune(world, goal, train, params=names, steps=args.steps, learning_rate=args.lr, horizon=args.horizon,
-               dt=args.dt)
-    problem = make_problem(world, goal, horizon=args.horizon, dt=args.dt, batch=args.n)
+               dt=args.dt, weights=weights)
+    problem = make_problem(world, goal, horizon=args.horizon, dt=args.dt, weights=weights, batch=args.n)
     before = evaluate(problem, res.params_before, held)
     after = evaluate(problem, res.params_after, held)
     summary = dict(

@@ -26,7 +26,9 @@ only the (B, T, 3) poses and recomputes a step's field evaluations on the way ba
     final error   F   = ‖q_T − q_G‖ + (1 − cos(θ_T − θ_G))                     [m, 1]
     edge model    M   = (d + wᵀQ − γ*)²,  the residual of the edge cost of SPEC §8 (eq. [26]) for the
                         edge from the start pose to the goal: d = ‖q₀ − q_G‖, Q = (|wrap(θ_Υ(q₀) − θ₀)|,
-                        |wrap(θ(q_G − q₀) − θ_G)|), γ* = L (the measured path length, under stop_gradient)
+                        |wrap(θ(q_G − q₀) − θ_G)|), γ* = L (the measured path length, under stop_gradient:
+                        a measurement, so this term's gradient reaches w only; with weight ``model`` > 0 the
+                        gradient for the other parameters is the semi-gradient with γ* held fixed)
 
 and the total is the weighted sum with :class:`CostWeights`. Every term is smooth in the parameters except
 where a trajectory crosses a kink of the controller (the velocity clips, max(cos e, 0), wrap at ±π): a
@@ -38,13 +40,17 @@ World and a Robot with eqx.tree_at, so nothing is closed over and nothing recomp
 The optimiser works on unconstrained coordinates (:func:`to_unconstrained`): ln λ, ln ξ, ln k_v, ln k_ω,
 logit η_s, and w itself, projected after every step onto :data:`BOUNDS`.
 
-**Valid ranges (BOUNDS).** λ ∈ [3, 100] and ξ_d ∈ [1e3, 1e8]: SPEC §3 validated λ = 3, 10, 30 (300/300
-descents, no fold at λ = 10) and the as-written switch needs λ ≈ 1e16 with µm-thin layers, so large λ is
-not a regime to drift into; SPEC §2 validated ξ ∈ [1e4, 1e6] with ξ = 1e2 folding the map. The bounds were
-checked on the office and cluttered grids (:func:`fold_count`: no point with det ∂Φ_T/∂q ≤ 0 on a 60 × 60
-grid of free points at each corner of the box; the defaults λ = 10, ξ_d = 10^(3 + max(d, 1)) lie inside).
-η_s ∈ [0.05, 0.95] ((0, 1) by SPEC §6), k_v ∈ [0.1, 5] m/s, k_ω ∈ [0.1, 10] 1/s, w ∈ [0, 10]² (w > 0,
-paper §4.1.3).
+**Valid ranges (BOUNDS).** λ ∈ [6, 100] and ξ_d ∈ [1e3, 1e8] (every level). How they were chosen: SPEC §3
+validated λ = 3, 10, 30 in a prototype, and the as-written switch needs λ ≈ 1e16 with µm-thin layers (large
+λ sharpens the switches and worsens the conditioning: not a regime to drift into); SPEC §2 validated ξ ∈
+[1e4, 1e6], with ξ = 1e2 folding the prototype's map. On this engine the chain's Jacobian det ∂Φ_T/∂q was
+then checked at 4000 random free points of office and cluttered (capacity-32 worlds, the first region as
+goal) for λ ∈ {1, 3, 4, 5, 10, 100, 300} and ξ (all levels) ∈ {1e2, 1e3, default, 1e8, 1e10}: λ = 1 folds
+(1–2 points of 2000), λ = 3 and 4 fold cluttered (3 and 1 points of 4000, at either ξ corner), λ = 5 and every
+larger λ tried showed no fold and no non-finite value, nor did any ξ at λ = 10, nor the four corners
+(5 | 100) × (1e3 | 1e8). The box keeps a margin above λ = 5 and stays within a decade of the validated ξ;
+the defaults λ = 10, ξ_d = 10^(3 + max(d, 1)) lie inside. η_s ∈ [0.05, 0.95] ((0, 1) by SPEC §6),
+k_v ∈ [0.1, 5] m/s, k_ω ∈ [0.1, 10] 1/s, w ∈ [0, 10]² (w > 0, paper §4.1.3).
 """
 
 import dataclasses
@@ -74,7 +80,7 @@ PARAM_NAMES = ("lambda", "xi", "eta_s", "k_v", "k_w", "w")
 _ALIASES = {"lam": "lambda", "kv": "k_v", "kw": "k_w", "etas": "eta_s", "eta": "eta_s"}
 
 BOUNDS = {  # natural-value box of each parameter (see the module docstring for how it was chosen)
-    "lambda": (3.0, 100.0),
+    "lambda": (6.0, 100.0),
     "xi": (1e3, 1e8),
     "eta_s": (0.05, 0.95),
     "k_v": (0.1, 5.0),
@@ -156,7 +162,7 @@ def check_params(params: Params, depth_levels: int | None = None) -> Params:
         lo, hi = BOUNDS[name]
         if not np.all(np.isfinite(v)):
             raise ValueError(f"parameter {name} must be finite, got {name}={v.tolist()}")
-        if np.any(v < lo) or np.any(v > hi):
+        if np.any(v < lo * (1 - 1e-9)) or np.any(v > hi * (1 + 1e-9)):  # exp(ln x) may round past x
             raise ValueError(f"parameter {name} must lie in [{lo:g}, {hi:g}] (the range where the navigation "
                              f"function stays valid, htjax.tuning.BOUNDS), got {name}={v.tolist()}")
     if depth_levels is not None and np.shape(params.xi) != (depth_levels,):
@@ -480,6 +486,9 @@ def tune(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, *,
     lr = _positive("learning_rate", learning_rate)
     problem = make_problem(world, goal, robot=robot, horizon=horizon, dt=dt, weights=weights,
                            batch=len(poses) if batch is None else batch)
+    if "w" in names and float(problem.weights.model) == 0.0:
+        raise ValueError("tuning w needs the edge-model cost term: pass weights=make_cost_weights(model=1.0) "
+                         "(with weights.model = 0 the cost does not depend on w)")
     p0 = params_of(world, problem.robot) if start is None else start
     check_params(p0, len(world.xi))
     opt = optimizer if optimizer is not None else optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
@@ -499,7 +508,7 @@ def tune(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, *,
         if not all(np.all(np.isfinite(np.asarray(v))) for v in g.values()):
             raise FloatingPointError(f"non-finite gradient at step {k}: {jax.tree_util.tree_map(np.asarray, g)}")
         hist["cost"].append(cost)
-        hist["grad_norm"].append(float(optax.global_norm(g)))
+        hist["grad_norm"].append(float(optax.tree.norm(g)))
         hist["params"].append(from_unconstrained(z))
         for t in COST_TERMS:
             hist["terms"][t].append(float(out[t].mean()))
@@ -560,7 +569,7 @@ def _fit_gd(w0, Q, d, gamma, lr, tol, max_steps, method: str):
 
     def cond(c):
         _, _, g, k = c
-        return (k < max_steps) & (optax.global_norm(g) > tol)
+        return (k < max_steps) & (optax.tree.norm(g) > tol)
 
     def body(c):
         w, state, _, k = c

@@ -30,6 +30,9 @@ def cache_dir(tmp_path_factory):
     """A persistent compilation cache for this module's kernel, handed to the notebook's kernel."""
     from jax.experimental.compilation_cache import compilation_cache as cc
 
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # the developer's own persistent cache: use it
+        yield os.environ["JAX_COMPILATION_CACHE_DIR"]
+        return
     d = str(tmp_path_factory.mktemp("jax_cache"))
     old = jax.config.jax_compilation_cache_dir
     jax.config.update("jax_compilation_cache_dir", d)
@@ -55,7 +58,7 @@ def _poses_near(world, goal, n, seed, radius):
     out = []
     while len(out) < n:
         p = goal[:2] + rng.uniform(-radius, radius, 2)
-        if np.hypot(*(p - goal[:2])) > 0.3 and world.is_free_np(p) and world.is_free_np(p[None])[0]:
+        if np.hypot(*(p - goal[:2])) > 0.3 and world.is_free_np(p[None])[0]:
             out.append([*p, rng.uniform(-np.pi, np.pi)])
     return np.asarray(out)
 
@@ -65,32 +68,40 @@ def _poses_near(world, goal, n, seed, radius):
 
 @pytest.mark.slow
 def test_gradients_agree_with_central_differences(worlds):
+    """Every coordinate the optimiser sees: ln λ, ln ξ_d (the depth levels with leaves), logit η_s, ln k_v,
+    ln k_ω with the default weights (edge-model term off), and w with the edge-model term on (its γ* is a
+    measurement, under stop_gradient, so the term's gradient reaches w only)."""
     world, goal = worlds["cluttered"]
-    poses = _poses_near(world, goal, B, seed=3, radius=1.2)
-    weights = make_cost_weights(model=1.0)  # so that w has a gradient too
-    problem = make_problem(world, goal, horizon=T, weights=weights, batch=B)
+    s1, s4 = (_poses_near(world, goal, B, seed=s, radius=1.2) for s in (1, 4))
+    poses = np.concatenate([s1[:3], s4[1:2]])  # no collision (a frozen robot's collision step would jump)
+    depths = set(np.asarray(world.depth)[np.asarray(world.active) & (np.asarray(world.parent) >= 0)].tolist())
+    assert depths == {1, 2, 3, 4}  # cluttered: leaves at depths 1-4 use ξ_1..ξ_4
     z = to_unconstrained(params_of(world))
-    cost, out, grads = problem.costs(z, poses)
-    assert np.all(np.isfinite(out["total"])) and not np.any(out["collided"])
-    flat = {k: np.atleast_1d(np.asarray(v)) for k, v in grads.items()}
-    assert all(np.all(np.isfinite(v)) for v in flat.values())
-    depths = set(np.asarray(world.depth)[np.asarray(world.active)].tolist())
-    h = 1e-5
     checked = 0
-    for name, g in flat.items():
-        for i in range(g.size):
-            def at(delta):
-                zz = dict(z)
-                zz[name] = jnp.asarray(np.atleast_1d(np.asarray(z[name])) + delta * (np.arange(g.size) == i)
-                                       ).reshape(np.shape(z[name]))
-                return problem.costs(zz, poses)[0]
-            fd = (at(h) - at(-h)) / (2 * h)
-            print(f"d cost / d {name}[{i}]: autodiff {g[i]:+.10e}  central FD {fd:+.10e}")
-            if name == "xi" and i not in depths:
-                assert g[i] == 0.0  # no obstacle at this depth level: ξ_i does not enter φ
-            np.testing.assert_allclose(g[i], fd, rtol=1e-4, atol=1e-9 * max(1.0, abs(cost)))
-            checked += g[i] != 0
-    assert checked >= 9  # λ, ξ at the used depths, η_s, k_v, k_ω, w₁, w₂
+    for model, names in ((0.0, ("lambda", "xi", "eta_s", "k_v", "k_w")), (1.0, ("w",))):
+        problem = make_problem(world, goal, horizon=T, weights=make_cost_weights(model=model), batch=B)
+        cost, out, grads = problem.costs(z, poses)
+        assert np.all(np.isfinite(out["total"])) and not np.any(out["collided"])
+        assert all(np.all(np.isfinite(np.asarray(v))) for v in grads.values())
+        for name in names:
+            g = np.atleast_1d(np.asarray(grads[name]))
+            for i in range(g.size):
+                if name == "xi" and i not in depths:
+                    assert g[i] == 0.0  # no leaf at this depth level: ξ_i does not enter φ
+                    continue
+                h = 1e-3 if name == "xi" else 1e-5  # ξ: tiny, smooth gradients; a larger step beats round-off
+
+                def at(delta, name=name, i=i, size=g.size):
+                    e = np.arange(size) == i
+                    zz = dict(z, **{name: jnp.asarray(np.atleast_1d(np.asarray(z[name])) + delta * e
+                                                      ).reshape(np.shape(z[name]))})
+                    return problem.costs(zz, poses)[0]
+
+                fd = (at(h) - at(-h)) / (2 * h)
+                print(f"d cost / d {name}[{i}]: autodiff {g[i]:+.10e}  central FD {fd:+.10e}")
+                np.testing.assert_allclose(g[i], fd, rtol=1e-4, atol=1e-10)
+                checked += abs(g[i]) > 1e-6
+    assert checked >= 7  # λ, ξ_1, η_s, k_v, k_ω, w₁, w₂ well above the absolute tolerance
 
 
 # ------------------------------------------------------------------------------------------ tuning
@@ -101,8 +112,8 @@ def test_gradients_agree_with_central_differences(worlds):
 def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
     world, goal = worlds[name]
     traces = tuning.KERNEL_TRACES[0]
-    train = _poses_near(world, goal, B, seed=10, radius=1.5)
-    held = _poses_near(world, goal, B, seed=20, radius=1.5)
+    train = _poses_near(world, goal, 2 * B, seed=10, radius=1.5)  # two kernel calls per step
+    held = _poses_near(world, goal, 2 * B, seed=20, radius=1.5)
     res = tune(world, goal, train, params="lambda,xi,kv,kw", steps=6, learning_rate=0.1, horizon=T, batch=B)
     problem = make_problem(world, goal, horizon=T, batch=B)
     before, after = evaluate(problem, res.params_before, held), evaluate(problem, res.params_after, held)
