@@ -435,6 +435,8 @@ class _Mission:
         self.t = 0.0
         self.planning_s = 0.0
         self.tasks = [task]
+        self.phase = "prefix"
+        self.cycles_done = 0
 
     # ---- planning
     def _region_pose(self, node: NavNode) -> tuple[float, float, float]:
@@ -456,9 +458,21 @@ class _Mission:
     def _adopt(self, plan: Plan, reason: str, seconds: float):
         """Follow ``plan`` from its first state (the current product state)."""
         self.plan = plan
-        self.queue = list(plan.prefix[1:]) + list(plan.suffix) * self.cfg.cycles
-        self.cycle_start = len(plan.prefix) - 1  # queue index where the first suffix turn begins
-        self.done_in_plan = 0
+        # Tags: "p" prefix, "s" suffix, "e" the end of a suffix turn. Re-planned during the suffix, the new
+        # prefix (current state → accepting state) completes the turn under way: it ends with "e" and one
+        # turn fewer follows, so a re-plan never adds a suffix turn.
+        prefix = list(plan.prefix[1:])
+        turns = self.cfg.cycles - self.cycles_done
+        if self.phase == "suffix" and prefix:
+            ptags = ["s"] * (len(prefix) - 1) + ["e"]
+            turns -= 1
+        else:
+            ptags = ["p"] * len(prefix)
+        suffix = list(plan.suffix)
+        stags = (["s"] * (len(suffix) - 1) + ["e"]) if suffix else []
+        turns = max(turns, 0)
+        self.queue = prefix + suffix * turns
+        self.queue_tags = ptags + stags * turns
         self.state = plan.prefix[0]
         self.plan_changes.append(dict(time=self.t, reason=reason, seconds=seconds,
                                       prefix=[[s[0].region, s[0].theta] for s in plan.prefix],
@@ -590,7 +604,11 @@ class _Mission:
         herr = abs(float(wrap_angle(self.pose[2] - goal[2]))) if self.cfg.method != "nf" else 0.0
         if err < self.cfg.pos_tol and herr < self.cfg.heading_tol:
             self.state = self.queue.pop(0)
-            self.done_in_plan += 1
+            tag = self.queue_tags.pop(0)
+            if tag == "e":
+                self.cycles_done += 1
+            if tag != "p" or not self.queue_tags or self.queue_tags[0] != "p":
+                self.phase = "suffix"  # the prefix is done (we are at the accepting state) or a turn runs
             self._new_segment()
             return
         self._history.append((self.t, self.pose.copy()))
