@@ -40,6 +40,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from htjax.planning.trees import SAFETY_BUFFER
 from htjax.shapes import Squircle, beta_np, max_ray_np
 
 SPACES = ("reedsshepp", "dubins")
@@ -81,7 +82,9 @@ class RRTStarNavigator:
         time_budget: RRT* wall-clock budget per path query [s].
         cost_budget: RRT* budget per navigation-map cost query [s].
         spacing: arc length between consecutive waypoints [m].
-        margin: extra clearance the planner keeps from the inflated obstacles and the workspace [m].
+        margin: extra clearance the planner keeps from the inflated obstacles and the workspace [m]; default
+            the harmonic trees' safety buffer (paper 0.15 m), so both plan in the same free space (measured
+            in ``cluttered``: with 3 cm the tracked paths graze obstacles and stall on the way to d2).
         resolution: motion-checking step [m].
         simplify_s: wall-clock budget of OMPL's path simplifier [s].
         w: turning weight of the cost, as in the paper's initial cost ``‖Δq‖ + w|Δθ|``.
@@ -93,7 +96,7 @@ class RRTStarNavigator:
     """
 
     def __init__(self, space: str = "reedsshepp", turning_radius: float = 0.15, time_budget: float = 1.0,
-                 cost_budget: float = 0.3, spacing: float = 0.3, margin: float = 0.03, resolution: float = 0.01,
+                 cost_budget: float = 0.3, spacing: float = 0.3, margin: float = SAFETY_BUFFER, resolution: float = 0.01,
                  simplify_s: float = 0.2, w: float = 0.2, seed: int | None = None):
         if space not in SPACES:
             raise ValueError(f"space must be one of {SPACES}, got space={space!r}")
