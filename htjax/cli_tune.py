@@ -104,12 +104,13 @@ def plot_tuning(path, sc, problem, res, heldout) -> None:
     h = res.history
     ax.plot(h["cost"], "k.-", label="training cost (total)")
     for t, v in h["terms"].items():
-        if np.any(v != 0):
-            ax.plot(v, lw=0.8, label=t)
+        part = float(getattr(problem.weights, t)) * v  # the term's contribution to the total
+        if np.all(part > 0):
+            ax.plot(part, lw=0.8, label=f"{t} (weighted)")
     ax.axvline(res.best_step, color="0.6", ls=":", label="best iterate")
     ax.set_xlabel("Adam step")
     ax.set_ylabel("batch-mean cost")
-    ax.set_yscale("symlog", linthresh=1e-2)
+    ax.set_yscale("log")
     ax.set_title(f"{sc.name}: tuning {', '.join(res.tuned)}")
     ax.legend(fontsize=7)
     draw_world(bx, problem.world, sc.regions)
