@@ -84,8 +84,8 @@ class MissionConfig:
         pos_tol, heading_tol: a planned node (region, θ) is reached within these tolerances.
         waypoint_capacity: the padded length of a waypoint path (static).
         capacity: obstacle capacity of the known world and of the padded true world used for collision
-            checks (default 64 for every scenario up to 24 obstacles, so that one compiled controller serves
-            them all; else twice the true count + 16).
+            checks (default :func:`default_capacity`: a power of two ≥ 32, so one compiled controller serves
+            every built-in scenario in a mode).
         n_orientations: orientations per region in the navigation map.
         robot: controller gains and limits (default :func:`htjax.controller.make_robot`).
         record_every: keep every k-th controller step in the trajectory.
@@ -348,6 +348,15 @@ def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoi
     return pose, index, out
 
 
+def default_capacity(n_true: int, mode: str) -> int:
+    """Obstacle capacity of a mission's worlds: room for the true obstacles plus 4 (oracle: only true
+    obstacles become known) or for twice as many plus 16 (estimate: clusters may split), rounded up to a
+    power of two ≥ 32 — so the three built-ins share one compiled controller per mode (32 oracle, 64
+    estimate), and the per-step cost (linear in the capacity) stays small."""
+    need = n_true + 4 if mode == "oracle" else 2 * n_true + 16
+    return max(32, 1 << (need - 1).bit_length())
+
+
 def start_pose(sc: Scenario, cfg: MissionConfig) -> np.ndarray:
     """The mission's start: the scenario's for seed 0, else jittered reproducibly (and still free)."""
     start = np.asarray(sc.start, np.float64)
@@ -417,7 +426,7 @@ class _Mission:
         self.sc, self.cfg, self.nav, self.perc = sc, cfg, navigator, perception
         self.task = task
         self.robot = make_robot() if cfg.robot is None else cfg.robot
-        cap = cfg.capacity if cfg.capacity is not None else max(64, 2 * len(sc.obstacles) + 16)
+        cap = cfg.capacity if cfg.capacity is not None else default_capacity(len(sc.obstacles), cfg.mode)
         if cap < len(sc.obstacles):
             raise ValueError(f"capacity must be ≥ the scenario's {len(sc.obstacles)} obstacles, got capacity={cap}")
         params = {k: v for k, v in sc.params.items() if k != "capacity"}
