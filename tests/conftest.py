@@ -1,10 +1,20 @@
 """Shared fixtures: float64, the built-in scenarios and their worlds (built once per session)."""
 
+import os
+import tempfile
+
 import jax
 import numpy as np
 import pytest
 
 jax.config.update("jax_enable_x64", True)
+
+# One persistent compilation cache for the session, inherited by the notebook kernels the tests execute
+# (tests/test_tuning.py, tests/test_mission.py): they then load the kernels the tests compiled instead of
+# compiling them again. A developer's own JAX_COMPILATION_CACHE_DIR is used as it is.
+if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="htjax-jax-cache-")
+jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 import htjax  # noqa: E402
 

@@ -152,3 +152,43 @@ def test_start_in_collision_is_rejected(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ValueError, match=r"start=\[1\.2, 1\.8, 0\.0\] is in collision"):
         M.run_mission(str(path))
+
+
+@pytest.mark.slow
+def test_quickstart_notebook_executes(hardware_run):
+    """notebooks/quickstart.ipynb runs top to bottom (field, rollouts, plan, mission) and shows its figures;
+    the session's persistent compilation cache (conftest) spares the kernel most compilations."""
+    from pathlib import Path
+
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    path = Path(__file__).resolve().parents[1] / "notebooks" / "quickstart.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
+                            resources={"metadata": {"path": str(path.parent)}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 3
+    text = "".join(o.get("text", "") for o in outputs)
+    assert "'task_satisfied': True" in text and "collisions: 0" in text
+
+
+# The mission matrix of issue 8: every built-in scenario completes its task without collisions, seeds 0–4
+# (seed k > 0 jitters the start). Estimate mode runs on `hardware`; in `office` and `cluttered` the fitted
+# squircles still close passages (L-shaped wall corners fitted by one box) — measured and reported in the
+# issue, not asserted here.
+MATRIX = ([("hardware", mode, seed) for mode in ("oracle", "estimate") for seed in range(5)]
+          + [(name, "oracle", seed) for name in ("office", "cluttered") for seed in range(5)])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, mode, seed", MATRIX)
+def test_mission_matrix(name, mode, seed):
+    res = M.run_mission(name, config=M.MissionConfig(mode=mode, seed=seed, max_time=400.0))
+    m = res.metrics
+    assert m["collisions"] == 0 and m["min_clearance_m"] > 0, m
+    assert m["finished"] and m["task_satisfied"], m
+    formula = m["task"] if len(m["tasks"]) == 1 else " & ".join(f"({t})" for t in m["tasks"])
+    assert satisfies(formula, _letters(m["trace_prefix"]), _letters(m["trace_cycle"]))
+    if name == "office":  # the urgent u1 (requested at 78.6 s) is the next region reached after the request
+        after = [r for t, r in res.visits if t > 78.6]
+        assert after[0] == "u1", res.visits
