@@ -26,7 +26,7 @@ def add_parser(sub) -> None:
     p.add_argument("--noise", type=float, default=0.0, help="lidar range noise σ [m] (default 0)")
     p.add_argument("--cycles", type=int, default=1, help="suffix turns to execute after the prefix (default 1)")
     p.add_argument("--max-time", type=float, default=900.0, help="simulated time limit [s] (default 900)")
-    p.add_argument("--json", default=None, help="write the metrics JSON here (it is printed too)")
+    p.add_argument("--json", default=None, help="metrics JSON path (default: run_<scenario>.json; printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: run_<scenario>.png)")
     p.add_argument("--animate", default=None, metavar="GIF", help="also write an animation of the run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -42,10 +42,10 @@ def run_run(args) -> int:
     res = run_mission(args.scenario, task=args.task, config=cfg, progress=not args.quiet)
     text = json.dumps(res.metrics, indent=2, default=float)
     print(text)
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text + "\n")
-        print(f"metrics: {args.json}")
+    path = args.json or f"run_{res.scenario.name}.json"
+    with open(path, "w") as fh:
+        fh.write(text + "\n")
+    print(f"metrics: {path}")
     out = args.out or f"run_{res.scenario.name}.png"
     plot_mission(out, res)
     print(f"figure: {out}")

@@ -192,3 +192,20 @@ def test_mission_matrix(name, mode, seed):
     if name == "office":  # the urgent u1 (requested at 78.6 s) is the next region reached after the request
         after = [r for t, r in res.visits if t > 78.6]
         assert after[0] == "u1", res.visits
+
+
+def test_cli_run_writes_metrics_figure_and_animation(tmp_path, capsys, hardware_run):
+    from htjax.cli import main
+    from htjax.cli_run import METRIC_KEYS
+
+    js, png, gif = tmp_path / "m.json", tmp_path / "m.png", tmp_path / "m.gif"
+    rc = main(["run", "hardware", "--quiet", "--max-time", "60", "--json", str(js), "--out", str(png),
+               "--animate", str(gif)])
+    assert rc == 0
+    m = json.loads(js.read_text())
+    assert set(METRIC_KEYS) <= set(m) and m["task_satisfied"] is True and m["collisions"] == 0
+    assert png.stat().st_size > 10_000 and gif.stat().st_size > 10_000
+    out = capsys.readouterr().out
+    assert f"metrics: {js}" in out and f"figure: {png}" in out
+    assert main(["run", "hardware", "--quiet", "--task", "F (d1"]) == 2
+    assert "htjax run: error:" in capsys.readouterr().err
