@@ -77,6 +77,9 @@ class MissionConfig:
         cycles: turns of the suffix cycle to execute after the prefix.
         max_time: stop after this much simulated time.
         segment_timeout: a segment not completed in this time counts as a stall.
+        revise_period: discoveries are added to the known world (the potential) at once, and the trees,
+            the map's costs and the plan are revised for them at most this often (those within one period
+            together; 0: at every tick).
         stall_window: the robot is stalled when it moved less than ``stall_distance`` and turned less than
             0.05 rad over this long; it then backs off to the freest nearby point and re-paths from there
             (a recovery waypoint); after ``max_stalls`` stalls on one segment its map edge is marked
@@ -103,6 +106,7 @@ class MissionConfig:
     cycles: int = 1
     max_time: float = 900.0
     segment_timeout: float = 90.0
+    revise_period: float = 0.5
     stall_window: float = 5.0
     stall_distance: float = 0.03
     max_stalls: int = 3
@@ -130,6 +134,9 @@ class MissionConfig:
             raise ValueError(f"start_jitter must be ≥ 0, got start_jitter={self.start_jitter!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be an integer ≥ 0, got seed={self.seed!r}")
+        if not (isinstance(self.revise_period, int | float) and math.isfinite(self.revise_period)
+                and self.revise_period >= 0):
+            raise ValueError(f"revise_period must be ≥ 0, got revise_period={self.revise_period!r}")
         if not (math.isfinite(self.noise) and self.noise >= 0):
             raise ValueError(f"noise must be ≥ 0, got noise={self.noise!r}")
         ratio = self.tick / self.dt
@@ -446,6 +453,9 @@ class _Mission:
         self.tasks = [task]
         self.phase = "prefix"
         self.cycles_done = 0
+        self._pending_new, self._pending_rebuild, self._pending_counts = [], False, [0, 0]
+        self._pending_world_s = self._pending_sense_s = 0.0
+        self._last_revision = -math.inf
 
     # ---- planning
     def _region_pose(self, node: NavNode) -> tuple[float, float, float]:
@@ -560,6 +570,8 @@ class _Mission:
             sense_s = time.perf_counter() - t0
             if new:
                 self._integrate(new, sense_s)
+            if self._pending_counts != [0, 0] and self.t - self._last_revision >= cfg.revise_period - 1e-9:
+                self._revise()
             while pending and pending[0].time <= self.t + 1e-9:
                 self._contingent(pending.pop(0))
             if not self.queue or self.failure is not None:  # done, or no plan is left: stop and report
@@ -690,29 +702,44 @@ class _Mission:
         self.known = known
         self.known_raw = list(self.known_by_key.values())
         t1 = time.perf_counter()
-        if refined:
+        self.planning_s += t1 - t0
+        self._pending_new.extend(new)
+        self._pending_rebuild |= bool(refined)
+        self._pending_counts[0] += len(added)
+        self._pending_counts[1] += len(refined)
+        self._pending_world_s += t1 - t0
+        self._pending_sense_s += sense_s
+
+    def _revise(self):
+        """Revise the trees, the map's costs and the plan for what was discovered since the last revision
+        (discoveries within ``revise_period`` are handled together; the potential already has them)."""
+        t1 = time.perf_counter()
+        if self._pending_rebuild:
             getattr(self.nav, "rebuild", self.nav.reset)(self.known)
         else:
-            self.nav.add_obstacles(self.known, new)
+            self.nav.add_obstacles(self.known, self._pending_new)
         t2 = time.perf_counter()
-        n = len(changes)
-        what = f"{len(added)} new, {len(refined)} refined obstacle(s)" if refined else f"{n} new obstacle(s)"
+        n_new, n_ref = self._pending_counts
+        what = f"{n_new} new, {n_ref} refined obstacle(s)" if n_ref else f"{n_new} new obstacle(s)"
+        row = dict(time=self.t, new=n_new, refined=n_ref, sense_s=self._pending_sense_s,
+                   world_s=self._pending_world_s, trees_s=t2 - t1, known=len(self.known_raw))
+        self._pending_new, self._pending_rebuild, self._pending_counts = [], False, [0, 0]
+        self._pending_world_s = self._pending_sense_s = 0.0
+        self._last_revision = self.t
         if self.cfg.method == "nf":  # no task adaptation: the potential changed, the plan does not
             self._set_path()
-            self.planning_s += t2 - t0
-            self.updates.append(dict(time=self.t, new=len(added), refined=len(refined), sense_s=sense_s,
-                                     world_s=t1 - t0, trees_s=t2 - t1, plan_s=0.0, known=len(self.known_raw)))
+            self.planning_s += t2 - t1
+            self.updates.append(dict(row, plan_s=0.0))
             return
         self.update_costs()
         t3 = time.perf_counter()
-        self.planning_s += t3 - t0
+        self.planning_s += t3 - t1
         old = [s[0] for s in self.queue]
         ok = self._replan(what)  # adds its own time to planning_s
         t4 = time.perf_counter()
         if ok and [s[0] for s in self.queue] == old:  # same plan: only the current segment's path changed
             self.plan_changes.pop()
-        self.updates.append(dict(time=self.t, new=len(added), refined=len(refined), sense_s=sense_s,
-                                 world_s=t1 - t0, trees_s=t2 - t1, plan_s=t4 - t2, known=len(self.known_raw)))
+        self.updates.append(dict(row, plan_s=t4 - t2))
 
     def _contingent(self, ev):
         self.tasks.append(ev.task)
