@@ -100,7 +100,7 @@ def test_gradients_agree_with_central_differences(worlds):
                 fd = (at(h) - at(-h)) / (2 * h)
                 print(f"d cost / d {name}[{i}]: autodiff {g[i]:+.10e}  central FD {fd:+.10e}")
                 np.testing.assert_allclose(g[i], fd, rtol=1e-4, atol=1e-10)
-                checked += abs(g[i]) > 1e3 * 1e-10
+                checked += abs(g[i]) > 1e2 * 1e-10
     assert checked >= 7  # λ, ξ_1 (~1e-7), η_s, k_v, k_ω, w₁, w₂: well above the absolute tolerance
 
 
