@@ -31,12 +31,16 @@ Those headings come from the JAX layer (:mod:`htjax.harmonic_trees`) as a plain 
 :meth:`OrientedGraph.requests`; :func:`straight_headings` is the field-free stand-in (−∇φ pointing at the
 goal), used where no potential is at hand.
 
-**Search.** A* (networkx) with the heuristic h(v) = ‖q_v − q_G‖. It is admissible: every arc costs
-γ = d + wᵀQ ≥ d = ‖q_n − q_{n+1}‖ because w ≥ 0 and Q ≥ 0, so by the triangle inequality the cost of any
-path from v to the goal is ≥ ‖q_v − q_G‖; A* therefore returns the Dijkstra-optimal cost (tested). The
-trees of the navigation map are the shortest-path trees of one Dijkstra per departure node.
+**Search.** A* (networkx, :func:`astar_path`) with the heuristic h(v) = ‖q_v − q_G‖. It is admissible: every
+arc costs γ = d + wᵀQ ≥ d = ‖q_n − q_{n+1}‖ because w ≥ 0 and Q ≥ 0, so by the triangle inequality the cost of
+any path from v to the goal is ≥ ‖q_v − q_G‖; A* therefore returns the Dijkstra-optimal cost (tested). The
+trees of the navigation map are the shortest-path trees of one Dijkstra per departure node, all of them in one
+call of SciPy's compiled multi-source Dijkstra (``scipy.sparse.csgraph``) on the sparse arc matrix: the
+online mission re-solves them after every discovery, and networkx's pure-Python Dijkstra (~15 ms per tree,
+56 trees in ``office``) plus building a ~10⁵-arc DiGraph made that seconds. :func:`region_path` uses the same
+compiled Dijkstra; the networkx graph (:attr:`OrientedGraph.graph`) is built on demand for A* and inspection.
 
-NumPy + networkx + shapely only (never jax).
+NumPy + SciPy + networkx + shapely only (never jax).
 """
 
 from __future__ import annotations
@@ -397,84 +401,81 @@ class OrientedGraph:
 
     Build in two steps: ``og = OrientedGraph(vg, thetas)``; the JAX layer answers ``og.requests()``
     (points (N, 2), goal poses (N, 3)) with θ_Υ (N,); ``og.set_headings(theta_ups, w)`` fills the
-    features of eq. (26) and the networkx graph. ``og.recost(w)`` re-costs every arc.
+    features of eq. (26) and costs every arc. ``og.recost(w)`` re-costs every arc.
+
+    The arcs are enumerated with NumPy (no Python loop over the ~10⁵ arcs of ``office``) and held as
+    integer arrays: node ids are ``dep`` (a·n + k), ``arr`` (r·n + b·n + k) and ``via`` (2·r·n + the index
+    of the directed visibility edge (u, w), u a corner), for r regions and n orientations.
+    :attr:`matrix` is the sparse weighted adjacency the region trees search (SciPy's compiled Dijkstra);
+    :attr:`graph` is the same graph as a networkx DiGraph on the tuple nodes, built on first use (for A*
+    and inspection).
     """
 
     vg: VisibilityGraph
     thetas: np.ndarray
-    graph: nx.DiGraph = field(default_factory=nx.DiGraph)
     w: np.ndarray = field(default_factory=lambda: np.asarray(DEFAULT_WEIGHTS, np.float64))
 
     def __post_init__(self):
         self.thetas = np.asarray(self.thetas, np.float64).reshape(-1)
-        vg, r = self.vg, self.vg.n_regions
-        adj = vg.adjacency
-        pts = vg.points
-        arcs_src, arcs_dst = [], []  # nodes
-        req_u, req_goal_v, req_goal_theta = [], [], []  # θ_Υ at q_u for goal pose (q_v, θ)
-        req_key: dict[tuple, int] = {}
+        vg, r, n = self.vg, self.vg.n_regions, len(self.thetas)
+        pts = np.asarray(vg.points, np.float64).reshape(-1, 2)
+        n_pts = len(pts)
+        adj = np.asarray(vg.adjacency, bool).copy()
+        np.fill_diagonal(adj, False)
+        eu, ev = np.nonzero(adj)  # directed edges, sorted by eu (then ev)
+        start = np.searchsorted(eu, np.arange(n_pts + 1))  # out-edges of vertex v: start[v]:start[v+1]
+        deg = np.diff(start)
+        self._n, self._r, self._n_pts = n, r, n_pts
+        self._via0 = start[r]  # directed edges from corners (u ≥ r) are the suffix from here
+        self._via_key = eu[self._via0:] * n_pts + ev[self._via0:]  # ascending
+        self._base_arr, self._base_via = r * n, 2 * r * n
+        self.n_nodes = self._base_via + len(self._via_key)
+        d = pts[ev] - pts[eu]
+        head = np.arctan2(d[:, 1], d[:, 0])  # heading of each directed edge
 
-        def request(u, v, theta_key, theta):
-            key = (u, v, theta_key)
-            k = req_key.get(key)
-            if k is None:
-                k = req_key[key] = len(req_u)
-                req_u.append(u)
-                req_goal_v.append(v)
-                req_goal_theta.append(theta)
-            return k
+        # second hop of each edge e1 = (u, v): arrive at region v with θ_kk, or go on along (v, w), w ≠ u
+        to_reg = ev < r
+        cnt = np.where(to_reg, n, deg[ev])
+        e1 = np.repeat(np.arange(len(eu)), cnt)
+        off = np.arange(len(e1)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        u1, v1, reg = eu[e1], ev[e1], to_reg[e1]
+        e2 = np.where(reg, 0, start[v1] + off)
+        w2 = np.where(reg, -1, ev[e2] if len(e2) else e2)
+        keep = reg | (w2 != u1)
+        e1, off, u1, v1, reg, e2, w2 = (a[keep] for a in (e1, off, u1, v1, reg, e2, w2))
+        dst = np.where(reg, self._base_arr + v1 * n + off, self._base_via + e2 - self._via0)
+        theta_next = np.where(reg, self.thetas[np.minimum(off, n - 1)], head[e2])
+        code = np.where(reg, off, n + w2)  # the goal pose: (q_v, θ_kk) or (q_v, heading(v, w))
+        key = (u1 * n_pts + v1) * (n + n_pts) + code
+        _, first, req_of = np.unique(key, return_index=True, return_inverse=True)
+        self._req = (u1[first], v1[first], theta_next[first])
 
-        def heading(u, v):
-            d = pts[v] - pts[u]
-            return math.atan2(d[1], d[0])
+        # first hop: leave region u with each θ_k, or be at corner u heading along (u, v)
+        from_reg = u1 < r
+        cnt1 = np.where(from_reg, n, 1)
+        i = np.repeat(np.arange(len(e1)), cnt1)
+        k = np.arange(len(i)) - np.repeat(np.cumsum(cnt1) - cnt1, cnt1)
+        src = np.where(from_reg[i], u1[i] * n + k, self._base_via + e1[i] - self._via0)
+        self._src, self._dst = src.astype(np.int64), dst[i].astype(np.int64)
+        self._arc_req = req_of.reshape(-1)[i].astype(np.int64)
+        self._arc_theta_n = np.where(from_reg[i], self.thetas[np.minimum(k, n - 1)], head[e1[i]])
+        self._arc_u, self._arc_v, self._arc_theta_next = u1[i], v1[i], theta_next[i]
 
-        arc_req, arc_theta_n, arc_u, arc_v, arc_theta_next = [], [], [], [], []
-
-        def add_arc(src, dst, u, v, theta_n, theta_key, theta_next):
-            arcs_src.append(src)
-            arcs_dst.append(dst)
-            arc_req.append(request(u, v, theta_key, theta_next))
-            arc_theta_n.append(theta_n)
-            arc_u.append(u)
-            arc_v.append(v)
-            arc_theta_next.append(theta_next)
-
-        nbrs = [np.flatnonzero(adj[u]) for u in range(len(pts))]
-        for v in range(len(pts)):
-            for u in nbrs[v]:
-                if u < r:  # departures from region u
-                    if v < r:  # region → region directly
-                        for kk, th in enumerate(self.thetas):
-                            for k in range(len(self.thetas)):
-                                add_arc(("dep", u, k), ("arr", v, kk), u, v, self.thetas[k], ("k", kk), th)
-                    else:
-                        for w in nbrs[v]:
-                            if w != u:
-                                th = heading(v, w)
-                                for k in range(len(self.thetas)):
-                                    add_arc(("dep", u, k), ("via", v, w), u, v, self.thetas[k], ("to", w), th)
-                    continue
-                theta_uv = heading(u, v)
-                if v < r:  # corner → region: arrivals
-                    for kk, th in enumerate(self.thetas):
-                        add_arc(("via", u, v), ("arr", v, kk), u, v, theta_uv, ("k", kk), th)
-                else:
-                    for w in nbrs[v]:
-                        if w != u:
-                            add_arc(("via", u, v), ("via", v, w), u, v, theta_uv, ("to", w), heading(v, w))
-        self._arcs = (arcs_src, arcs_dst)
-        self._arc_req = np.asarray(arc_req, np.int64)
-        self._arc_theta_n = np.asarray(arc_theta_n, np.float64)
-        self._arc_u = np.asarray(arc_u, np.int64)
-        self._arc_v = np.asarray(arc_v, np.int64)
-        self._arc_theta_next = np.asarray(arc_theta_next, np.float64)
-        self._req = (
-            np.asarray(req_u, np.int64),
-            np.asarray(req_goal_v, np.int64),
-            np.asarray(req_goal_theta),
-        )
-        self.Q = np.zeros((len(arcs_src), 2))
-        self.d = np.zeros(len(arcs_src))
+        # the pose of every node
+        poses = np.empty((self.n_nodes, 3))
+        reg_pts = np.repeat(pts[:r], n, axis=0)
+        poses[: 2 * r * n, :2] = np.concatenate([reg_pts, reg_pts])
+        poses[: 2 * r * n, 2] = np.tile(wrap(self.thetas), 2 * r)
+        poses[self._base_via :, :2] = pts[eu[self._via0 :]]
+        poses[self._base_via :, 2] = head[self._via0 :]
+        self._poses = poses
+        self._via_uw = np.stack([eu[self._via0 :], ev[self._via0 :]], axis=1)
+        self.Q = np.zeros((len(self._src), 2))
+        self.d = np.zeros(len(self._src))
+        self.weights = np.zeros(len(self._src))
+        self._graph = None
+        self._arc_index = None
+        self.matrix = None
 
     # -------------------------------------------------------------- headings and costs
 
@@ -488,7 +489,7 @@ class OrientedGraph:
     @property
     def n_arcs(self) -> int:
         """Number of arcs."""
-        return len(self._arcs[0])
+        return len(self._src)
 
     def set_headings(self, theta_ups: npt.ArrayLike, w: npt.ArrayLike | None = None) -> OrientedGraph:
         """Fill Q, d (eq. (26)) from θ_Υ (N,) answering :meth:`requests`, then cost every arc."""
@@ -502,21 +503,58 @@ class OrientedGraph:
         self.Q, self.d = edge_features(
             t[self._arc_req], self._arc_theta_n, pts[self._arc_u], pts[self._arc_v], self._arc_theta_next
         )
-        g = nx.DiGraph()
-        for k, (src, dst) in enumerate(zip(*self._arcs, strict=True)):
-            g.add_edge(src, dst, arc=k)
-        self.graph = g
         return self.recost(self.w if w is None else w)
 
     def recost(self, w: npt.ArrayLike) -> OrientedGraph:
         """Re-cost every arc with weights w (2,) ≥ 0: γ = d + wᵀQ."""
+        from scipy.sparse import csr_matrix
+
         self.w = check_weights(w)
-        cost = edge_cost(self.Q, self.d, self.w)
-        for _, _, data in self.graph.edges(data=True):
-            data["weight"] = float(cost[data["arc"]])
+        self.weights = np.asarray(edge_cost(self.Q, self.d, self.w), np.float64).reshape(-1)
+        # γ ≥ d > 0 (distinct vertices): no arc is an implicit zero of the sparse matrix
+        self.matrix = csr_matrix((self.weights, (self._src, self._dst)), shape=(self.n_nodes, self.n_nodes))
+        self._graph = None
         return self
 
+    @property
+    def graph(self) -> nx.DiGraph:
+        """The graph as a networkx DiGraph on the tuple nodes, edges carrying ``arc`` (index) and ``weight``
+        (built on first use after each re-costing)."""
+        if self._graph is None:
+            g = nx.DiGraph()
+            nodes = [self.node(i) for i in range(self.n_nodes)]
+            g.add_edges_from(
+                (nodes[s], nodes[t], {"arc": k, "weight": float(c)})
+                for k, (s, t, c) in enumerate(zip(self._src.tolist(), self._dst.tolist(), self.weights.tolist()))
+            )
+            self._graph = g
+        return self._graph
+
     # -------------------------------------------------------------- nodes and poses
+
+    def node_id(self, node: Node) -> int:
+        """The integer id of a tuple node (KeyError if the graph has no such node)."""
+        kind, a, b = node
+        n, r = self._n, self._r
+        if kind in ("dep", "arr") and 0 <= int(a) < r and 0 <= int(b) < n:
+            return (0 if kind == "dep" else self._base_arr) + int(a) * n + int(b)
+        if kind == "via":
+            key = int(a) * self._n_pts + int(b)
+            j = int(np.searchsorted(self._via_key, key))
+            if j < len(self._via_key) and self._via_key[j] == key:
+                return self._base_via + j
+        raise KeyError(f"no node {node!r} in the oriented graph")
+
+    def node(self, i: int) -> Node:
+        """The tuple node of an integer id."""
+        i = int(i)
+        if i < self._base_arr:
+            return ("dep", i // self._n, i % self._n)
+        if i < self._base_via:
+            j = i - self._base_arr
+            return ("arr", j // self._n, j % self._n)
+        u, w = self._via_uw[i - self._base_via]
+        return ("via", int(u), int(w))
 
     def vertex(self, node: Node) -> int:
         """The visibility-graph vertex of an oriented node."""
@@ -524,14 +562,8 @@ class OrientedGraph:
 
     def pose(self, node: Node) -> tuple[float, float, float]:
         """The oriented pose (x, y, θ) of a node."""
-        kind, u, x = node
-        q = self.vg.points[u]
-        if kind == "via":
-            d = self.vg.points[x] - q
-            th = math.atan2(d[1], d[0])
-        else:
-            th = float(wrap(self.thetas[x]))
-        return (float(q[0]), float(q[1]), th)
+        p = self._poses[self.node_id(node)]
+        return (float(p[0]), float(p[1]), float(p[2]))
 
     def heuristic(self, target: Node) -> Callable[[Node, Node], float]:
         """The admissible A* heuristic towards ``target``: h(v) = ‖q_v − q_target‖ (module docstring)."""
@@ -544,8 +576,10 @@ class OrientedGraph:
         return h
 
     def arc_features(self, src: Node, dst: Node) -> tuple[np.ndarray, float]:
-        """(Q (2,), d) of one arc."""
-        k = self.graph[src][dst]["arc"]
+        """(Q (2,), d) of one arc (KeyError if there is no such arc)."""
+        if self._arc_index is None:
+            self._arc_index = {(s, t): k for k, (s, t) in enumerate(zip(self._src.tolist(), self._dst.tolist()))}
+        k = self._arc_index[(self.node_id(src), self.node_id(dst))]
         return self.Q[k], float(self.d[k])
 
     def departure(self, region: str, k: int) -> Node:
@@ -559,6 +593,27 @@ class OrientedGraph:
     def theta_index(self, theta: float) -> int:
         """Index of the orientation of Θ closest to θ."""
         return int(np.argmin(np.abs(wrap(self.thetas - theta))))
+
+    def shortest(self, sources: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Dijkstra from node ids ``sources`` (S,) to every node: (costs (S, N), predecessors (S, N);
+        ∞ and −9999 where unreachable). SciPy's compiled Dijkstra on :attr:`matrix`."""
+        from scipy.sparse.csgraph import dijkstra
+
+        if self.matrix is None:
+            raise ValueError("the oriented graph has no costs yet: call set_headings(...) first")
+        dist, pred = dijkstra(self.matrix, directed=True, indices=np.asarray(sources, np.int64),
+                              return_predecessors=True)
+        return np.atleast_2d(dist), np.atleast_2d(pred)
+
+    def path_of(self, pred: np.ndarray, target: int, cost: float) -> TreePath | None:
+        """The tree path to node id ``target`` from a predecessor row of :meth:`shortest`."""
+        if not math.isfinite(cost):
+            return None
+        ids = [int(target)]
+        while pred[ids[-1]] >= 0:
+            ids.append(int(pred[ids[-1]]))
+        ids.reverse()
+        return TreePath([self.node(i) for i in ids], self._poses[ids].copy(), float(cost))
 
 
 @dataclass
@@ -592,7 +647,8 @@ def astar_path(og: OrientedGraph, source: Node, target: Node) -> TreePath | None
 
 
 def dijkstra_cost(og: OrientedGraph, source: Node, target: Node) -> float:
-    """The Dijkstra cost from source to target (∞ if unreachable): the reference for A*."""
+    """The Dijkstra cost from source to target by networkx (∞ if unreachable): the reference for A* and
+    for the SciPy trees."""
     try:
         return float(nx.dijkstra_path_length(og.graph, source, target, weight="weight"))
     except (nx.NetworkXNoPath, nx.NodeNotFound):
@@ -600,8 +656,13 @@ def dijkstra_cost(og: OrientedGraph, source: Node, target: Node) -> float:
 
 
 def region_path(og: OrientedGraph, a: str, b: str, theta_a: float, theta_b: float) -> TreePath | None:
-    """A* from region a with heading θ_a to region b with heading θ_b (headings snapped to Θ)."""
-    return astar_path(og, og.departure(a, og.theta_index(theta_a)), og.arrival(b, og.theta_index(theta_b)))
+    """The cheapest path from region a with heading θ_a to region b with heading θ_b (headings snapped to
+    Θ): one compiled Dijkstra from the departure node (it returns the A* cost, :func:`astar_path`, tested;
+    A* through networkx would first need the ~10⁵-arc graph in Python)."""
+    src = og.node_id(og.departure(a, og.theta_index(theta_a)))
+    dst = og.node_id(og.arrival(b, og.theta_index(theta_b)))
+    dist, pred = og.shortest([src])
+    return og.path_of(pred[0], dst, float(dist[0, dst]))
 
 
 # --------------------------------------------------------------------------------------- navigation map
@@ -610,8 +671,9 @@ def region_path(og: OrientedGraph, a: str, b: str, theta_a: float, theta_b: floa
 @dataclass
 class RegionTrees:
     """The harmonic trees of the navigation map: one shortest-path tree per departure node (a, θ_k),
-    giving the path cost to every arrival node (b, θ_k′) (∞: infeasible). Built lazily per departure
-    node, cached until :meth:`invalidate`."""
+    giving the path cost to every arrival node (b, θ_k′) (∞: infeasible). All of them come from one
+    compiled multi-source Dijkstra (:meth:`OrientedGraph.shortest`) on first use, cached until
+    :meth:`invalidate`."""
 
     og: OrientedGraph
     _cache: dict = field(default_factory=dict)
@@ -620,24 +682,33 @@ class RegionTrees:
         """Forget every tree (after re-costing or revision)."""
         self._cache.clear()
 
-    def tree(self, region: str, k: int) -> tuple[dict, dict]:
-        """(cost, path) dicts from departure node (region, θ_k) (networkx single-source Dijkstra)."""
-        src = self.og.departure(region, k)
-        if src not in self._cache:
-            if src in self.og.graph:
-                self._cache[src] = nx.single_source_dijkstra(self.og.graph, src, weight="weight")
-            else:
-                self._cache[src] = ({}, {})
-        return self._cache[src]
+    def _solved(self) -> tuple[np.ndarray, np.ndarray]:
+        if "dist" not in self._cache:
+            og = self.og
+            self._cache["dist"], self._cache["pred"] = og.shortest(np.arange(og._base_arr))
+        return self._cache["dist"], self._cache["pred"]
+
+    def _ids(self, a: str, ka: int, b: str, kb: int) -> tuple[int, int]:
+        return self.og.node_id(self.og.departure(a, ka)), self.og.node_id(self.og.arrival(b, kb))
 
     def cost(self, a: str, ka: int, b: str, kb: int) -> float:
         """Path cost from (a, θ_ka) to (b, θ_kb); ∞ if infeasible."""
-        return float(self.tree(a, ka)[0].get(self.og.arrival(b, kb), math.inf))
+        s, t = self._ids(a, ka, b, kb)
+        return float(self._solved()[0][s, t])
 
     def path(self, a: str, ka: int, b: str, kb: int) -> TreePath | None:
         """The tree path (from the cached tree), or None."""
-        nodes = self.tree(a, ka)[1].get(self.og.arrival(b, kb))
-        return None if nodes is None else _path(self.og, nodes)
+        s, t = self._ids(a, ka, b, kb)
+        dist, pred = self._solved()
+        return self.og.path_of(pred[s], t, float(dist[s, t]))
+
+    def cost_matrix(self) -> np.ndarray:
+        """(r, n, r, n) costs from (a, θ_ka) to (b, θ_kb), regions in the graph's order; ∞: infeasible
+        (the diagonal a = b too: region vertices are never passed through)."""
+        og = self.og
+        r, n = og._r, og._n
+        arr = self._solved()[0][:, og._base_arr : og._base_via]
+        return arr.reshape(r, n, r, n)
 
     def costs(self, pairs: Sequence[tuple[str, int, str, int]] | None = None) -> dict:
         """(a, ka, b, kb) → cost for the given pairs (default: every ordered pair of distinct regions)."""
@@ -652,16 +723,26 @@ class RegionTrees:
     def infeasible_regions(self) -> list[tuple[str, str]]:
         """Ordered region pairs (a, b), a ≠ b, with no path for any pair of headings."""
         regions = self.og.vg.regions
-        out = []
-        for a in regions:
-            for b in regions:
-                if a != b and all(
-                    math.isinf(self.cost(a, i, b, j))
-                    for i in range(len(self.og.thetas))
-                    for j in range(len(self.og.thetas))
-                ):
-                    out.append((a, b))
-        return out
+        c = self.cost_matrix()
+        feasible = np.isfinite(c).any(axis=(1, 3))
+        return [(a, b) for i, a in enumerate(regions) for j, b in enumerate(regions) if i != j and not feasible[i, j]]
+
+    def pose_costs(self, poses: npt.ArrayLike, tol: float = 1e-6) -> np.ndarray:
+        """(M, M) costs between oriented poses (M, 3), vectorised: entry (i, j) is what
+        :meth:`edge_cost_function` gives for (poses[i], poses[j]), ∞ where that is ``None``."""
+        og = self.og
+        p = np.asarray(poses, np.float64).reshape(-1, 3)
+        pts = og.vg.points[: og._r]
+        d = np.hypot(p[:, None, 0] - pts[None, :, 0], p[:, None, 1] - pts[None, :, 1])
+        reg = np.argmin(d, axis=1) if len(pts) else np.zeros(len(p), np.int64)
+        at = d[np.arange(len(p)), reg] <= tol if len(pts) else np.zeros(len(p), bool)
+        k = np.argmin(np.abs(wrap(og.thetas[None, :] - p[:, 2:3])), axis=1)
+        dist = self._solved()[0]
+        out = dist[(reg * og._n + k)[:, None], (og._base_arr + reg * og._n + k)[None, :]]
+        same = reg[:, None] == reg[None, :]
+        turn = og.w[0] * np.abs(wrap(p[None, :, 2] - p[:, None, 2]))
+        out = np.where(same, turn, out)
+        return np.where(at[:, None] & at[None, :], out, np.inf)
 
     def edge_cost_function(self, tol: float = 1e-6) -> Callable:
         """A cost for :class:`htjax.planning.product.NavigationMap` (its ``EdgeCost``): ``cost(pose_a,

@@ -105,6 +105,59 @@ def test_sampled_generator_is_safe_and_connected(graphs):
     assert T.RegionTrees(og).infeasible_regions() == []
 
 
+def _reference_arcs(vg, thetas):
+    """The arcs of the oriented graph by the module docstring's definition, one Python loop per vertex (the
+    original construction): {(src, dst): (θ_n, θ_next)}."""
+    r, pts, adj = vg.n_regions, vg.points, vg.adjacency
+    nbrs = [[int(j) for j in np.flatnonzero(adj[u]) if j != u] for u in range(len(pts))]
+
+    def heading(u, v):
+        return math.atan2(*(pts[v] - pts[u])[::-1])
+
+    arcs = {}
+    for u in range(len(pts)):
+        for v in nbrs[u]:
+            firsts = [(("dep", u, k), th) for k, th in enumerate(thetas)] if u < r else [(("via", u, v), heading(u, v))]
+            if v < r:
+                seconds = [(("arr", v, kk), th) for kk, th in enumerate(thetas)]
+            else:
+                seconds = [(("via", v, w), heading(v, w)) for w in nbrs[v] if w != u]
+            for src, th_n in firsts:
+                for dst, th_next in seconds:
+                    arcs[(src, dst)] = (th_n, th_next)
+    return arcs
+
+
+@pytest.mark.parametrize("name", ["cluttered", "hardware"])
+def test_vectorised_arcs_match_the_definition_and_scipy_trees_match_networkx(graphs, name):
+    *_, vg, og = graphs[name]
+    ref = _reference_arcs(vg, og.thetas)
+    arcs = {(og.node(s), og.node(t)): k for k, (s, t) in enumerate(zip(og._src, og._dst, strict=True))}
+    assert arcs.keys() == ref.keys() and og.n_arcs == len(ref)
+    for key, k in arcs.items():
+        th_n, th_next = ref[key]
+        assert abs(T.wrap(og._arc_theta_n[k] - th_n)) < 1e-12 and abs(T.wrap(og._arc_theta_next[k] - th_next)) < 1e-12
+        assert og.pose(key[0])[:2] == pytest.approx(tuple(vg.points[key[0][1]]), abs=0)
+    # every node's pose: at its vertex, heading θ_k or along its outgoing edge
+    for i in range(0, og.n_nodes, 7):
+        node = og.node(i)
+        assert og.node_id(node) == i
+        want = og.thetas[node[2]] if node[0] != "via" else math.atan2(*(vg.points[node[2]] - vg.points[node[1]])[::-1])
+        assert abs(T.wrap(og.pose(node)[2] - want)) < 1e-12
+    # the compiled multi-source trees give networkx's Dijkstra costs, and their paths cost what they claim
+    rt = T.RegionTrees(og)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        a, b = rng.choice(vg.regions, 2, replace=False)
+        ka, kb = (int(v) for v in rng.integers(8, size=2))
+        c = rt.cost(a, ka, b, kb)
+        assert c == pytest.approx(T.dijkstra_cost(og, og.departure(a, ka), og.arrival(b, kb)), rel=1e-12)
+        p = rt.path(a, ka, b, kb)
+        assert p.nodes[0] == og.departure(a, ka) and p.nodes[-1] == og.arrival(b, kb)
+        assert sum(og.graph[x][y]["weight"] for x, y in zip(p.nodes, p.nodes[1:])) == pytest.approx(c, rel=1e-12)
+        assert T.region_path(og, a, b, og.thetas[ka], og.thetas[kb]).cost == pytest.approx(c, rel=1e-12)
+
+
 @pytest.mark.parametrize("name", ["office", "cluttered"])
 def test_astar_returns_the_dijkstra_cost(graphs, name):
     *_, vg, og = graphs[name]
