@@ -291,6 +291,10 @@ class TreeNavigator:
     def cost(self, a, b):
         return self._cost(a, b)
 
+    def cost_matrix(self, poses) -> np.ndarray:
+        """(M, M) tree costs between oriented poses (M, 3) in one go (∞: infeasible), as :meth:`cost`."""
+        return self.trees.pose_costs(poses)
+
     def _region_at(self, q) -> str | None:
         best, name = self.at_region, None
         for n, (x, y, _) in self.regions.items():
@@ -456,6 +460,7 @@ class _Mission:
         self._pending_new, self._pending_rebuild, self._pending_counts = [], False, [0, 0]
         self._pending_world_s = self._pending_sense_s = 0.0
         self._last_revision = -math.inf
+        self._costs: dict = {}  # (region or start, region) → the cost last given to the map (update_costs)
 
     # ---- planning
     def _region_pose(self, node: NavNode) -> tuple[float, float, float]:
@@ -538,17 +543,36 @@ class _Mission:
         self.wps = jnp.asarray(_pad_waypoints(self.path, self.cfg.waypoint_capacity))
         self.index = jnp.zeros((), jnp.int64)
 
-    def update_costs(self):
-        """Re-cost every ordered region pair of the navigation map from the navigator."""
-        names = list(self.sc.regions)
-        poses = self.planner.nav.poses
-        for a in names:
-            for b in names:
-                if a == b:
+    def update_costs(self) -> int:
+        """Re-cost the navigation map from the navigator after a discovery: every orientation pair of the
+        regions (a, b), a ≠ b, and of the start node to b, gets the cost between their poses with the
+        scenario's default headings.
+
+        Only pairs whose cost changed since the last update are touched (each change rewrites its product
+        edges); returns how many changed. One cost per region pair (not per heading pair, as at the initial
+        synthesis): with per-heading costs each discovery tipped the planned arrival heading while the robot
+        approached, and it looped to meet it (measured in ``cluttered``: 44 m instead of 34 m)."""
+        nav = self.planner.nav
+        names = [nav.start.region] + list(self.sc.regions)
+        poses = np.array([nav.poses[nav.start]] + [nav.poses[nav.node(n, self.sc.regions[n].theta)] for n in names[1:]], np.float64)
+        if hasattr(self.nav, "cost_matrix"):
+            new = np.asarray(self.nav.cost_matrix(poses), np.float64)
+        else:
+            new = np.array([[math.inf if (c := self.nav.cost(pa, pb)) is None else c for pb in poses]
+                            for pa in poses], np.float64)
+        changed = 0
+        for i, a in enumerate(names):
+            for j, b in enumerate(names[1:], start=1):
+                if i == j:
                     continue
-                pa = poses[self.planner.nav.node(a)]
-                pb = poses[self.planner.nav.node(b)]
-                self.planner.set_edge_cost(a, b, self.nav.cost(pa, pb))
+                c = float(new[i, j])
+                old = self._costs.get((a, b))
+                if old is not None and (c == old or abs(c - old) <= 1e-9 * max(1.0, abs(c))):
+                    continue
+                self._costs[(a, b)] = c
+                self.planner.set_edge_cost(nav.start if i == 0 else a, b, c if math.isfinite(c) else None)
+                changed += 1
+        return changed
 
     # ---- the loop
     def run(self):
@@ -678,7 +702,8 @@ class _Mission:
         """Add new obstacles (fast path: same shapes) or, when an estimate was refined, rebuild the known
         world from all current estimates (same capacity: same shapes, no compilation)."""
         t0 = time.perf_counter()
-        added = [(k, sq) for k, sq in changes if k not in self.known_by_key]
+        # (key, None) removes an obstacle (an estimate merged into another): the world is rebuilt
+        added = [(k, sq) for k, sq in changes if k not in self.known_by_key and sq is not None]
         refined = [(k, sq) for k, sq in changes if k in self.known_by_key]
         known = self.known
         new = []
@@ -686,6 +711,7 @@ class _Mission:
             if refined:
                 trial = dict(self.known_by_key)
                 trial.update(dict(changes))
+                trial = {k: sq for k, sq in trial.items() if sq is not None}
                 params = {k: v for k, v in self.sc.params.items() if k != "capacity"}
                 known = World.build(self.sc.workspace, list(trial.values()), self.sc.robot_radius,
                                     capacity=self.known.capacity, **params)
@@ -731,15 +757,19 @@ class _Mission:
             self.planning_s += t2 - t1
             self.updates.append(dict(row, plan_s=0.0))
             return
-        self.update_costs()
+        n_changed = self.update_costs()
         t3 = time.perf_counter()
         self.planning_s += t3 - t1
+        if n_changed == 0 and not self.blocked:  # the map's costs are unchanged: so is the optimal plan
+            self._set_path()  # (adds its own time to planning_s): the current segment's path may change
+            self.updates.append(dict(row, plan_s=time.perf_counter() - t2, costs_changed=0))
+            return
         old = [s[0] for s in self.queue]
         ok = self._replan(what)  # adds its own time to planning_s
         t4 = time.perf_counter()
         if ok and [s[0] for s in self.queue] == old:  # same plan: only the current segment's path changed
             self.plan_changes.pop()
-        self.updates.append(dict(row, plan_s=t4 - t2))
+        self.updates.append(dict(row, plan_s=t4 - t2, costs_changed=n_changed))
 
     def _contingent(self, ev):
         self.tasks.append(ev.task)
@@ -927,12 +957,20 @@ class LidarEstimate(LidarOracle):
         self.margin = margin
         self.period = period
         self.next_t = 0.0
-        from htjax.estimation import Mapper
+        from htjax.estimation import EstimationConfig, Mapper
 
         self.region_discs = [(r.center[0], r.center[1], r.radius) for r in sc.regions.values()]
         self.robot_radius = sc.robot_radius
-        self.mapper = Mapper(workspace=sc.workspace, keep_free=self.region_discs)
-        self.reported: dict[int, Squircle] = {}
+        # tracks closer than the robot's inflated diameter overlap in the known world: merge candidates
+        near = 2 * (sc.robot_radius + margin)
+        self.mapper = Mapper(workspace=sc.workspace, keep_free=self.region_discs,
+                             config=EstimationConfig(near=near))
+        self.reported: dict[int, Squircle] = {}  # the estimate last reported per track
+        self.in_world: dict[int, Squircle] = {}  # what it became in the known world (grown, maybe cut)
+        from htjax.world import DEFAULT_DEPTH_CAPACITY
+
+        self.depth_capacity = sc.params.get("depth_capacity", DEFAULT_DEPTH_CAPACITY)
+        self.cut = self.dropped = 0  # estimates cut back / not reported to keep the known forest a forest
         self.grow = grow
 
     def _extends(self, new: Squircle, old: Squircle) -> bool:
@@ -941,6 +979,8 @@ class LidarEstimate(LidarOracle):
         return bool(np.max(_distance_np(new.boundary(128), old)) > self.grow)
 
     def sense(self, pose, t):
+        from htjax.estimation import fit_into_forest
+
         if t < self.next_t - 1e-9:  # the fits run at 1/period Hz (the robot moves ≤ v_max·period between)
             return [], {}
         self.next_t = t + self.period
@@ -949,15 +989,27 @@ class LidarEstimate(LidarOracle):
         changed = self.mapper.update(sc, keep_free=keep)
         alive = {tr.id for tr in self.mapper.tracks}
         out = []
+        for k in list(self.reported):  # merged-away tracks: their obstacle lives on in the merged one
+            if k not in alive:
+                del self.reported[k]
+                if self.in_world.pop(k, None) is not None:
+                    out.append((k, None))  # removed from the known world (it is rebuilt)
         for tr in changed:
             sq = tr.squircle
             old = self.reported.get(tr.id)
             if old is None or self._extends(sq, old):
+                # the known obstacles must stay a forest: an estimate closing an overlap cycle is cut
+                # back to touch all but one of the obstacles it overlaps (or, failing that, not reported)
+                others = [v for key, v in self.in_world.items() if key != tr.id]
+                fit = fit_into_forest(sq.inflated(self.margin), others, self.workspace, self.robot_radius,
+                                      self.depth_capacity)
+                if fit is None:
+                    self.dropped += 1
+                    continue
+                self.cut += int(fit != sq.inflated(self.margin))
                 self.reported[tr.id] = sq
-                out.append((tr.id, sq.inflated(self.margin)))
-        for k in list(self.reported):  # merged-away tracks: their obstacle lives on in the merged one
-            if k not in alive:
-                del self.reported[k]
+                self.in_world[tr.id] = fit
+                out.append((tr.id, fit))
         return out, {"scan": sc}
 
 
