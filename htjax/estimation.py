@@ -18,10 +18,15 @@ Two perception modes:
      (sensor positions and points along each ray before its hit) that the squircle would cover: the fit
      must stay behind what the lidar saw. Half-widths are a_min + e^u: ``min_width`` for unseen sides.
   3. **Acceptance**: RMS residual ≤ ``fit_tol``. Among comparable fits (RMS within ``comparable`` of the
-     best) the most conservative, the largest, is kept.
+     best) the smallest is kept: sides the lidar did not see get the minimum width (SPEC §11), instead
+     of the deepest box the seen faces allow (which closed the office's passages: one wall face became
+     a box 0.6 × its length deep). Being conservative about what was *seen* is the 3 cm margin the
+     mission adds.
   4. **Decomposition**: a rejected cluster is split at its largest change of curvature (turning angle
      of the ordered points) and the pieces are fitted again, recursively; so is a fit that would cover
-     the robot or a region (``keep_free`` discs): estimates never cover them.
+     the robot or a region (``keep_free`` discs): estimates never cover them. A *hollow* fit, one that
+     claims much more area than its seen boundary needs (an L-shaped wall corner seen from outside fits
+     one box), is replaced by its pieces when they fit with less area (:func:`is_hollow`).
   5. **Refinement and merging** (:class:`Mapper`): points accumulate per tracked obstacle; a new
      cluster lying on or inside a tracked estimate (median signed distance below ``associate``) joins
      it and the estimate is re-fitted from all its points; two tracks whose estimates overlap or explain
@@ -67,6 +72,15 @@ class EstimationConfig:
         ws_margin: hits within this of the known workspace boundary are the boundary, not obstacles.
         explained: a cluster whose every point lies within this of its track's estimate adds nothing
             (:class:`Mapper` skips the refit: scans of an already mapped obstacle are free).
+        hollow: a fit whose area exceeds ``hollow`` × min_width × (length of the seen boundary) claims
+            much unseen area (an L-shaped corner seen from outside fits one box): the cluster is split and
+            the pieces replace it when they fit and cover less than ``split_area`` of its area.
+        split_area: see ``hollow``.
+        cover_min: one squircle fitted to the union of two tracks is kept (the tracks merge) when the
+            points cover at least this fraction of its boundary, or when its area is at most
+            ``merge_area`` × the tracks' areas together (collinear pieces of one wall).
+        merge_area: see ``cover_min``.
+        near: tracks whose estimates come closer than this are merge candidates (like overlapping ones).
     """
 
     gap: float = 0.08
@@ -81,6 +95,11 @@ class EstimationConfig:
     max_splits: int = 3
     ws_margin: float = 0.03
     explained: float = 0.01
+    hollow: float = 2.0
+    split_area: float = 0.6
+    cover_min: float = 0.6
+    merge_area: float = 1.5
+    near: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,6 +240,7 @@ def _fit_batch(u0, pts, pmask, free, fmask, a_max, a_min, w_free, w_size):
 
 MAX_POINTS = 128  # points per fit (larger clusters are thinned evenly)
 MAX_FREE = 256  # free-space samples per fit (the nearest to the cluster)
+MAX_CLUSTERS = 8  # recent clusters a track keeps for decomposition
 
 
 def _thin(points: np.ndarray, m: int) -> np.ndarray:
@@ -283,7 +303,7 @@ def fit_squircles(
         origins: (2,) a sensor position per cluster (for the starting guesses).
 
     Returns:
-        One :class:`Estimate` per cluster: the most conservative among the comparable fits.
+        One :class:`Estimate` per cluster: the smallest among the comparable fits.
     """
     if not clusters:
         return []
@@ -325,7 +345,7 @@ def fit_squircles(
         best = err.min()
         cand = np.flatnonzero(err <= best * (1 + config.comparable) + 1e-3)
         sqs = [_to_squircle(u[sl][j], config, a_max[i]) for j in cand]
-        j = int(np.argmax([s.size[0] * s.size[1] for s in sqs]))
+        j = int(np.argmin([s.size[0] * s.size[1] for s in sqs]))
         out.append(Estimate(sqs[j], float(err[cand[j]]), p, bool(err[cand[j]] <= config.fit_tol)))
     return out
 
@@ -359,23 +379,61 @@ def covers(sq: Squircle, keep_free: Sequence[tuple[float, float, float]]) -> boo
 def estimate_clusters(
     clusters, free_pts, origin, keep_free=(), config: EstimationConfig = EstimationConfig(), depth: int = 0
 ) -> list[Estimate]:
-    """Fit, accept, and split rejected or robot/region-covering fits recursively (SPEC §11, steps 2–4)."""
+    """Fit, accept, and split rejected, hollow or robot/region-covering fits recursively (SPEC §11,
+    steps 2–4)."""
+    return [e for group in _estimate_groups(clusters, free_pts, origin, keep_free, config, depth) for e in group]
+
+
+def seen_length(points: np.ndarray) -> float:
+    """Length of the polyline through ordered cluster points (the boundary the lidar saw)."""
+    return float(np.sum(np.hypot(*np.diff(points, axis=0).T))) if len(points) > 1 else 0.0
+
+
+def is_hollow(e: Estimate, points: np.ndarray, config: EstimationConfig) -> bool:
+    """True when the fit claims much more area than the seen boundary needs: area >
+    ``hollow`` × min_width × seen length (a face is a slab min_width deep; an L seen from outside
+    fits a box as deep as its arms are long)."""
+    s = e.squircle
+    return s.size[0] * s.size[1] > config.hollow * config.min_width * seen_length(points)
+
+
+def _estimate_groups(clusters, free_pts, origin, keep_free, config, depth) -> list[list[Estimate]]:
+    """One list of estimates per cluster: its fit, or the fits of its pieces (split at the largest change
+    of curvature, recursively) when the fit is rejected, covers a ``keep_free`` disc, or is hollow and
+    the pieces fit with less than ``split_area`` of its area."""
+    if not clusters:
+        return []
     free_each = [_near(free_pts, c) for c in clusters]
     fits = fit_squircles(clusters, free_each, [origin] * len(clusters), config)
-    out, again = [], []
-    for c, e in zip(clusters, fits, strict=True):
+    out: list[list[Estimate]] = []
+    todo, pieces = [], []
+    for i, (c, e) in enumerate(zip(clusters, fits, strict=True)):
         bad = (not e.accepted) or covers(e.squircle, keep_free)
-        if not bad:
-            out.append(e)
-        elif depth < config.max_splits and len(c) >= 2 * config.min_points:
+        splittable = depth < config.max_splits and len(c) >= 2 * config.min_points
+        if not bad and not (splittable and is_hollow(e, c, config)):
+            out.append([e])
+            continue
+        if splittable:
             k = split_point(c)
-            again += [c[:k], c[k:]]
+            parts = [p for p in (c[:k], c[k:]) if len(p) >= config.min_points]
+            todo.append((i, len(pieces), len(parts)))
+            pieces += parts
+            out.append([])
         elif not covers(e.squircle, keep_free):
-            out.append(e)  # kept but flagged: accepted=False
-    if again:
-        out += estimate_clusters(
-            [a for a in again if len(a) >= config.min_points], free_pts, origin, keep_free, config, depth + 1
-        )
+            out.append([e])  # kept but flagged: accepted=False
+        else:
+            out.append([])
+    if pieces:
+        sub = _estimate_groups(pieces, free_pts, origin, keep_free, config, depth + 1)
+        for i, j, n in todo:
+            parts = [e for g in sub[j : j + n] for e in g]
+            e = fits[i]
+            if e.accepted and not covers(e.squircle, keep_free):  # hollow: the pieces only if they fit tighter
+                area = sum(p.squircle.size[0] * p.squircle.size[1] for p in parts)
+                ok = parts and all(p.accepted for p in parts)
+                out[i] = parts if ok and area < config.split_area * e.squircle.size[0] * e.squircle.size[1] else [e]
+            else:
+                out[i] = parts
     return out
 
 
@@ -398,6 +456,7 @@ class Track:
     free: np.ndarray
     origin: np.ndarray
     version: int = 0
+    clusters: list = dataclasses.field(default_factory=list)  # recent ordered clusters (decomposition)
 
     @property
     def squircle(self) -> Squircle:
@@ -424,68 +483,128 @@ class Mapper:
         self._next = 0
 
     def update(self, scan, keep_free=None) -> list[Track]:
-        """Add one scan; returns the tracks that are new or were re-fitted (``version`` incremented)."""
+        """Add one scan; returns the tracks that are new or were re-fitted (``version`` incremented).
+
+        A cluster joins the track it lies on and the track is re-fitted with it; when no squircle fits
+        the track's points with the cluster, the cluster is estimated on its own instead (a new obstacle
+        next to the track, e.g. the other arm of an L). A track the lidar saw through (free samples
+        inside its estimate) that no longer fits its own points is decomposed: its recent clusters are
+        estimated again, with all the free space seen so far, and the pieces replace it."""
         keep = self.keep_free if keep_free is None else list(keep_free)
         cfg = self.config
         origin = np.asarray(scan.pose[:2])
         free = free_samples(scan)
         changed: dict[int, Track] = {}
+        seen_through: set[int] = set()
         for t in self.tracks:
             near = _near(free, t.points)
             t.free = np.concatenate([t.free, near])
             if len(near) and np.min(_distance_np(near, t.squircle)) < -cfg.explained:
                 changed[t.id] = t  # the lidar saw through part of the estimate: refit it smaller
+                seen_through.add(t.id)
         fresh = []
+        joined: dict[int, list[np.ndarray]] = {}
         for c in cluster_scan(scan, self.workspace, cfg):
             t = self._associate(c)
             if t is None:
                 fresh.append(c)
             elif np.max(np.abs(_distance_np(c, t.squircle))) > cfg.explained:  # news: refit with them
-                t.points = np.concatenate([t.points, c])
+                joined.setdefault(t.id, []).append(c)
                 changed[t.id] = t
             # else: every point lies on the current estimate already; a refit would not move it
-        # refit the tracks that received points, all at once
+        # refit the tracks that received points or were seen through, all at once
+        broken: list[Track] = []
         if changed:
             ts = list(changed.values())
-            fits = fit_squircles([t.points for t in ts], [t.free for t in ts], [t.origin for t in ts], cfg)
-            for t, e in zip(ts, fits, strict=True):
+            pts = [np.concatenate([t.points, *joined.get(t.id, [])]) for t in ts]
+            fits = fit_squircles(pts, [t.free for t in ts], [t.origin for t in ts], cfg)
+            for t, p, e in zip(ts, pts, fits, strict=True):
                 if e.accepted and not covers(e.squircle, keep):
-                    t.estimate, t.version = e, t.version + 1
+                    t.estimate, t.points, t.version = e, p, t.version + 1
+                    t.clusters = (t.clusters + joined.get(t.id, []))[-MAX_CLUSTERS:]
+                    continue
+                fresh += joined.get(t.id, [])  # the new points are something else
+                if t.id in seen_through:
+                    broken.append(t)
+                del changed[t.id]
+        for t in broken:  # decompose: re-estimate its recent clusters against all the free space seen
+            self.tracks.remove(t)
+            for e in estimate_clusters(t.clusters, t.free, t.origin, keep, cfg):
+                if e.accepted:
+                    n = self._new_track(e, _near(t.free, e.points), t.origin)
+                    changed[n.id] = n
         if fresh:
             for e in estimate_clusters(fresh, free, origin, keep, cfg):
-                if not e.accepted:
-                    continue
-                t = Track(self._next, e, e.points, _near(free, e.points), origin)
-                self._next += 1
-                self.tracks.append(t)
-                changed[t.id] = t
+                if e.accepted:
+                    n = self._new_track(e, _near(free, e.points), origin)
+                    changed[n.id] = n
         for t in self._merge(list(changed.values()), keep):
             changed[t.id] = t
         return [t for t in changed.values() if t in self.tracks]
 
+    def _new_track(self, e: Estimate, free: np.ndarray, origin: np.ndarray) -> Track:
+        t = Track(self._next, e, e.points, free, origin, clusters=[e.points])
+        self._next += 1
+        self.tracks.append(t)
+        return t
+
     def _merge(self, changed: list[Track], keep) -> list[Track]:
-        """Merge a changed track with another whose estimate explains its points (the same obstacle seen
-        in pieces), when one squircle fits the union; returns the merged tracks."""
+        """Merge a changed track with the tracks near it (overlapping, closer than ``near``, or explaining
+        its points: the same obstacle seen in pieces) when one squircle fits their union tightly
+        (:meth:`_fits_union`): first pairwise, then all of them at once (the faces of one box seen one by
+        one). Returns the merged tracks."""
         merged = []
         for t in changed:
             if t not in self.tracks:
                 continue
-            for o in self.tracks:
-                if o is t:
-                    continue
-                d_to = np.median(_distance_np(t.points, o.squircle))
-                d_from = np.median(_distance_np(o.points, t.squircle))
-                if min(d_to, d_from) >= self.config.associate and not overlaps(o.squircle, t.squircle):
-                    continue
-                pts = np.concatenate([o.points, t.points])
-                fr = np.concatenate([o.free, t.free])
-                e = fit_squircles([pts], [fr], [o.origin], self.config)[0]
-                if e.accepted and not covers(e.squircle, keep):
-                    o.points, o.free, o.estimate, o.version = pts, fr, e, o.version + 1
-                    self.tracks.remove(t)
+            cands = [o for o in self.tracks if o is not t and self._related(t, o)]
+            for o in cands:
+                e = self._fits_union([o, t], keep)
+                if e is not None:
+                    self._absorb(o, [t], e)
                     merged.append(o)
                     break
+            else:
+                if len(cands) >= 2:
+                    e = self._fits_union([*cands, t], keep)
+                    if e is not None:
+                        self._absorb(cands[0], [*cands[1:], t], e)
+                        merged.append(cands[0])
         return merged
+
+    def _related(self, t: Track, o: Track) -> bool:
+        cfg = self.config
+        d_to = np.median(_distance_np(t.points, o.squircle))
+        d_from = np.median(_distance_np(o.points, t.squircle))
+        if min(d_to, d_from) < cfg.associate:
+            return True
+        if cfg.near > 0:
+            return overlaps(o.squircle.inflated(cfg.near / 2), t.squircle.inflated(cfg.near / 2))
+        return overlaps(o.squircle, t.squircle)
+
+    def _fits_union(self, tracks: list[Track], keep) -> Estimate | None:
+        """One squircle for the tracks' points together, or None: it must fit (RMS, free space), cover no
+        ``keep_free`` disc, and either have ``cover_min`` of its boundary seen or an area at most
+        ``merge_area`` × the tracks' areas together (else it claims unseen area: an L is no box)."""
+        cfg = self.config
+        pts = np.concatenate([t.points for t in tracks])
+        fr = np.concatenate([t.free for t in tracks])
+        e = fit_squircles([pts], [fr], [tracks[0].origin], cfg)[0]
+        if not e.accepted or covers(e.squircle, keep):
+            return None
+        area = e.squircle.size[0] * e.squircle.size[1]
+        parts = sum(t.squircle.size[0] * t.squircle.size[1] for t in tracks)
+        if area <= cfg.merge_area * parts or boundary_coverage(e.squircle, pts, tol=0.03) >= cfg.cover_min:
+            return e
+        return None
+
+    def _absorb(self, o: Track, others: list[Track], e: Estimate) -> None:
+        o.points = np.concatenate([o.points, *[t.points for t in others]])
+        o.free = np.concatenate([o.free, *[t.free for t in others]])
+        o.estimate, o.version = e, o.version + 1
+        o.clusters = (o.clusters + [c for t in others for c in t.clusters])[-MAX_CLUSTERS:]
+        for t in others:
+            self.tracks.remove(t)
 
     def _associate(self, cluster: np.ndarray) -> Track | None:
         best, best_d = None, self.config.associate
@@ -494,6 +613,98 @@ class Mapper:
             if d < best_d:
                 best, best_d = t, d
         return best
+
+
+# ---------------------------------------------------------------------------------------- the known forest
+
+
+def _shrink_side(sq: Squircle, axis: int, sign: int, d: float) -> Squircle:
+    """``sq`` with its side at ``sign`` along its local ``axis`` pulled back by ``d`` (opposite side fixed)."""
+    t = sq.theta
+    u = np.array([math.cos(t), math.sin(t)]) if axis == 0 else np.array([-math.sin(t), math.cos(t)])
+    size = list(sq.size)
+    size[axis] -= d
+    c = np.asarray(sq.center) - sign * 0.5 * d * u
+    return Squircle((float(c[0]), float(c[1])), (float(size[0]), float(size[1])), sq.theta, sq.s)
+
+
+def cut_back(sq: Squircle, conflict, min_size: float = 0.05, iters: int = 14) -> Squircle | None:
+    """The largest squircle left of ``sq`` when one of its four sides is pulled back until
+    ``conflict(squircle)`` is False (bisection per side), or None when no side can be pulled back far
+    enough (every side would leave less than ``min_size``)."""
+    best, best_area = None, -1.0
+    for axis in (0, 1):
+        span = sq.size[axis] - min_size
+        if span <= 0:
+            continue
+        for sign in (1, -1):
+            if conflict(_shrink_side(sq, axis, sign, span)):
+                continue
+            lo, hi = 0.0, span
+            for _ in range(iters):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if conflict(_shrink_side(sq, axis, sign, mid)) else (lo, mid)
+            cand = _shrink_side(sq, axis, sign, hi)
+            area = cand.size[0] * cand.size[1]
+            if area > best_area:
+                best, best_area = cand, area
+    return best
+
+
+def fit_into_forest(
+    sq: Squircle,
+    others: Sequence[Squircle],
+    workspace: Squircle,
+    robot_radius: float,
+    depth_capacity: int | None = None,
+    max_tries: int = 4,
+) -> Squircle | None:
+    """``sq``, or ``sq`` cut back (:func:`cut_back`) so that it and ``others`` still form a forest of stars
+    in the robot's configuration space (obstacles grown and the workspace shrunk by ``robot_radius``,
+    as :meth:`htjax.world.World.build` checks them, SPEC §2), or None.
+
+    An estimate that overlaps two obstacles of one tree (or one and the workspace boundary, both walls)
+    closes a cycle, which no star forest can hold; dropped, the obstacle it stands for stays unknown.
+    Instead it keeps its overlap with one of them (tried in turn, the largest first: at most
+    ``max_tries``) and is pulled back from the others until it only touches them in the configuration
+    space: the robot cannot pass between them (zero clearance), and the world stays a forest.
+    """
+    from htjax.forest import build_forest, crosses_workspace
+
+    r = float(robot_radius)
+    ws = workspace.inflated(-r)
+    grown = [o.inflated(r) for o in others]
+
+    def valid(s: Squircle) -> bool:
+        try:
+            f = build_forest([*grown, s.inflated(r)], ws)
+        except ValueError:
+            return False
+        return depth_capacity is None or int(f.depth.max()) < depth_capacity
+
+    if valid(sq):
+        return sq
+    g = sq.inflated(r)
+    hits = [o for o in grown if overlaps(o, g)]
+    hits.sort(key=lambda o: -o.size[0] * o.size[1])
+    links: list = hits[:]
+    if crosses_workspace(g, ws):
+        links.insert(0, "workspace")
+    best, best_area = None, -1.0
+    for keep in links[:max_tries]:
+        # one side at a time, against each obstacle (and the boundary) it must only touch
+        tests = [lambda s, h=h: overlaps(h, s.inflated(r)) for h in hits if h is not keep]
+        if keep != "workspace":
+            tests.append(lambda s: crosses_workspace(s.inflated(r), ws))
+        cand = sq
+        for test in tests:
+            if cand is not None and test(cand):
+                cand = cut_back(cand, test)
+        if cand is not None and valid(cand):
+            area = cand.size[0] * cand.size[1]
+            if area > best_area:
+                best, best_area = cand, area
+    return best
 
 
 @dataclasses.dataclass(frozen=True)
@@ -584,4 +795,6 @@ __all__ = [
     "iou",
     "boundary_coverage",
     "covers",
+    "cut_back",
+    "fit_into_forest",
 ]

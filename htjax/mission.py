@@ -310,9 +310,7 @@ class TreeNavigator:
             return np.asarray(target, np.float64)[None, :]
         src = here if here is not None else self.last
         theta_a = pose[2] if here is not None else self.regions[src][2]
-        from htjax.planning import trees as T
-
-        tp = T.region_path(self.og, src, to, theta_a, target[2])
+        tp = self.trees.path(src, self.og.theta_index(theta_a), to, self.og.theta_index(target[2]))
         if tp is None:
             return None
         wps = np.asarray(tp.poses, np.float64)
