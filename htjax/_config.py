@@ -3,3 +3,24 @@
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+
+def enable_persistent_cache(path: str | None = None) -> str | None:
+    """Turn on JAX's persistent compilation cache (compiled programs kept on disk between runs).
+
+    ``path`` defaults to ``$HTJAX_CACHE_DIR`` or ``~/.cache/htjax/jax``; an empty ``HTJAX_CACHE_DIR``
+    disables it, and a cache directory already configured (``JAX_COMPILATION_CACHE_DIR``) is kept.
+    Programs that took ≥ 0.5 s to compile are cached. Returns the directory in use, or None.
+    """
+    import os
+
+    if jax.config.jax_compilation_cache_dir:
+        return jax.config.jax_compilation_cache_dir
+    if path is None:
+        path = os.environ.get("HTJAX_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "htjax", "jax"))
+    if not path:
+        return None
+    os.makedirs(path, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return path

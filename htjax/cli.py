@@ -33,6 +33,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``htjax`` script; returns the process exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if not args.func.__module__.startswith("htjax.planning"):  # the JAX verbs: compile once per machine
+        from htjax._config import enable_persistent_cache
+
+        enable_persistent_cache()
     try:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, KeyError) as err:  # user errors: one clear line, no trace
