@@ -35,6 +35,7 @@ Two perception modes:
 """
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 
@@ -381,7 +382,8 @@ def estimate_clusters(
 ) -> list[Estimate]:
     """Fit, accept, and split rejected, hollow or robot/region-covering fits recursively (SPEC §11,
     steps 2–4)."""
-    return [e for group in _estimate_groups(clusters, free_pts, origin, keep_free, config, depth) for e in group]
+    groups = _estimate_groups(clusters, free_pts, origin, keep_free, config, depth)
+    return [e for group in groups for e in group]
 
 
 def seen_length(points: np.ndarray) -> float:
@@ -395,6 +397,16 @@ def is_hollow(e: Estimate, points: np.ndarray, config: EstimationConfig) -> bool
     fits a box as deep as its arms are long)."""
     s = e.squircle
     return s.size[0] * s.size[1] > config.hollow * config.min_width * seen_length(points)
+
+
+def is_hollow_track(e: Estimate, points: np.ndarray, config: EstimationConfig) -> bool:
+    """:func:`is_hollow` for unordered points (a track's, from many scans): the seen boundary is the part
+    of the fit's boundary within 3 cm of a point; a fit with ``cover_min`` of it seen is not hollow."""
+    s = e.squircle
+    b = s.boundary(180)
+    per = float(np.sum(np.hypot(*(np.roll(b, -1, axis=0) - b).T)))
+    cov = boundary_coverage(s, _thin(points, 4 * MAX_POINTS), tol=0.03, n=180)
+    return cov < config.cover_min and s.size[0] * s.size[1] > config.hollow * config.min_width * cov * per
 
 
 def _estimate_groups(clusters, free_pts, origin, keep_free, config, depth) -> list[list[Estimate]]:
@@ -428,13 +440,22 @@ def _estimate_groups(clusters, free_pts, origin, keep_free, config, depth) -> li
         for i, j, n in todo:
             parts = [e for g in sub[j : j + n] for e in g]
             e = fits[i]
-            if e.accepted and not covers(e.squircle, keep_free):  # hollow: the pieces only if they fit tighter
+            if e.accepted and not covers(e.squircle, keep_free):  # hollow: the pieces if they fit tighter
                 area = sum(p.squircle.size[0] * p.squircle.size[1] for p in parts)
                 ok = parts and all(p.accepted for p in parts)
-                out[i] = parts if ok and area < config.split_area * e.squircle.size[0] * e.squircle.size[1] else [e]
+                tighter = area < config.split_area * e.squircle.size[0] * e.squircle.size[1]
+                out[i] = parts if ok and tighter else [e]
             else:
                 out[i] = parts
     return out
+
+
+def _dedup(pts: np.ndarray, cell: float = 0.02) -> np.ndarray:
+    """One point per ``cell``-sized grid cell (free samples accumulate over scans: bounded by area)."""
+    if len(pts) < 2:
+        return pts
+    _, idx = np.unique(np.floor(pts / cell).astype(np.int64), axis=0, return_index=True)
+    return pts[np.sort(idx)]
 
 
 def _near(free_pts: np.ndarray, cluster: np.ndarray, pad: float = 1.0) -> np.ndarray:
@@ -481,6 +502,7 @@ class Mapper:
         self.config = config
         self.tracks: list[Track] = []
         self._next = 0
+        self._failed: set[frozenset] = set()  # track versions whose union no squircle fits
 
     def update(self, scan, keep_free=None) -> list[Track]:
         """Add one scan; returns the tracks that are new or were re-fitted (``version`` incremented).
@@ -498,7 +520,7 @@ class Mapper:
         seen_through: set[int] = set()
         for t in self.tracks:
             near = _near(free, t.points)
-            t.free = np.concatenate([t.free, near])
+            t.free = _dedup(np.concatenate([t.free, near]))
             if len(near) and np.min(_distance_np(near, t.squircle)) < -cfg.explained:
                 changed[t.id] = t  # the lidar saw through part of the estimate: refit it smaller
                 seen_through.add(t.id)
@@ -519,8 +541,9 @@ class Mapper:
             pts = [np.concatenate([t.points, *joined.get(t.id, [])]) for t in ts]
             fits = fit_squircles(pts, [t.free for t in ts], [t.origin for t in ts], cfg)
             for t, p, e in zip(ts, pts, fits, strict=True):
-                if e.accepted and not covers(e.squircle, keep):
-                    t.estimate, t.points, t.version = e, p, t.version + 1
+                hollow = t.id in joined and is_hollow_track(e, p, cfg)  # an L's arms are no box: split
+                if e.accepted and not covers(e.squircle, keep) and not hollow:
+                    t.estimate, t.points, t.version = e, _dedup(p, 0.005), t.version + 1
                     t.clusters = (t.clusters + joined.get(t.id, []))[-MAX_CLUSTERS:]
                     continue
                 fresh += joined.get(t.id, [])  # the new points are something else
@@ -587,20 +610,24 @@ class Mapper:
         ``keep_free`` disc, and either have ``cover_min`` of its boundary seen or an area at most
         ``merge_area`` × the tracks' areas together (else it claims unseen area: an L is no box)."""
         cfg = self.config
+        key = frozenset((t.id, t.version) for t in tracks)
+        if key in self._failed:  # tried with these very estimates: no need to fit again
+            return None
         pts = np.concatenate([t.points for t in tracks])
         fr = np.concatenate([t.free for t in tracks])
         e = fit_squircles([pts], [fr], [tracks[0].origin], cfg)[0]
-        if not e.accepted or covers(e.squircle, keep):
-            return None
-        area = e.squircle.size[0] * e.squircle.size[1]
-        parts = sum(t.squircle.size[0] * t.squircle.size[1] for t in tracks)
-        if area <= cfg.merge_area * parts or boundary_coverage(e.squircle, pts, tol=0.03) >= cfg.cover_min:
-            return e
+        if e.accepted and not covers(e.squircle, keep):
+            area = e.squircle.size[0] * e.squircle.size[1]
+            parts = sum(t.squircle.size[0] * t.squircle.size[1] for t in tracks)
+            seen = boundary_coverage(e.squircle, pts, tol=0.03)
+            if area <= cfg.merge_area * parts or seen >= cfg.cover_min:
+                return e
+        self._failed.add(key)
         return None
 
     def _absorb(self, o: Track, others: list[Track], e: Estimate) -> None:
         o.points = np.concatenate([o.points, *[t.points for t in others]])
-        o.free = np.concatenate([o.free, *[t.free for t in others]])
+        o.free = _dedup(np.concatenate([o.free, *[t.free for t in others]]))
         o.estimate, o.version = e, o.version + 1
         o.clusters = (o.clusters + [c for t in others for c in t.clusters])[-MAX_CLUSTERS:]
         for t in others:
@@ -619,7 +646,8 @@ class Mapper:
 
 
 def _shrink_side(sq: Squircle, axis: int, sign: int, d: float) -> Squircle:
-    """``sq`` with its side at ``sign`` along its local ``axis`` pulled back by ``d`` (opposite side fixed)."""
+    """``sq`` with its side at ``sign`` along its local ``axis`` pulled back by ``d`` (the opposite side
+    stays)."""
     t = sq.theta
     u = np.array([math.cos(t), math.sin(t)]) if axis == 0 else np.array([-math.sin(t), math.cos(t)])
     size = list(sq.size)
@@ -651,6 +679,39 @@ def cut_back(sq: Squircle, conflict, min_size: float = 0.05, iters: int = 14) ->
     return best
 
 
+@functools.lru_cache(maxsize=65536)
+def _overlap_cached(a: Squircle, b: Squircle) -> bool:
+    return overlaps(a, b)
+
+
+@functools.lru_cache(maxsize=8192)
+def _crosses_cached(a: Squircle, ws: Squircle) -> bool:
+    from htjax.forest import crosses_workspace
+
+    return crosses_workspace(a, ws)
+
+
+def _components(grown: Sequence[Squircle], ws: Squircle) -> list[int]:
+    """Connected component per obstacle of the overlap graph (node -1 is the workspace boundary: walls
+    join it), by union–find over cached pairwise tests."""
+    n = len(grown)
+    parent = list(range(n + 1))  # n: the workspace
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(n):
+        if _crosses_cached(grown[i], ws):
+            parent[find(i)] = find(n)
+        for j in range(i + 1, n):
+            if _overlap_cached(grown[i], grown[j]):
+                parent[find(i)] = find(j)
+    return [find(i) for i in range(n + 1)]
+
+
 def fit_into_forest(
     sq: Squircle,
     others: Sequence[Squircle],
@@ -659,9 +720,9 @@ def fit_into_forest(
     depth_capacity: int | None = None,
     max_tries: int = 4,
 ) -> Squircle | None:
-    """``sq``, or ``sq`` cut back (:func:`cut_back`) so that it and ``others`` still form a forest of stars
-    in the robot's configuration space (obstacles grown and the workspace shrunk by ``robot_radius``,
-    as :meth:`htjax.world.World.build` checks them, SPEC §2), or None.
+    """``sq``, or ``sq`` cut back (:func:`cut_back`) so that it and ``others`` (a forest) still form a
+    forest of stars in the robot's configuration space (obstacles grown and the workspace shrunk by
+    ``robot_radius``, as :meth:`htjax.world.World.build` checks them, SPEC §2), or None.
 
     An estimate that overlaps two obstacles of one tree (or one and the workspace boundary, both walls)
     closes a cycle, which no star forest can hold; dropped, the obstacle it stands for stays unknown.
@@ -669,11 +730,22 @@ def fit_into_forest(
     ``max_tries``) and is pulled back from the others until it only touches them in the configuration
     space: the robot cannot pass between them (zero clearance), and the world stays a forest.
     """
-    from htjax.forest import build_forest, crosses_workspace
+    from htjax.forest import build_forest
 
     r = float(robot_radius)
     ws = workspace.inflated(-r)
     grown = [o.inflated(r) for o in others]
+    comp = _components(grown, ws)
+    n = len(grown)
+
+    def links(s: Squircle) -> list[int]:
+        g = s.inflated(r)
+        out = [i for i in range(n) if _overlap_cached(grown[i], g)]
+        return out + [n] if _crosses_cached(g, ws) else out
+
+    def acyclic(s: Squircle) -> bool:
+        c = [comp[i] for i in links(s)]
+        return len(c) == len(set(c))
 
     def valid(s: Squircle) -> bool:
         try:
@@ -682,29 +754,26 @@ def fit_into_forest(
             return False
         return depth_capacity is None or int(f.depth.max()) < depth_capacity
 
-    if valid(sq):
-        return sq
-    g = sq.inflated(r)
-    hits = [o for o in grown if overlaps(o, g)]
-    hits.sort(key=lambda o: -o.size[0] * o.size[1])
-    links: list = hits[:]
-    if crosses_workspace(g, ws):
-        links.insert(0, "workspace")
+    if acyclic(sq):
+        return sq if valid(sq) else None
+    hits = links(sq)
+    area = [grown[i].size[0] * grown[i].size[1] if i < n else math.inf for i in hits]
+    hits = [hits[k] for k in np.argsort(-np.asarray(area), kind="stable")]  # the boundary first, then large
     best, best_area = None, -1.0
-    for keep in links[:max_tries]:
+    for keep in hits[:max_tries]:
         # one side at a time, against each obstacle (and the boundary) it must only touch
-        tests = [lambda s, h=h: overlaps(h, s.inflated(r)) for h in hits if h is not keep]
-        if keep != "workspace":
-            tests.append(lambda s: crosses_workspace(s.inflated(r), ws))
+        tests = [lambda s, i=i: _overlap_cached(grown[i], s.inflated(r)) for i in hits if i != keep and i < n]
+        if keep != n and n in hits:
+            tests.append(lambda s: _crosses_cached(s.inflated(r), ws))
         cand = sq
         for test in tests:
             if cand is not None and test(cand):
                 cand = cut_back(cand, test)
-        if cand is not None and valid(cand):
-            area = cand.size[0] * cand.size[1]
-            if area > best_area:
-                best, best_area = cand, area
-    return best
+        if cand is not None and acyclic(cand):
+            a = cand.size[0] * cand.size[1]
+            if a > best_area:
+                best, best_area = cand, a
+    return best if best is not None and valid(best) else None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -48,3 +48,21 @@ def free_samples(world, n, seed=0):
 def goal_of(sc):
     """The scenario's first region centre."""
     return np.asarray(next(iter(sc.regions.values())).center)
+
+
+def check_mission(res):
+    """The must-show of issue 8 for one mission result: no collision and positive clearance against the
+    true obstacles, the task finished, and its trace (prefix, cycle) satisfying the formula (and every
+    contingent task) by the LTL evaluator; in ``office`` the urgent u1 (requested at 78.6 s) is the next
+    region reached after the request."""
+    from htjax.planning.ltl_eval import satisfies
+
+    m = res.metrics
+    assert m["collisions"] == 0 and m["min_clearance_m"] > 0, m
+    assert m["finished"] and m["task_satisfied"], m
+    formula = m["task"] if len(m["tasks"]) == 1 else " & ".join(f"({t})" for t in m["tasks"])
+    letters = lambda regions: [frozenset({r}) for r in regions]  # noqa: E731
+    assert satisfies(formula, letters(m["trace_prefix"]), letters(m["trace_cycle"]))
+    if m["scenario"] == "office":
+        after = [r for t, r in res.visits if t > 78.6]
+        assert after[0] == "u1", res.visits

@@ -6,7 +6,16 @@ import jax
 import numpy as np
 import pytest
 
-from htjax.estimation import Mapper, _distance_np, boundary_coverage, cluster_scan, covers, iou, perceive
+from htjax.estimation import (
+    EstimationConfig,
+    Mapper,
+    _distance_np,
+    boundary_coverage,
+    cluster_scan,
+    covers,
+    iou,
+    perceive,
+)
 from htjax.lidar import Obstacles, scan
 from htjax.shapes import Squircle
 
@@ -98,3 +107,61 @@ def test_oracle_mode_and_known_obstacles():
         perceive(s, mode="oracle")
     with pytest.raises(ValueError, match="mode"):
         perceive(s, mode="guess")
+
+
+def test_l_corner_seen_from_outside_is_two_slabs_not_one_box():
+    """An L-shaped wall corner seen from its convex side fits one box as well as two walls; the box would
+    claim the unseen inside of the L (in `office` such boxes closed passages). The cluster is split at the
+    corner and the two thin fits replace the box: each explains its arm, neither covers what the lidar saw
+    free, and together they claim well under half the box's area."""
+    from htjax.estimation import free_samples, is_hollow
+
+    walls = [Squircle((0.0, 0.5), (1.2, 0.1), 0.0, 0.99), Squircle((0.55, 0.0), (0.1, 1.1), 0.0, 0.99)]
+    pose = (1.0, 0.9, 0.0)  # outside the convex corner at (0.6, 0.55)
+    s = scan(Obstacles.from_squircles(walls), pose)
+    (cluster,) = cluster_scan(s)
+    per = perceive(s, mode="estimate", keep_free=[(*pose[:2], 0.15)])
+    fits = [e for e in per.estimates if e.accepted]
+    assert len(fits) == 2
+    box = Squircle((0.3, 0.25), (0.6, 0.6), 0.0, 0.99)  # the one box the corner's points also lie on
+    area = sum(e.squircle.size[0] * e.squircle.size[1] for e in fits)
+    assert area < 0.5 * box.size[0] * box.size[1], area
+    free = free_samples(s)
+    for e in fits:
+        assert e.rms <= 0.02 and min(e.squircle.size) <= 0.12  # a slab: the unseen side gets the minimum
+        assert np.min(_distance_np(free, e.squircle)) > -0.01  # behind what the lidar saw
+        assert not is_hollow(e, e.points, EstimationConfig())
+        assert max(iou(e.squircle, w) for w in walls) > 0.5
+    d = np.min([_distance_np(cluster, e.squircle) for e in fits], axis=0)
+    assert np.mean(np.abs(d) < 0.02) >= 0.9
+
+
+def test_an_estimate_closing_an_overlap_cycle_is_cut_back_to_touch():
+    """Two walls a and b and a beam c over both tops form one tree in the robot's configuration space; an
+    estimate n bridging a and b lower down would close a cycle (no star forest: the world refuses it and the
+    obstacle would stay unknown). fit_into_forest pulls one side of n back until it only touches b: the
+    result lies inside n, keeps its overlap with a, and the forest builds."""
+    from htjax.estimation import fit_into_forest
+    from htjax.forest import build_forest, overlaps
+
+    r = 0.1
+    ws = Squircle((2.0, 2.0), (4.0, 4.0), 0.0, 0.99)
+    a = Squircle((1.0, 2.0), (0.1, 1.0), 0.0, 0.99)
+    b = Squircle((2.0, 2.0), (0.1, 1.0), 0.0, 0.99)
+    c = Squircle((1.5, 2.6), (1.2, 0.1), 0.0, 0.99)
+    n = Squircle((1.5, 2.0), (1.2, 0.1), 0.0, 0.99)
+    grown = lambda sqs: [o.inflated(r) for o in sqs]  # noqa: E731
+    build_forest(grown([a, b, c]), ws.inflated(-r))  # a tree
+    with pytest.raises(ValueError, match="cycle"):
+        build_forest(grown([a, b, c, n]), ws.inflated(-r))
+    cut = fit_into_forest(n, [a, b, c], ws, r)
+    assert cut is not None and cut != n
+    build_forest(grown([a, b, c, cut]), ws.inflated(-r))  # a forest again
+    # only cut back (the squircle's corner rounding changes with its aspect: < 1 cm)
+    assert np.all(_distance_np(cut.boundary(256), n) < 0.01)
+    assert cut.size[0] * cut.size[1] < n.size[0] * n.size[1]
+    assert overlaps(cut.inflated(r), a.inflated(r)) != overlaps(cut.inflated(r), b.inflated(r))
+    far = b if overlaps(cut.inflated(r), a.inflated(r)) else a
+    assert overlaps(cut.inflated(r + 2e-3), far.inflated(r))  # touching: no passage between them
+    # an estimate that closes no cycle is kept as it is
+    assert fit_into_forest(c, [a, b], ws, r) == c
