@@ -42,7 +42,7 @@ from htjax.numerics import wrap_angle
 from htjax.planning.ltl_eval import satisfies
 from htjax.planning.ltl_syntax import And, as_formula
 from htjax.planning.product import NavNode, Plan, Planner
-from htjax.rollouts import boundary_distance, free_space_boundaries, guarded_speed, unicycle_step
+from htjax.rollouts import guarded_speed, padded_boundaries, signed_clearance, unicycle_step
 from htjax.scenario import Scenario, load_scenario
 from htjax.shapes import Squircle
 from htjax.world import World
@@ -350,7 +350,7 @@ def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoi
         new = unicycle_step(pose, v, w, dt)
         q = new[:2]
         free = free_margin(true_world, q) > 0
-        clear = jnp.where(free, 1.0, -1.0) * boundary_distance(bounds, q)
+        clear = signed_clearance(true_world, bounds, q)
         return (new, next_index(robot, waypoints, index, q)), (new, v, w, ~free, clear)
 
     (pose, index), out = jax.lax.scan(body, (pose, index), None, length=n_steps)
@@ -379,15 +379,6 @@ def start_pose(sc: Scenario, cfg: MissionConfig) -> np.ndarray:
             cand[2] = float(wrap_angle(cand[2]))
             return cand
     return start
-
-
-def _padded_boundaries(world: World, n_polygons: int):
-    """:func:`free_space_boundaries` padded with far-away degenerate polygons to a fixed count (shapes
-    independent of the scenario)."""
-    b = free_space_boundaries(world)
-    extra = n_polygons - b.a.shape[0]
-    far = jnp.full((extra, b.a.shape[1], 2), 1e6)
-    return eqx.tree_at(lambda x: (x.a, x.b), b, (jnp.concatenate([b.a, far]), jnp.concatenate([b.b, far])))
 
 
 def _pad_waypoints(wps: np.ndarray, capacity: int) -> np.ndarray:
@@ -441,7 +432,7 @@ class _Mission:
         params = {k: v for k, v in sc.params.items() if k != "capacity"}
         # the true world, padded like the known one (one compiled controller for every scenario)
         self.true_world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, capacity=cap, **params)
-        self.bounds = _padded_boundaries(self.true_world, cap + 1)
+        self.bounds = padded_boundaries(self.true_world)
         self.known = World.build(sc.workspace, [], sc.robot_radius, capacity=cap, **params)
         self.known_raw: list[Squircle] = []
         self.known_by_key: dict = {}

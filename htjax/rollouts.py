@@ -80,6 +80,24 @@ def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, 
     return jnp.min(safe_norm(bounds.a + t[..., None] * ab - q))
 
 
+def padded_boundaries(world: World, n: int = BOUNDARY_VERTICES, count: int | None = None) -> Boundaries:
+    """:func:`free_space_boundaries` padded to ``count`` polygons (default capacity + 1) with copies of the
+    workspace's, which leave every minimum distance unchanged: the shape then depends on the capacity only,
+    so adding an obstacle, or another world of the same capacity, reuses a compiled kernel."""
+    b = free_space_boundaries(world, n)
+    count = world.capacity + 1 if count is None else int(count)
+    pad = count - b.a.shape[0]
+    if pad < 0:
+        raise ValueError(f"count must be ≥ the world's {b.a.shape[0]} boundary polygons, got count={count}")
+    rep = lambda a: jnp.concatenate([a, jnp.broadcast_to(a[-1:], (pad,) + a.shape[1:])])  # noqa: E731
+    return Boundaries(a=rep(b.a), b=rep(b.b))
+
+
+def signed_clearance(world: World, bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:
+    """Distance from q to the boundary of free space, negative off free space [m]."""
+    return jnp.where(free_margin(world, q) > 0, 1.0, -1.0) * boundary_distance(bounds, q)
+
+
 class RobotState(eqx.Module):
     """The scan carry of one robot (metrics are accumulated in it)."""
 
@@ -96,8 +114,7 @@ class RobotState(eqx.Module):
 
 
 def _initial_state(world, bounds, pose):
-    q = pose[:2]
-    clear = jnp.where(free_margin(world, q) > 0, 1.0, -1.0) * boundary_distance(bounds, q)
+    clear = signed_clearance(world, bounds, pose[:2])
     z = jnp.zeros((), jnp.float64)  # explicit dtypes: a weak-typed carry would retrace the second chunk
     no = jnp.zeros((), bool)
     return RobotState(pose=pose, index=jnp.zeros((), jnp.int64), reached=no, collided=no,
@@ -111,6 +128,36 @@ class _Settings(eqx.Module):
     heading_tol: Array
     osc_threshold: Array
     stop_at_goal: Array
+
+
+def _settings(dt, pos_tol, heading_tol, osc_threshold, stop_at_goal) -> _Settings:
+    """Validated rollout settings (ValueError naming a non-positive or non-finite one)."""
+    vals = (("dt", dt), ("pos_tol", pos_tol), ("heading_tol", heading_tol), ("osc_threshold", osc_threshold))
+    return _Settings(*(jnp.asarray(_positive(n, v), jnp.float64) for n, v in vals),
+                     stop_at_goal=jnp.asarray(bool(stop_at_goal)))
+
+
+def final_metrics(fs: RobotState, goal, last=None) -> dict:
+    """Per-robot metrics (NumPy) from the final states ``fs`` (batched) against the goal pose (3,) or each
+    robot's goal (B, 3); ``last`` (B,) caps the reported waypoint index (per-robot padded waypoints).
+    Oscillation: turn reversals (sign changes of ω above ``osc_threshold``) per metre travelled."""
+    goal = np.asarray(goal, np.float64)
+    g = np.broadcast_to(goal, fs.pose.shape)
+    index = fs.index if last is None else np.minimum(fs.index, last)
+    return dict(
+        reached=~np.isnan(fs.time_to_reach) & ~fs.collided,
+        time_to_reach=fs.time_to_reach,
+        path_length=fs.path_length,
+        min_clearance=fs.min_clearance,
+        collided=fs.collided.astype(bool),
+        oscillation=fs.reversals / np.maximum(fs.path_length, 0.1),
+        turn_reversals=fs.reversals.astype(np.int64),
+        final_pose=fs.pose,
+        final_pos_err=np.linalg.norm(fs.pose[:, :2] - g[:, :2], axis=1),
+        final_heading_err=np.abs(np.angle(np.exp(1j * (fs.pose[:, 2] - g[:, 2])))),
+        waypoint_index=index.astype(np.int64),
+        steps_run=fs.steps_run.astype(np.int64),
+    )
 
 
 def unicycle_step(pose: Float[Array, "3"], v, w, dt) -> Float[Array, "3"]:
@@ -328,9 +375,7 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
     steps = _positive("steps", steps, integer=True)
     chunk = _positive("chunk", chunk, integer=True)
     dt = _positive("dt", dt)
-    cfg = _Settings(*(jnp.asarray(_positive(n, v), jnp.float64) for n, v in
-                      (("dt", dt), ("pos_tol", pos_tol), ("heading_tol", heading_tol),
-                       ("osc_threshold", osc_threshold))), stop_at_goal=jnp.asarray(bool(stop_at_goal)))
+    cfg = _settings(dt, pos_tol, heading_tol, osc_threshold, stop_at_goal)
     chunk = min(chunk, steps)
     n = poses0.shape[0]
     devices = jax.local_devices() if shard else jax.local_devices()[:1]
@@ -395,22 +440,141 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
         for i in np.flatnonzero(written < steps):
             traj[i, written[i] + 1:] = traj[i, written[i]]
     fs = final_states
-    goal_final = wps[-1]
-    pos_err = np.linalg.norm(fs.pose[:, :2] - goal_final[:2], axis=1)
-    head_err = np.abs(np.angle(np.exp(1j * (fs.pose[:, 2] - goal_final[2]))))
-    metrics = dict(
-        reached=~np.isnan(fs.time_to_reach) & ~fs.collided,
-        time_to_reach=fs.time_to_reach,
-        path_length=fs.path_length,
-        min_clearance=fs.min_clearance,
-        collided=fs.collided.astype(bool),
-        oscillation=fs.reversals / np.maximum(fs.path_length, 0.1),
-        turn_reversals=fs.reversals.astype(np.int64),
-        final_pose=fs.pose,
-        final_pos_err=pos_err,
-        final_heading_err=head_err,
-        waypoint_index=fs.index.astype(np.int64),
-        steps_run=fs.steps_run.astype(np.int64),
-    )
+    metrics = final_metrics(fs, wps[-1])
     return RolloutResult(poses=traj, controls=ctrl, times=dt * np.arange(steps + 1), metrics=metrics,
                          wall_s=time.perf_counter() - t_start, robot_steps=int(fs.steps_run.sum()), devices=ndev)
+
+
+# ------------------------------------------------------------------------------------------ per-robot waypoints
+
+
+@eqx.filter_jit
+def _advance_each(robot, world, bounds, cfg, waypoints, last, states, t0, n_left, n_steps: int, record: bool):
+    """n_steps steps of every robot, each with its own waypoints (B, W, 3); steps ≥ n_left are no-ops.
+
+    ``last`` (B,) is the index of each robot's last real waypoint: the copies after it (padding) are
+    skipped by jumping the index to W − 1 once it reaches ``last`` (the control is the same: at ``last``
+    the blend of (25) is between equal waypoints), so padding never delays "reached"."""
+    top = waypoints.shape[1] - 1
+
+    def one(wps, lst, st):
+        def body(carry, k):
+            carry = eqx.tree_at(lambda s: s.index, carry, jnp.where(carry.index >= lst, top, carry.index))
+            new, out = _step(robot, world, bounds, wps, cfg, carry, t0 + k * cfg.dt, k < n_left)
+            return new, (out if record else None)
+
+        return jax.lax.scan(body, st, jnp.arange(n_steps))
+
+    return jax.vmap(one)(waypoints, last, states)
+
+
+def pad_waypoints(paths, min_count: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """Waypoint lists [(W_i, 3)] → ((B, W, 3), (B,) W_i − 1): each list padded with copies of its last pose,
+    W the smallest power of two ≥ max(W_i, min_count), so paths of different lengths share a compiled
+    kernel (:func:`rollout_waypoints` skips the copies)."""
+    arrs = [np.asarray(p, np.float64).reshape(-1, 3) for p in paths]
+    if not arrs or any(len(a) == 0 for a in arrs):
+        raise ValueError("every waypoint list needs at least one pose")
+    w = max(int(min_count), 1 << (max(len(a) for a in arrs) - 1).bit_length())
+    padded = np.stack([np.concatenate([a, np.repeat(a[-1:], w - len(a), axis=0)]) for a in arrs])
+    return padded, np.array([len(a) - 1 for a in arrs], np.int64)
+
+
+def rollout_waypoints(
+    world: World,
+    waypoints,
+    initial_poses: npt.ArrayLike,
+    steps: int = 600,
+    dt: float = 0.1,
+    robot=None,
+    *,
+    pos_tol: float = 0.05,
+    heading_tol: float = 0.1,
+    osc_threshold: float = 0.2,
+    record: bool = True,
+    chunk: int = 100,
+    min_batch: int = MIN_BUCKET,
+) -> RolloutResult:
+    """Unicycle rollouts like :func:`rollout`, but robot i follows its own waypoints ``waypoints[i]``
+    (the harmonic trees' paths, :func:`htjax.harmonic_trees.execute_paths`).
+
+    Args:
+        world: the world.
+        waypoints: a list of B waypoint lists (W_i, 3), or the pair (B, W, 3), (B,) of :func:`pad_waypoints`.
+        initial_poses: (B, 3) free poses.
+        steps, dt, robot, pos_tol, heading_tol, osc_threshold, record, chunk: as for :func:`htjax.rollout`
+            (dt defaults to the paper's 10 Hz control).
+        min_batch: batches are padded to a power of two ≥ this (one compiled kernel per size).
+
+    Returns:
+        A :class:`htjax.RolloutResult` (metrics against each robot's last waypoint).
+    """
+    t_start = time.perf_counter()
+    check_world(world)
+    robot = make_robot() if robot is None else check_robot(robot)
+    wps, last = waypoints if isinstance(waypoints, tuple) else pad_waypoints(waypoints)
+    wps = np.asarray(wps, np.float64)
+    last = np.asarray(last, np.int64).reshape(-1)
+    poses0 = check_poses(world, initial_poses)
+    if wps.ndim != 3 or wps.shape[2] != 3 or wps.shape[0] != len(poses0) or wps.shape[1] < 1:
+        raise ValueError(f"waypoints must have shape (B={len(poses0)}, W, 3), got {wps.shape}")
+    if last.shape != (len(poses0),) or np.any(last < 0) or np.any(last >= wps.shape[1]):
+        raise ValueError(f"last waypoint indices must be (B={len(poses0)},) in [0, W), got {last!r}")
+    free = world.is_free_np(wps[..., :2].reshape(-1, 2))
+    if not np.all(np.isfinite(wps)) or not free.all():
+        i = int(np.flatnonzero(~free)[0]) if not free.all() else 0
+        raise ValueError(f"waypoints must be finite and free; waypoint {divmod(i, wps.shape[1])} is not")
+    steps = _positive("steps", steps, integer=True)
+    chunk = min(_positive("chunk", chunk, integer=True), steps)
+    cfg = _settings(dt, pos_tol, heading_tol, osc_threshold, True)
+    n = len(poses0)
+    size = max(int(min_batch), 1 << max(n - 1, 0).bit_length())
+    pad = size - n
+    p0 = np.concatenate([poses0, np.repeat(poses0[:1], pad, axis=0)])
+    w0 = np.concatenate([wps, np.repeat(wps[:1], pad, axis=0)])
+    last_d = jnp.asarray(np.concatenate([last, np.repeat(last[:1], pad)]))
+    bounds = padded_boundaries(world)
+    states = _init_batch(world, bounds, jnp.asarray(p0))
+    states = eqx.tree_at(lambda s: s.collided, states, states.collided | (jnp.arange(size) >= n))
+    wps_d = jnp.asarray(w0)
+    traj = [p0[:, None, :]] if record else None
+    ctrl = [] if record else None
+    done = 0
+    while done < steps:
+        n_left = min(chunk, steps - done)
+        states, ys = _advance_each(
+            robot,
+            world,
+            bounds,
+            cfg,
+            wps_d,
+            last_d,
+            states,
+            jnp.asarray(done * float(dt), jnp.float64),
+            jnp.asarray(n_left, jnp.int64),
+            chunk,
+            record,
+        )
+        if record:
+            traj.append(np.asarray(ys[0])[:, :n_left])
+            ctrl.append(np.asarray(ys[1])[:, :n_left])
+        done += n_left
+        if not bool(jnp.any(~(states.reached | states.collided))):
+            break
+    fs = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], states)
+    if record:
+        traj = np.concatenate(traj, axis=1)[:n]
+        ctrl = np.concatenate(ctrl, axis=1)[:n]
+        if traj.shape[1] < steps + 1:  # stopped early: hold the last pose
+            traj = np.concatenate([traj, np.repeat(traj[:, -1:], steps + 1 - traj.shape[1], axis=1)], axis=1)
+            ctrl = np.concatenate([ctrl, np.zeros((n, steps - ctrl.shape[1], 2))], axis=1)
+    metrics = final_metrics(fs, wps[:, -1], last)
+    return RolloutResult(
+        poses=traj,
+        controls=ctrl,
+        times=float(dt) * np.arange(steps + 1),
+        metrics=metrics,
+        wall_s=time.perf_counter() - t_start,
+        robot_steps=int(fs.steps_run.sum()),
+        devices=1,
+    )

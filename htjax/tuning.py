@@ -70,8 +70,8 @@ from htjax.controller import Robot, check_robot, make_robot, track_control
 from htjax.fields import free_margin
 from htjax.numerics import safe_atan2, safe_norm, wrap_angle
 from htjax.oriented import check_world, oriented_point
-from htjax.rollouts import (BOUNDARY_VERTICES, Boundaries, _as_waypoints, _positive, boundary_distance, check_poses,
-                            free_space_boundaries, unicycle_step)
+from htjax.rollouts import (Boundaries, _as_waypoints, _positive, check_poses, padded_boundaries,  # noqa: F401
+                            signed_clearance, unicycle_step)
 from htjax.world import World
 
 # ------------------------------------------------------------------------------------------ parameters
@@ -255,20 +255,6 @@ def scenario_world(scenario, capacity: int = TUNING_CAPACITY) -> World:
     scenarios of different sizes have the same shapes and share one compiled tuning kernel."""
     params = dict(scenario.params, capacity=capacity)
     return World.build(scenario.workspace, scenario.obstacles, scenario.robot_radius, **params)
-
-
-def padded_boundaries(world: World, n: int = BOUNDARY_VERTICES) -> Boundaries:
-    """:func:`htjax.rollouts.free_space_boundaries` padded to capacity + 1 polygons (copies of the
-    workspace's, which leave every minimum distance unchanged): its shape depends on the capacity only."""
-    b = free_space_boundaries(world, n)
-    pad = world.capacity + 1 - b.a.shape[0]
-    rep = lambda a: jnp.concatenate([a, jnp.broadcast_to(a[-1:], (pad,) + a.shape[1:])])  # noqa: E731
-    return Boundaries(a=rep(b.a), b=rep(b.b))
-
-
-def signed_clearance(world: World, bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:
-    """Distance from q to the boundary of free space, negative off free space [m]."""
-    return jnp.where(free_margin(world, q) > 0, 1.0, -1.0) * boundary_distance(bounds, q)
 
 
 def _rollout_one(robot, world, bounds, cw, goal, pose0, dt, steps: int):
