@@ -399,16 +399,6 @@ def is_hollow(e: Estimate, points: np.ndarray, config: EstimationConfig) -> bool
     return s.size[0] * s.size[1] > config.hollow * config.min_width * seen_length(points)
 
 
-def is_hollow_track(e: Estimate, points: np.ndarray, config: EstimationConfig) -> bool:
-    """:func:`is_hollow` for unordered points (a track's, from many scans): the seen boundary is the part
-    of the fit's boundary within 3 cm of a point; a fit with ``cover_min`` of it seen is not hollow."""
-    s = e.squircle
-    b = s.boundary(180)
-    per = float(np.sum(np.hypot(*(np.roll(b, -1, axis=0) - b).T)))
-    cov = boundary_coverage(s, _thin(points, 4 * MAX_POINTS), tol=0.03, n=180)
-    return cov < config.cover_min and s.size[0] * s.size[1] > config.hollow * config.min_width * cov * per
-
-
 def _estimate_groups(clusters, free_pts, origin, keep_free, config, depth) -> list[list[Estimate]]:
     """One list of estimates per cluster: its fit, or the fits of its pieces (split at the largest change
     of curvature, recursively) when the fit is rejected, covers a ``keep_free`` disc, or is hollow and
@@ -541,8 +531,7 @@ class Mapper:
             pts = [np.concatenate([t.points, *joined.get(t.id, [])]) for t in ts]
             fits = fit_squircles(pts, [t.free for t in ts], [t.origin for t in ts], cfg)
             for t, p, e in zip(ts, pts, fits, strict=True):
-                hollow = t.id in joined and is_hollow_track(e, p, cfg)  # an L's arms are no box: split
-                if e.accepted and not covers(e.squircle, keep) and not hollow:
+                if e.accepted and not covers(e.squircle, keep):
                     t.estimate, t.points, t.version = e, _dedup(p, 0.005), t.version + 1
                     t.clusters = (t.clusters + joined.get(t.id, []))[-MAX_CLUSTERS:]
                     continue

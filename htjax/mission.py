@@ -938,6 +938,10 @@ class LidarEstimate(LidarOracle):
     (default 0.5 s, 2 Hz): the robot moves at most v_max·period = 0.5 m between fits, half the lidar range.
     Estimates enter the known world grown by ``margin`` (3 cm: a side seen at a grazing angle or an unseen
     thickness is otherwise under-estimated by a few cm; measured in ``office``: −1.7 cm clearance without it).
+    The known obstacles must stay a forest of stars: an estimate that would close an overlap cycle is cut
+    back to touch all but one of the obstacles it overlaps (:func:`htjax.estimation.fit_into_forest`;
+    counted in ``cut``; ``dropped`` when no cut works), and a track merged into another is reported as
+    ``(key, None)``: the mission removes it from the known world.
     """
 
     def __init__(self, sc: Scenario, cfg: MissionConfig, grow: float = 0.02, period: float = 0.5,
@@ -950,10 +954,7 @@ class LidarEstimate(LidarOracle):
 
         self.region_discs = [(r.center[0], r.center[1], r.radius) for r in sc.regions.values()]
         self.robot_radius = sc.robot_radius
-        # tracks closer than the robot's inflated diameter overlap in the known world: merge candidates
-        near = 2 * (sc.robot_radius + margin)
-        self.mapper = Mapper(workspace=sc.workspace, keep_free=self.region_discs,
-                             config=EstimationConfig(near=near))
+        self.mapper = Mapper(workspace=sc.workspace, keep_free=self.region_discs, config=EstimationConfig())
         self.reported: dict[int, Squircle] = {}  # the estimate last reported per track
         self.in_world: dict[int, Squircle] = {}  # what it became in the known world (grown, maybe cut)
         from htjax.world import DEFAULT_DEPTH_CAPACITY
