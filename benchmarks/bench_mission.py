@@ -33,7 +33,8 @@ def bench(name: str) -> dict:
     res = run_mission(name, config=MissionConfig(mode="oracle", method="ht"))
     wall = time.perf_counter() - t0
     m, ups = res.metrics, res.updates
-    initial = next((c["seconds"] for c in res.plan_changes if c["reason"] == "initial synthesis"), float("nan"))
+    first = [c["seconds"] for c in res.plan_changes if c["reason"] == "initial synthesis"]
+    initial = first[0] if first else float("nan")
     return dict(
         scenario=name,
         satisfied=bool(m["task_satisfied"]),

@@ -17,7 +17,8 @@ def enable_persistent_cache(path: str | None = None) -> str | None:
     if jax.config.jax_compilation_cache_dir:
         return jax.config.jax_compilation_cache_dir
     if path is None:
-        path = os.environ.get("HTJAX_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "htjax", "jax"))
+        default = os.path.join(os.path.expanduser("~"), ".cache", "htjax", "jax")
+        path = os.environ.get("HTJAX_CACHE_DIR", default)
     if not path:
         return None
     os.makedirs(path, exist_ok=True)

@@ -540,10 +540,11 @@ class _Mission:
         Only pairs whose cost changed since the last update are touched (each change rewrites its product
         edges); returns how many changed. One cost per region pair (not per heading pair, as at the initial
         synthesis): with per-heading costs each discovery tipped the planned arrival heading while the robot
-        approached, and it looped to meet it (measured in ``cluttered``: 44 m instead of 34 m)."""
+        approached, and it looped to meet it (measured in ``cluttered``: 44 m instead of 30 m)."""
         nav = self.planner.nav
         names = [nav.start.region] + list(self.sc.regions)
-        poses = np.array([nav.poses[nav.start]] + [nav.poses[nav.node(n, self.sc.regions[n].theta)] for n in names[1:]], np.float64)
+        poses = np.array([nav.poses[nav.start]]
+                         + [nav.poses[nav.node(n, self.sc.regions[n].theta)] for n in names[1:]], np.float64)
         if hasattr(self.nav, "cost_matrix"):
             new = np.asarray(self.nav.cost_matrix(poses), np.float64)
         else:
@@ -950,11 +951,11 @@ class LidarEstimate(LidarOracle):
         self.margin = margin
         self.period = period
         self.next_t = 0.0
-        from htjax.estimation import EstimationConfig, Mapper
+        from htjax.estimation import Mapper
 
         self.region_discs = [(r.center[0], r.center[1], r.radius) for r in sc.regions.values()]
         self.robot_radius = sc.robot_radius
-        self.mapper = Mapper(workspace=sc.workspace, keep_free=self.region_discs, config=EstimationConfig())
+        self.mapper = Mapper(workspace=sc.workspace, keep_free=self.region_discs)
         self.reported: dict[int, Squircle] = {}  # the estimate last reported per track
         self.in_world: dict[int, Squircle] = {}  # what it became in the known world (grown, maybe cut)
         from htjax.world import DEFAULT_DEPTH_CAPACITY

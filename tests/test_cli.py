@@ -42,15 +42,17 @@ def test_user_errors_are_one_line(capsys):
 
 
 def test_the_jax_verbs_keep_compiled_programs_on_disk(tmp_path):
-    """`htjax field` (any JAX verb) fills $HTJAX_CACHE_DIR with compiled programs; an empty value disables it."""
+    """`htjax field` (any JAX verb) fills $HTJAX_CACHE_DIR with compiled programs; empty disables it."""
     import os
 
     env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
     cache = tmp_path / "cache"
-    args = [sys.executable, "-m", "htjax", "field", "hardware", "--resolution", "0.2", "--out", str(tmp_path / "f.png")]
+    args = [sys.executable, "-m", "htjax", "field", "hardware", "--resolution", "0.2",
+            "--out", str(tmp_path / "f.png")]
     out = subprocess.run(args, capture_output=True, text=True, env=dict(env, HTJAX_CACHE_DIR=str(cache)))
     assert out.returncode == 0, out.stderr
     assert any(cache.iterdir()), "no compiled program was cached"
     code = "from htjax._config import enable_persistent_cache as e; print(e())"
-    off = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(env, HTJAX_CACHE_DIR=""))
+    off = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=dict(env, HTJAX_CACHE_DIR=""))
     assert off.stdout.strip() == "None"

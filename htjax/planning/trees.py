@@ -525,7 +525,9 @@ class OrientedGraph:
             nodes = [self.node(i) for i in range(self.n_nodes)]
             g.add_edges_from(
                 (nodes[s], nodes[t], {"arc": k, "weight": float(c)})
-                for k, (s, t, c) in enumerate(zip(self._src.tolist(), self._dst.tolist(), self.weights.tolist()))
+                for k, (s, t, c) in enumerate(
+                    zip(self._src.tolist(), self._dst.tolist(), self.weights.tolist(), strict=True)
+                )
             )
             self._graph = g
         return self._graph
@@ -578,7 +580,8 @@ class OrientedGraph:
     def arc_features(self, src: Node, dst: Node) -> tuple[np.ndarray, float]:
         """(Q (2,), d) of one arc (KeyError if there is no such arc)."""
         if self._arc_index is None:
-            self._arc_index = {(s, t): k for k, (s, t) in enumerate(zip(self._src.tolist(), self._dst.tolist()))}
+            pairs = zip(self._src.tolist(), self._dst.tolist(), strict=True)
+            self._arc_index = {(s, t): k for k, (s, t) in enumerate(pairs)}
         k = self._arc_index[(self.node_id(src), self.node_id(dst))]
         return self.Q[k], float(self.d[k])
 
@@ -725,7 +728,9 @@ class RegionTrees:
         regions = self.og.vg.regions
         c = self.cost_matrix()
         feasible = np.isfinite(c).any(axis=(1, 3))
-        return [(a, b) for i, a in enumerate(regions) for j, b in enumerate(regions) if i != j and not feasible[i, j]]
+        return [
+            (a, b) for i, a in enumerate(regions) for j, b in enumerate(regions) if i != j and not feasible[i, j]
+        ]
 
     def pose_costs(self, poses: npt.ArrayLike, tol: float = 1e-6) -> np.ndarray:
         """(M, M) costs between oriented poses (M, 3), vectorised: entry (i, j) is what

@@ -117,7 +117,10 @@ def _reference_arcs(vg, thetas):
     arcs = {}
     for u in range(len(pts)):
         for v in nbrs[u]:
-            firsts = [(("dep", u, k), th) for k, th in enumerate(thetas)] if u < r else [(("via", u, v), heading(u, v))]
+            if u < r:
+                firsts = [(("dep", u, k), th) for k, th in enumerate(thetas)]
+            else:
+                firsts = [(("via", u, v), heading(u, v))]
             if v < r:
                 seconds = [(("arr", v, kk), th) for kk, th in enumerate(thetas)]
             else:
@@ -136,13 +139,15 @@ def test_vectorised_arcs_match_the_definition_and_scipy_trees_match_networkx(gra
     assert arcs.keys() == ref.keys() and og.n_arcs == len(ref)
     for key, k in arcs.items():
         th_n, th_next = ref[key]
-        assert abs(T.wrap(og._arc_theta_n[k] - th_n)) < 1e-12 and abs(T.wrap(og._arc_theta_next[k] - th_next)) < 1e-12
+        assert abs(T.wrap(og._arc_theta_n[k] - th_n)) < 1e-12
+        assert abs(T.wrap(og._arc_theta_next[k] - th_next)) < 1e-12
         assert og.pose(key[0])[:2] == pytest.approx(tuple(vg.points[key[0][1]]), abs=0)
     # every node's pose: at its vertex, heading θ_k or along its outgoing edge
     for i in range(0, og.n_nodes, 7):
         node = og.node(i)
         assert og.node_id(node) == i
-        want = og.thetas[node[2]] if node[0] != "via" else math.atan2(*(vg.points[node[2]] - vg.points[node[1]])[::-1])
+        step = vg.points[node[2]] - vg.points[node[1]] if node[0] == "via" else None
+        want = og.thetas[node[2]] if step is None else math.atan2(step[1], step[0])
         assert abs(T.wrap(og.pose(node)[2] - want)) < 1e-12
     # the compiled multi-source trees give networkx's Dijkstra costs, and their paths cost what they claim
     rt = T.RegionTrees(og)
@@ -154,8 +159,23 @@ def test_vectorised_arcs_match_the_definition_and_scipy_trees_match_networkx(gra
         assert c == pytest.approx(T.dijkstra_cost(og, og.departure(a, ka), og.arrival(b, kb)), rel=1e-12)
         p = rt.path(a, ka, b, kb)
         assert p.nodes[0] == og.departure(a, ka) and p.nodes[-1] == og.arrival(b, kb)
-        assert sum(og.graph[x][y]["weight"] for x, y in zip(p.nodes, p.nodes[1:])) == pytest.approx(c, rel=1e-12)
+        hops = zip(p.nodes, p.nodes[1:], strict=False)
+        assert sum(og.graph[x][y]["weight"] for x, y in hops) == pytest.approx(c, rel=1e-12)
         assert T.region_path(og, a, b, og.thetas[ka], og.thetas[kb]).cost == pytest.approx(c, rel=1e-12)
+
+
+def test_vectorised_pose_costs_match_the_edge_cost_function(graphs):
+    *_, vg, og = graphs["cluttered"]
+    rt = T.RegionTrees(og)
+    cost = rt.edge_cost_function()
+    rng = np.random.default_rng(5)
+    poses = [(*vg.points[i], th) for i in range(vg.n_regions) for th in rng.uniform(-np.pi, np.pi, 3)]
+    poses.append((0.123, 0.456, 0.0))  # no region vertex: infeasible everywhere
+    got = rt.pose_costs(np.array(poses))
+    for i, a in enumerate(poses):
+        for j, b in enumerate(poses):
+            c = cost(a, b)
+            assert (math.isinf(got[i, j]) and c is None) or got[i, j] == pytest.approx(c, rel=1e-12, abs=1e-15)
 
 
 @pytest.mark.parametrize("name", ["office", "cluttered"])
