@@ -25,3 +25,24 @@ def enable_persistent_cache(path: str | None = None) -> str | None:
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     return path
+
+
+def cpu_workers() -> int:
+    """Host threads for running independent chunks of a batch at once: the cores this process may use
+    on a CPU backend (``HTJAX_THREADS`` overrides), 1 on an accelerator.
+
+    XLA:CPU runs one elementwise kernel on one core, so a batch split into chunks runs on all cores
+    only when the chunks are dispatched from several threads (measured on office, 2 cores: 83k → 164k
+    forest→star points/s).
+    """
+    import os
+
+    env = os.environ.get("HTJAX_THREADS")
+    if env:
+        return max(1, int(env))
+    if jax.default_backend() != "cpu":
+        return 1
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)

@@ -5,13 +5,16 @@ jitted kernels are module-level, so they compile once per (world capacity, batch
 again when obstacles are added (same shapes, new values).
 """
 
+from concurrent.futures import ThreadPoolExecutor
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import numpy.typing as npt
 
-from htjax.fields import free_margin, model_map, navigation_function
+from htjax._config import cpu_workers
+from htjax.fields import free_margin, model_map, navigation_function, potential_and_gradient_point
 from htjax.world import World
 
 
@@ -32,18 +35,9 @@ def _gradient_batch(world, q_goal, qs):
     return jax.vmap(_grad_phi, in_axes=(None, None, 0))(world, q_goal, qs)
 
 
-def _phi_and_grad_forward(world, q_goal, q):
-    """φ and ∇φ by forward-mode autodiff (two tangents in one pass): ~2x faster than reverse mode
-    for this 2-D input (measured on office: 26.6k vs 12.6k points/s); equal to jax.grad (tested)."""
-    f = lambda p: _phi(world, q_goal, p)  # noqa: E731
-    phi, dx = jax.jvp(f, (q,), (jnp.array([1.0, 0.0]),))
-    dy = jax.jvp(f, (q,), (jnp.array([0.0, 1.0]),))[1]
-    return phi, jnp.stack([dx, dy])
-
-
 @eqx.filter_jit
 def _value_and_gradient_batch(world, q_goal, qs):
-    return jax.vmap(_phi_and_grad_forward, in_axes=(None, None, 0))(world, q_goal, qs)
+    return jax.vmap(potential_and_gradient_point, in_axes=(None, 0, None))(world, qs, q_goal)
 
 
 @eqx.filter_jit
@@ -63,11 +57,27 @@ def check_world(world) -> None:
 
 
 CHUNK = 2048  # large batches run as chunks of this size: one compiled shape, cache-sized intermediates
+_POOL: ThreadPoolExecutor | None = None
 
 
 def _bucket(n: int) -> int:
     """Batch sizes are padded up to a power of two (64 ≤ size ≤ CHUNK), so few distinct shapes compile."""
     return min(CHUNK, max(64, 1 << max(n - 1, 0).bit_length()))
+
+
+def map_chunks(call, chunks: list) -> list:
+    """``[call(c) for c in chunks]``, results ready, the chunks spread over :func:`cpu_workers` threads.
+
+    The first chunk runs alone (it compiles the kernel once); JAX releases the GIL while XLA runs.
+    """
+    global _POOL
+    workers = min(cpu_workers(), len(chunks))
+    first = jax.block_until_ready(call(chunks[0]))
+    if workers <= 1:
+        return [first] + [call(c) for c in chunks[1:]]
+    if _POOL is None or _POOL._max_workers < workers:
+        _POOL = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="htjax")
+    return [first] + list(_POOL.map(lambda c: jax.block_until_ready(call(c)), chunks[1:]))
 
 
 def run_batched(fn, world, g, pts, *extra, pad=None):
@@ -76,14 +86,15 @@ def run_batched(fn, world, g, pts, *extra, pad=None):
 
     Batches above :data:`CHUNK` points are split: the compiled kernel is reused for every chunk, and
     the (chunk, capacity) intermediates stay in cache (measured on office: 6.1k φ+∇φ points/s for one
-    131,072-point call, against ~20k/s in 2,048-point chunks).
+    131,072-point call, against ~20k/s in 2,048-point chunks). On a CPU the chunk size is chosen so that
+    every core gets a chunk, and the chunks run on :func:`cpu_workers` threads.
     """
     n = pts.shape[0]
-    m = _bucket(n)
+    m = _bucket(-(-n // cpu_workers()))
     total = -(-n // m) * m
     fill = g if pad is None else pad
     padded = jnp.concatenate([pts, jnp.broadcast_to(fill, (total - n, 2))]) if total > n else pts
-    outs = [fn(world, g, padded[k : k + m], *extra) for k in range(0, total, m)]
+    outs = map_chunks(lambda c: fn(world, g, c, *extra), [padded[k : k + m] for k in range(0, total, m)])
     out = outs[0] if len(outs) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
     return jax.tree_util.tree_map(lambda a: a[:n], out)
 

@@ -31,23 +31,11 @@ import htjax._config  # noqa: F401
 from htjax.api import check_world as check_world
 from htjax.api import points_array, run_batched
 from htjax.fields import navigation_function
+from htjax.fields import potential_and_gradient_point as potential_and_gradient_point
 from htjax.numerics import exp_barrier, safe_atan2, sign_nonneg, wrap_angle
 from htjax.world import World
 
 DEFAULT_ETA_S = 0.5  # η_s of s_d (SPEC §6, validated value)
-
-_E1 = np.array([1.0, 0.0])
-_E2 = np.array([0.0, 1.0])
-
-
-def potential_and_gradient_point(world: World, q: Float[Array, "2"], q_goal: Float[Array, "2"]):
-    """(φ_T(q), ∇φ_T(q)) for one point by forward-mode autodiff: two JVPs (faster than reverse mode
-    for a 2-D input, and composable under a further jvp/jacfwd for J_Υ)."""
-    f = lambda p: navigation_function(world, p, q_goal)  # noqa: E731
-    phi, dx = jax.jvp(f, (q,), (jnp.asarray(_E1),))
-    dy = jax.jvp(f, (q,), (jnp.asarray(_E2),))[1]
-    return phi, jnp.stack([dx, dy])
-
 
 def rotation(theta: Float[Array, ""]) -> Float[Array, "2 2"]:
     """R(θ) = [[cos θ, −sin θ], [sin θ, cos θ]]."""
