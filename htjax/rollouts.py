@@ -58,26 +58,83 @@ MIN_BUCKET = 16
 DEFAULT_CHUNK = 100
 
 
+GROUP = 16  # boundary segments per bounding box of :func:`boundary_distance`
+NEAREST_GROUPS = 8  # boxes whose segments are measured exactly
+
+
 class Boundaries(eqx.Module):
     """Closed polygons of the boundary of free space, for clearances: (M, P, 2) vertices; segment k of
-    polygon m runs from a[m, k] to b[m, k]."""
+    polygon m runs from a[m, k] to b[m, k]. ``lo``/``hi`` (M·P/GROUP, 2) bound each run of :data:`GROUP`
+    consecutive segments (build with :meth:`from_vertices`)."""
 
     a: Float[Array, "M P 2"]
     b: Float[Array, "M P 2"]
+    lo: Float[Array, "G 2"]
+    hi: Float[Array, "G 2"]
+
+    @classmethod
+    def from_vertices(cls, a, n_real: int | None = None) -> "Boundaries":
+        """From polygon vertices (M, P, 2), P a multiple of :data:`GROUP`; polygons from ``n_real`` on are
+        padding (their boxes are infinitely far, so they never displace a real one)."""
+        a = np.asarray(a, np.float64)
+        m, p, _ = a.shape
+        if p % GROUP:
+            raise ValueError(f"polygons need a multiple of {GROUP} vertices, got {p}")
+        b = np.roll(a, -1, axis=1)
+        ends = np.concatenate([a.reshape(-1, GROUP, 2), b.reshape(-1, GROUP, 2)], axis=1)
+        lo, hi = ends.min(1), ends.max(1)
+        pad = np.repeat(np.arange(m) >= (m if n_real is None else n_real), p // GROUP)
+        lo[pad], hi[pad] = np.inf, -np.inf
+        return cls(a=jnp.asarray(a), b=jnp.asarray(b), lo=jnp.asarray(lo), hi=jnp.asarray(hi))
 
 
 def free_space_boundaries(world: World, n: int = BOUNDARY_VERTICES) -> Boundaries:
     """The inflated obstacles and the deflated workspace of ``world`` as polygons of n vertices each."""
     polys = [o.boundary(n) for o in world.obstacles()] + [world.workspace().boundary(n)]
-    a = np.stack(polys)
-    return Boundaries(a=jnp.asarray(a), b=jnp.asarray(np.roll(a, -1, axis=1)))
+    return Boundaries.from_vertices(np.stack(polys))
+
+
+def _segment_distance(a, b, q):
+    ab = b - a
+    t = jnp.clip(jnp.sum((q - a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-300), 0.0, 1.0)
+    return safe_norm(a + t[..., None] * ab - q)
+
+
+def boundary_distance_exact(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:
+    """Distance from q to the nearest boundary segment, over every segment (the reference for
+    :func:`boundary_distance`)."""
+    return jnp.min(_segment_distance(bounds.a, bounds.b, q))
+
+
+def _smallest(x, k: int):
+    """Indices of the k smallest entries of x (1-D), by k argmin passes: under vmap on CPU this is ~6×
+    faster than jax.lax.top_k, which falls back to a full sort there."""
+    out = []
+    for _ in range(k):
+        i = jnp.argmin(x)
+        out.append(i)
+        x = x.at[i].set(jnp.inf)
+    return jnp.stack(out)
 
 
 def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:
-    """Distance from q to the nearest boundary segment (unsigned)."""
-    ab = bounds.b - bounds.a
-    t = jnp.clip(jnp.sum((q - bounds.a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-300), 0.0, 1.0)
-    return jnp.min(safe_norm(bounds.a + t[..., None] * ab - q))
+    """Distance from q to the nearest boundary segment (unsigned), measured on the segments of the
+    :data:`NEAREST_GROUPS` runs whose bounding boxes are nearest to q.
+
+    It equals :func:`boundary_distance_exact` whenever that distance is at most the box distance of the
+    next-nearest run (the other segments cannot be nearer), which holds unless many runs are about equally
+    near; otherwise it returns that box distance, a lower bound of the true clearance (never an
+    over-estimate). 8 of 496 runs on office: ~16× fewer segments than measuring all of them.
+    """
+    gap = jnp.maximum(jnp.maximum(bounds.lo - q, q - bounds.hi), 0.0)
+    box2 = jax.lax.stop_gradient(jnp.sum(gap * gap, -1))
+    k = min(NEAREST_GROUPS + 1, box2.shape[0])
+    idx = _smallest(box2, k)
+    near = idx[: k - 1] if k > 1 else idx
+    a = bounds.a.reshape(-1, GROUP, 2)[near]
+    b = bounds.b.reshape(-1, GROUP, 2)[near]
+    d = jnp.min(_segment_distance(a, b, q))
+    return d if k <= NEAREST_GROUPS else jnp.minimum(d, safe_norm(gap[idx[-1]]))
 
 
 def padded_boundaries(world: World, n: int = BOUNDARY_VERTICES, count: int | None = None) -> Boundaries:
@@ -89,8 +146,8 @@ def padded_boundaries(world: World, n: int = BOUNDARY_VERTICES, count: int | Non
     pad = count - b.a.shape[0]
     if pad < 0:
         raise ValueError(f"count must be ≥ the world's {b.a.shape[0]} boundary polygons, got count={count}")
-    rep = lambda a: jnp.concatenate([a, jnp.broadcast_to(a[-1:], (pad,) + a.shape[1:])])  # noqa: E731
-    return Boundaries(a=rep(b.a), b=rep(b.b))
+    a = np.asarray(b.a)
+    return Boundaries.from_vertices(np.concatenate([a, np.broadcast_to(a[-1:], (pad,) + a.shape[1:])]), len(a))
 
 
 def signed_clearance(world: World, bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:

@@ -118,3 +118,25 @@ def test_sharded_and_unsharded_rollouts_agree():
     assert r["ctrl_diff_1"] < 1e-12 and r["pose_diff_20"] < 1e-9, r
     for k in ("reached", "collided", "steps_run", "waypoint_index"):
         assert r["metric_diff"][k] == 0, k
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_boundary_distance_equals_the_distance_to_every_segment(scenarios, name):
+    """The nearest-boxes clearance equals the minimum over all segments (or is a lower bound), at random
+    free points and at points 1 mm and 1 cm off every obstacle's boundary."""
+    import jax
+    import jax.numpy as jnp
+    from conftest import free_samples
+
+    from htjax.rollouts import boundary_distance, boundary_distance_exact, padded_boundaries
+
+    w = scenarios[name].world
+    b = padded_boundaries(w)
+    rim = np.concatenate([o.boundary(64) for o in w.obstacles()])
+    c = np.concatenate([np.repeat(np.asarray(o.center)[None], 64, 0) for o in w.obstacles()])
+    out = (rim - c) / np.linalg.norm(rim - c, axis=1, keepdims=True)
+    pts = np.concatenate([free_samples(w, 2000, seed=3), rim + 1e-3 * out, rim + 1e-2 * out])
+    fast = np.asarray(jax.jit(jax.vmap(lambda q: boundary_distance(b, q)))(jnp.asarray(pts)))
+    exact = np.asarray(jax.jit(jax.vmap(lambda q: boundary_distance_exact(b, q)))(jnp.asarray(pts)))
+    assert np.all(fast <= exact + 1e-15)
+    np.testing.assert_allclose(fast, exact, rtol=0, atol=1e-12)
