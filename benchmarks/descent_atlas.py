@@ -1,0 +1,103 @@
+"""Where do descents of φ_T end? A diagnostic for the engine's conditioning (issue #2).
+
+For a scenario and optional overrides of the world's parameters (K, ρ₀ factor, λ, ξ), runs plain normalised
+gradient descents (or the model-space flow) from n random free starts towards the first region and
+writes a figure with every descent path and its end point, plus a JSON row with the reach rate and the
+share of descents that end within 2 cm of the workspace boundary or of an obstacle (the thin layers where
+descents stall). Prints a table when given several values of one parameter.
+
+    python benchmarks/descent_atlas.py office --K 7 14 35
+    python benchmarks/descent_atlas.py cluttered --rho0-factor 1.05 3 --out benchmarks/results/atlas.png
+"""
+
+import argparse
+import json
+import os
+import time
+
+import jax.numpy as jnp
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from htjax.cli_rollout import random_free_poses  # noqa: E402
+from htjax.descent import descend  # noqa: E402
+from htjax.plotting import draw_world  # noqa: E402
+from htjax.rollouts import padded_boundaries  # noqa: E402
+from htjax.scenario import load_scenario  # noqa: E402
+from htjax.world import World  # noqa: E402
+
+RESULTS = os.path.join(os.path.dirname(__file__), "results")
+
+
+def atlas(name: str, params: dict, n: int, steps: int, mode: str, seed: int, ax=None) -> dict:
+    sc = load_scenario(name)
+    world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, **{**sc.params, **params})
+    region = next(iter(sc.regions.values()))
+    goal = np.asarray(region.center)
+    starts = random_free_poses(world, n, seed)[:, :2]
+    pieces, q = [starts], jnp.asarray(starts)
+    t0 = time.perf_counter()
+    for _ in range(16):  # in 16 pieces, to draw the paths
+        q = descend(world, jnp.asarray(goal), q, n_steps=max(steps // 16, 1), h=0.02, mode=mode)
+        pieces.append(np.asarray(q))
+    wall = time.perf_counter() - t0
+    paths = np.stack(pieces, 1)
+    end = paths[:, -1]
+    reached = np.linalg.norm(end - goal, axis=1) < 0.02
+    b = padded_boundaries(world)
+    a, bb = np.asarray(b.a).reshape(-1, 2), np.asarray(b.b).reshape(-1, 2)
+    ab = bb - a
+    t = np.clip(np.einsum("nkd,kd->nk", end[:, None] - a, ab) / np.sum(ab * ab, -1), 0, 1)
+    clear = np.min(np.linalg.norm(a + t[..., None] * ab - end[:, None], axis=-1), axis=1)
+    stalled_near = (~reached) & (clear < 0.02)
+    if ax is not None:
+        draw_world(ax, world)
+        for p in paths:
+            ax.plot(p[:, 0], p[:, 1], lw=0.4)
+        ax.plot(end[~reached, 0], end[~reached, 1], "k.", ms=3)
+        ax.plot(*goal, "r*", ms=12)
+        ax.set_aspect("equal")
+        label = ", ".join(f"{k}={v}" for k, v in params.items()) or "defaults"
+        ax.set_title(f"{sc.name} {mode} ({label}): {reached.mean():.0%} reached", fontsize=9)
+    return dict(scenario=sc.name, mode=mode, params={k: float(v) for k, v in params.items()},
+                K=float(world.K), rho0=float(world.rho0), n=n, steps=steps, h=0.02, seed=seed,
+                reached=float(reached.mean()), stalled_within_2cm_of_a_boundary=float(stalled_near.mean()),
+                wall_s=wall)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario")
+    ap.add_argument("--K", type=float, nargs="*", default=None, help="values of K (default: the world's)")
+    ap.add_argument("--rho0-factor", type=float, nargs="*", default=None, help="values of rho0_factor")
+    ap.add_argument("--mode", choices=["plain", "model"], default="plain")
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=800)
+    ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--out", default=os.path.join(RESULTS, "descent_atlas.png"))
+    ap.add_argument("--json", default=os.path.join(RESULTS, "descent_atlas.json"))
+    args = ap.parse_args(argv)
+    variants = [{}]
+    if args.K:
+        variants = [{**v, "K": k} for v in variants for k in args.K]
+    if args.rho0_factor:
+        variants = [{**v, "rho0_factor": f} for v in variants for f in args.rho0_factor]
+    fig, axes = plt.subplots(1, len(variants), figsize=(6.5 * len(variants), 4.5), squeeze=False)
+    rows = [atlas(args.scenario, v, args.n, args.steps, args.mode, args.seed, ax) for v, ax in zip(variants, axes[0])]
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=90)
+    with open(args.json, "w") as f:
+        json.dump(rows, f, indent=1)
+    print(f"{'scenario':10s} {'mode':6s} {'K':>6s} {'rho0':>6s} {'reached':>8s} {'stalled <2cm':>13s} {'wall':>6s}")
+    for r in rows:
+        print(f"{r['scenario']:10s} {r['mode']:6s} {r['K']:6.1f} {r['rho0']:6.2f} {r['reached']:8.1%} "
+              f"{r['stalled_within_2cm_of_a_boundary']:13.1%} {r['wall_s']:5.0f}s")
+    print(f"figure: {args.out}\njson: {args.json}")
+
+
+if __name__ == "__main__":
+    main()
