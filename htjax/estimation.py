@@ -82,6 +82,9 @@ class EstimationConfig:
             ``merge_area`` × the tracks' areas together (collinear pieces of one wall).
         merge_area: see ``cover_min``.
         near: tracks whose estimates come closer than this are merge candidates (like overlapping ones).
+        seen_tol: a boundary point of a track's estimate within this of one of its points was seen
+            (:func:`claims_unseen`: refits and merges must not claim much more than the seen boundary).
+        seen_min: see :func:`claims_unseen`.
     """
 
     gap: float = 0.08
@@ -101,6 +104,8 @@ class EstimationConfig:
     cover_min: float = 0.6
     merge_area: float = 1.5
     near: float = 0.0
+    seen_tol: float = 0.03
+    seen_min: float = 0.35
 
 
 @dataclasses.dataclass(frozen=True)
@@ -242,6 +247,9 @@ def _fit_batch(u0, pts, pmask, free, fmask, a_max, a_min, w_free, w_size):
 MAX_POINTS = 128  # points per fit (larger clusters are thinned evenly)
 MAX_FREE = 256  # free-space samples per fit (the nearest to the cluster)
 MAX_CLUSTERS = 8  # recent clusters a track keeps for decomposition
+#: LM starts per kernel call: batches run in chunks of this size, so the kernel compiles once (each
+#: batch size compiled ~10 s on 2 cores; a chunk of 16 runs in ~0.1 s)
+CHUNK = 16
 
 
 def _thin(points: np.ndarray, m: int) -> np.ndarray:
@@ -253,10 +261,6 @@ def _nearest(free: np.ndarray, points: np.ndarray, m: int) -> np.ndarray:
         return free
     d = np.min(np.linalg.norm(free[:, None] - points[None, ::4], axis=-1), axis=1)
     return free[np.argpartition(d, m)[:m]]
-
-
-def _bucket(n: int, lo: int) -> int:
-    return max(lo, 1 << max(n - 1, 0).bit_length())
 
 
 def _starts(points: np.ndarray, origin: np.ndarray, a_min: float) -> np.ndarray:
@@ -290,11 +294,29 @@ def _starts(points: np.ndarray, origin: np.ndarray, a_min: float) -> np.ndarray:
     return np.asarray(out)
 
 
+def _u_of(sq: Squircle, a_min: float, shrink: float = 1.0) -> np.ndarray:
+    """The fit parameters u (6,) of a squircle (the inverse of :func:`_to_squircle`), its half-widths
+    scaled by ``shrink`` (at least ``a_min`` + 1 mm)."""
+    a = np.maximum(shrink * np.asarray(sq.half), a_min + 1e-3)
+    k = min(max(sq.s, 0.01), 0.98) / 0.99
+    return np.array([*sq.center, *np.log(a - a_min), sq.theta, math.log(k / (1 - k))])
+
+
+def _refit_starts(points: np.ndarray, origin: np.ndarray, a_min: float, init: Squircle) -> np.ndarray:
+    """Starting guesses for a refit (R, 6): the current estimate, the current estimate shrunk (the
+    smallest fit the new points allow is sought), and the three PCA starts at the principal angle with
+    the sharper corner (:func:`_starts`: a face, a slab behind it, a box) for a changed shape; 5 instead
+    of 12 LM starts."""
+    pca = _starts(points, origin, a_min)[[1, 3, 5]]
+    return np.concatenate([_u_of(init, a_min)[None], _u_of(init, a_min, 0.7)[None], pca])
+
+
 def fit_squircles(
     clusters: Sequence[np.ndarray],
     free: Sequence[np.ndarray],
     origins: Sequence[np.ndarray],
     config: EstimationConfig = EstimationConfig(),
+    init: Sequence[Squircle | None] | None = None,
 ) -> list[Estimate]:
     """Fit one squircle per cluster (SPEC §11, steps 2–3), batched over clusters × starts in JAX.
 
@@ -302,21 +324,29 @@ def fit_squircles(
         clusters: (n_i, 2) measured points per cluster.
         free: (m_i, 2) free-space samples per cluster (sensor positions, samples along rays).
         origins: (2,) a sensor position per cluster (for the starting guesses).
+        init: per cluster, a current estimate to refine (fewer LM starts, :func:`_refit_starts`), or None
+            (the 12 starts of :func:`_starts`).
 
     Returns:
         One :class:`Estimate` per cluster: the smallest among the comparable fits.
     """
     if not clusters:
         return []
-    starts = [_starts(p, np.asarray(o), config.min_width / 2) for p, o in zip(clusters, origins, strict=True)]
-    S = len(starts[0])
+    a_min = config.min_width / 2
+    init = [None] * len(clusters) if init is None else list(init)
+    starts = [
+        _starts(p, np.asarray(o), a_min) if q is None else _refit_starts(p, np.asarray(o), a_min, q)
+        for p, o, q in zip(clusters, origins, init, strict=True)
+    ]
+    counts = np.array([len(st) for st in starts])
+    first = np.concatenate([[0], np.cumsum(counts)])
     # fixed padded sizes (one compiled kernel per batch bucket): thin out large point sets evenly and
     # keep the free samples nearest to each cluster
     clusters = [_thin(p, MAX_POINTS) for p in clusters]
     free = [_nearest(f, p, MAX_FREE) for f, p in zip(free, clusters, strict=True)]
     P, F = MAX_POINTS, MAX_FREE
-    B = len(clusters) * S
-    Bp = _bucket(B, 2 * S)
+    B = int(first[-1])
+    Bp = -(-B // CHUNK) * CHUNK  # whole chunks: one compiled kernel for every batch
 
     def pad(arrs, size):
         out = np.zeros((len(arrs), size, 2))
@@ -329,18 +359,19 @@ def fit_squircles(
 
     pts, pmask = pad(clusters, P)
     fr, fmask = pad([f if len(f) else np.zeros((1, 2)) for f in free], F)
-    rep = lambda x: np.repeat(x, S, axis=0)  # noqa: E731
+    rep = lambda x: np.repeat(x, counts, axis=0)  # noqa: E731
     u0 = np.concatenate(starts)
     a_max = np.array([_max_half(p, config) for p in clusters])
     args = [u0, rep(pts), rep(pmask), rep(fr), rep(fmask), rep(a_max)]
     args = [np.concatenate([a, np.repeat(a[:1], Bp - B, axis=0)]) for a in args]
-    u, rms, pen = _fit_batch(
-        *(jnp.asarray(a) for a in args), config.min_width / 2, config.free_weight, config.size_weight
-    )
-    u, rms, pen = np.asarray(u)[:B], np.asarray(rms)[:B], np.asarray(pen)[:B]
+    res = [
+        _fit_batch(*(jnp.asarray(a[k : k + CHUNK]) for a in args), a_min, config.free_weight, config.size_weight)
+        for k in range(0, Bp, CHUNK)
+    ]
+    u, rms, pen = (np.concatenate([np.asarray(r[i]) for r in res])[:B] for i in range(3))
     out = []
     for i, p in enumerate(clusters):
-        sl = slice(i * S, (i + 1) * S)
+        sl = slice(first[i], first[i + 1])
         # violations of free space count as error; then the largest of the comparable fits
         err = np.sqrt(rms[sl] ** 2 + pen[sl] ** 2)
         best = err.min()
@@ -397,6 +428,37 @@ def is_hollow(e: Estimate, points: np.ndarray, config: EstimationConfig) -> bool
     fits a box as deep as its arms are long)."""
     s = e.squircle
     return s.size[0] * s.size[1] > config.hollow * config.min_width * seen_length(points)
+
+
+def seen_boundary(sq: Squircle, points: np.ndarray, tol: float = 0.03, n: int = 256) -> float:
+    """Length [m] of ``sq``'s boundary the points explain: the boundary polygon's (n vertices, equally
+    spaced in angle) edges whose both ends lie within ``tol`` of a point (order-free, unlike
+    :func:`seen_length`: for the accumulated points of a track)."""
+    from scipy.spatial import cKDTree
+
+    if len(points) == 0:
+        return 0.0
+    b = sq.boundary(n)
+    near = cKDTree(np.asarray(points, np.float64)).query(b, distance_upper_bound=tol)[0] <= tol
+    seg = np.hypot(*(np.roll(b, -1, axis=0) - b).T)
+    return float(np.sum(seg[near & np.roll(near, -1)]))
+
+
+def claims_unseen(sq: Squircle, points: np.ndarray, config: EstimationConfig) -> bool:
+    """True when ``sq`` claims much more area than its seen boundary needs, area > ``hollow`` ×
+    min_width × :func:`seen_boundary` (a seen face stands for a slab min_width deep), and the points
+    explain less than ``seen_min`` of its perimeter. The order-free twin of :func:`is_hollow`, for
+    refits and merges: points of a neighbour's corner that join a track would otherwise grow its
+    estimate into a box over unseen space (in ``cluttered``: one face and a neighbour's tip, 26% of the
+    box's perimeter, closed the passage to d4). A true box seen on two adjacent faces explains about
+    half of its perimeter and is kept (measured: ≥ 38% for every other estimate of ``cluttered`` and
+    ``office``)."""
+    area = sq.size[0] * sq.size[1]
+    seen = seen_boundary(sq, points, config.seen_tol)
+    if area <= config.hollow * config.min_width * seen:
+        return False
+    b = sq.boundary(256)
+    return seen < config.seen_min * float(np.sum(np.hypot(*(np.roll(b, -1, axis=0) - b).T)))
 
 
 def _estimate_groups(clusters, free_pts, origin, keep_free, config, depth) -> list[list[Estimate]]:
@@ -529,9 +591,10 @@ class Mapper:
         if changed:
             ts = list(changed.values())
             pts = [np.concatenate([t.points, *joined.get(t.id, [])]) for t in ts]
-            fits = fit_squircles(pts, [t.free for t in ts], [t.origin for t in ts], cfg)
+            fits = fit_squircles(pts, [t.free for t in ts], [t.origin for t in ts], cfg,
+                                 init=[t.squircle for t in ts])
             for t, p, e in zip(ts, pts, fits, strict=True):
-                if e.accepted and not covers(e.squircle, keep):
+                if e.accepted and not covers(e.squircle, keep) and not claims_unseen(e.squircle, p, cfg):
                     t.estimate, t.points, t.version = e, _dedup(p, 0.005), t.version + 1
                     t.clusters = (t.clusters + joined.get(t.id, []))[-MAX_CLUSTERS:]
                     continue
@@ -605,7 +668,7 @@ class Mapper:
         pts = np.concatenate([t.points for t in tracks])
         fr = np.concatenate([t.free for t in tracks])
         e = fit_squircles([pts], [fr], [tracks[0].origin], cfg)[0]
-        if e.accepted and not covers(e.squircle, keep):
+        if e.accepted and not covers(e.squircle, keep) and not claims_unseen(e.squircle, pts, cfg):
             area = e.squircle.size[0] * e.squircle.size[1]
             parts = sum(t.squircle.size[0] * t.squircle.size[1] for t in tracks)
             seen = boundary_coverage(e.squircle, pts, tol=0.03)
@@ -852,6 +915,8 @@ __all__ = [
     "free_samples",
     "iou",
     "boundary_coverage",
+    "seen_boundary",
+    "claims_unseen",
     "covers",
     "cut_back",
     "fit_into_forest",

@@ -165,3 +165,59 @@ def test_an_estimate_closing_an_overlap_cycle_is_cut_back_to_touch():
     assert overlaps(cut.inflated(r + 2e-3), far.inflated(r))  # touching: no passage between them
     # an estimate that closes no cycle is kept as it is
     assert fit_into_forest(c, [a, b], ws, r) == c
+
+
+@pytest.mark.slow
+def test_refits_do_not_grow_a_box_over_unseen_space():
+    """In `cluttered` the robot passes left of obstacles 1 and 2 (poses of the estimate-mode mission, seed
+    0): the points of obstacle 1's tip joined the track of obstacle 2's left face and the refit grew a
+    0.86 × 0.73 box over free space between them and obstacle 5 (only 35% of it inside the truth), which
+    closed the passage to d4. Refits and merges that claim much more area than their seen boundary needs
+    with under ``seen_min`` of their perimeter seen are refused (claims_unseen): every estimate lies on
+    the truth, and the free space right of obstacle 2 stays free."""
+    from htjax.estimation import claims_unseen
+    from htjax.scenario import load_scenario
+    from htjax.shapes import beta_np, interior_samples_np
+
+    sc = load_scenario("cluttered")
+    obs = Obstacles.from_squircles(list(sc.obstacles), sc.workspace)
+    poses = [[0.769, 1.111, 2.28], [0.58, 1.354, 2.169], [0.488, 1.605, 1.789], [0.435, 1.904, 1.74],
+             [0.378, 2.183, 1.746]]
+    cfg = EstimationConfig()
+    mapper = Mapper(workspace=sc.workspace, config=cfg)
+    for p in poses:
+        mapper.update(scan(obs, tuple(p)), keep_free=[(p[0], p[1], 0.15)])
+    assert len(mapper.tracks) >= 3
+    for t in mapper.tracks:
+        q = interior_samples_np(t.squircle, 90, 12)
+        inside = np.zeros(len(q), bool)
+        for o in sc.obstacles:
+            inside |= beta_np(q, o.inflated(0.05)) < 0
+        assert inside.mean() >= 0.9, (t.id, t.squircle, inside.mean())
+        assert not claims_unseen(t.squircle, t.points, cfg)
+    gap = np.stack(np.meshgrid(np.linspace(1.15, 1.45, 7), np.linspace(2.0, 2.4, 9)), -1).reshape(-1, 2)
+    for o in sc.obstacles:  # the probe is free in truth
+        assert np.all(beta_np(gap, o) > 0)
+    for t in mapper.tracks:
+        assert np.all(_distance_np(gap, t.squircle) > 0), t.squircle
+
+
+def test_claims_unseen_tells_a_face_and_a_tip_from_a_box_seen_on_two_faces():
+    """A box seen on half its boundary (kept); a box over one face and
+    a few points of a neighbour's corner explains a quarter of it and claims unseen area (refused); a
+    slab on one face claims nothing."""
+    from htjax.estimation import claims_unseen, seen_boundary
+
+    cfg = EstimationConfig()
+    box = Squircle((0.0, 0.0), (0.7, 0.35), 0.3, 0.95)
+    # a long face and the halves of the short ones: the view from one side, a little off its normal
+    half = box.boundary(400)[:200]
+    assert not claims_unseen(box, half, cfg)
+    face = np.stack([np.full(40, 0.8), np.linspace(1.75, 2.55, 40)], -1)
+    tip = np.array([[0.80, 1.78], [0.82, 1.76], [0.85, 1.75], [0.9, 1.745], [0.95, 1.745]])
+    hollow = Squircle((1.165, 2.12), (0.86, 0.73), -1.537, 0.958)  # the box the refit grew (cluttered)
+    pts = np.concatenate([face, tip])
+    assert seen_boundary(hollow, pts) < 0.35 * 2 * (0.86 + 0.73)
+    assert claims_unseen(hollow, pts, cfg)
+    slab = Squircle((0.85, 2.15), (0.1, 0.8), 0.0, 0.95)
+    assert not claims_unseen(slab, face, cfg)
