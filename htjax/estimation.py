@@ -85,6 +85,9 @@ class EstimationConfig:
         seen_tol: a boundary point of a track's estimate within this of one of its points was seen
             (:func:`claims_unseen`: refits and merges must not claim much more than the seen boundary).
         seen_min: see :func:`claims_unseen`.
+        novel: a cluster refits its track only when at least ``min_points`` of its points lie farther
+            than this from the track's points, and a seen-through estimate only for free samples this
+            far from those seen before (the same face seen again moves no fit: ~2/3 of the fits saved).
     """
 
     gap: float = 0.08
@@ -106,6 +109,7 @@ class EstimationConfig:
     near: float = 0.0
     seen_tol: float = 0.03
     seen_min: float = 0.35
+    novel: float = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
@@ -364,10 +368,8 @@ def fit_squircles(
     a_max = np.array([_max_half(p, config) for p in clusters])
     args = [u0, rep(pts), rep(pmask), rep(fr), rep(fmask), rep(a_max)]
     args = [np.concatenate([a, np.repeat(a[:1], Bp - B, axis=0)]) for a in args]
-    res = [
-        _fit_batch(*(jnp.asarray(a[k : k + CHUNK]) for a in args), a_min, config.free_weight, config.size_weight)
-        for k in range(0, Bp, CHUNK)
-    ]
+    w = (config.free_weight, config.size_weight)
+    res = [_fit_batch(*(jnp.asarray(a[k : k + CHUNK]) for a in args), a_min, *w) for k in range(0, Bp, CHUNK)]
     u, rms, pen = (np.concatenate([np.asarray(r[i]) for r in res])[:B] for i in range(3))
     out = []
     for i, p in enumerate(clusters):
@@ -510,6 +512,15 @@ def _dedup(pts: np.ndarray, cell: float = 0.02) -> np.ndarray:
     return pts[np.sort(idx)]
 
 
+def _novel(q: np.ndarray, known: np.ndarray, d: float) -> np.ndarray:
+    """(len(q),) True where a point of q lies farther than d from every point of ``known``."""
+    from scipy.spatial import cKDTree
+
+    if len(known) == 0:
+        return np.ones(len(q), bool)
+    return cKDTree(known).query(q, distance_upper_bound=d)[0] > d
+
+
 def _near(free_pts: np.ndarray, cluster: np.ndarray, pad: float = 1.0) -> np.ndarray:
     m = cluster.mean(axis=0)
     r = np.max(np.hypot(*(cluster - m).T)) + pad
@@ -555,6 +566,7 @@ class Mapper:
         self.tracks: list[Track] = []
         self._next = 0
         self._failed: set[frozenset] = set()  # track versions whose union no squircle fits
+        self._unions: dict[frozenset, Estimate] = {}  # union fits batched ahead (:meth:`_prefit`)
 
     def update(self, scan, keep_free=None) -> list[Track]:
         """Add one scan; returns the tracks that are new or were re-fitted (``version`` incremented).
@@ -572,20 +584,24 @@ class Mapper:
         seen_through: set[int] = set()
         for t in self.tracks:
             near = _near(free, t.points)
+            if len(near):
+                inside = near[_distance_np(near, t.squircle) < -cfg.explained]
+                if len(inside) and _novel(inside, t.free, cfg.novel).any():
+                    changed[t.id] = t  # the lidar saw through part of the estimate: refit it smaller
+                    seen_through.add(t.id)
             t.free = _dedup(np.concatenate([t.free, near]))
-            if len(near) and np.min(_distance_np(near, t.squircle)) < -cfg.explained:
-                changed[t.id] = t  # the lidar saw through part of the estimate: refit it smaller
-                seen_through.add(t.id)
         fresh = []
         joined: dict[int, list[np.ndarray]] = {}
         for c in cluster_scan(scan, self.workspace, cfg):
             t = self._associate(c)
             if t is None:
                 fresh.append(c)
-            elif np.max(np.abs(_distance_np(c, t.squircle))) > cfg.explained:  # news: refit with them
+            elif (np.max(np.abs(_distance_np(c, t.squircle))) > cfg.explained
+                  and _novel(c, t.points, cfg.novel).sum() >= cfg.min_points):  # news: refit with them
                 joined.setdefault(t.id, []).append(c)
                 changed[t.id] = t
-            # else: every point lies on the current estimate already; a refit would not move it
+            # else: every point lies on the current estimate already, or next to points the estimate was
+            # fitted to (a view of the same face again): a refit would not move it
         # refit the tracks that received points or were seen through, all at once
         broken: list[Track] = []
         if changed:
@@ -629,6 +645,9 @@ class Mapper:
         (:meth:`_fits_union`): first pairwise, then all of them at once (the faces of one box seen one by
         one). Returns the merged tracks."""
         merged = []
+        cands_of = {t.id: [o for o in self.tracks if o is not t and self._related(t, o)]
+                    for t in changed if t in self.tracks}
+        self._prefit([[o, t] for t in changed if t.id in cands_of for o in cands_of[t.id]])
         for t in changed:
             if t not in self.tracks:
                 continue
@@ -645,7 +664,23 @@ class Mapper:
                     if e is not None:
                         self._absorb(cands[0], [*cands[1:], t], e)
                         merged.append(cands[0])
+        self._unions.clear()
         return merged
+
+    def _prefit(self, groups: list[list[Track]]) -> None:
+        """Fit the unions of the given track groups in one batch (for :meth:`_fits_union`)."""
+        todo = {}
+        for g in groups:
+            key = frozenset((t.id, t.version) for t in g)
+            if key not in self._failed and key not in self._unions:
+                todo[key] = g
+        if len(todo) < 2:
+            return
+        gs = list(todo.values())
+        fits = fit_squircles([np.concatenate([t.points for t in g]) for g in gs],
+                             [np.concatenate([t.free for t in g]) for g in gs], [g[0].origin for g in gs],
+                             self.config, init=[_largest(g) for g in gs])
+        self._unions.update(zip(todo, fits, strict=True))
 
     def _related(self, t: Track, o: Track) -> bool:
         cfg = self.config
@@ -666,8 +701,10 @@ class Mapper:
         if key in self._failed:  # tried with these very estimates: no need to fit again
             return None
         pts = np.concatenate([t.points for t in tracks])
-        fr = np.concatenate([t.free for t in tracks])
-        e = fit_squircles([pts], [fr], [tracks[0].origin], cfg)[0]
+        e = self._unions.get(key)
+        if e is None:
+            fr = np.concatenate([t.free for t in tracks])
+            e = fit_squircles([pts], [fr], [tracks[0].origin], cfg, init=[_largest(tracks)])[0]
         if e.accepted and not covers(e.squircle, keep) and not claims_unseen(e.squircle, pts, cfg):
             area = e.squircle.size[0] * e.squircle.size[1]
             parts = sum(t.squircle.size[0] * t.squircle.size[1] for t in tracks)
@@ -692,6 +729,11 @@ class Mapper:
             if d < best_d:
                 best, best_d = t, d
         return best
+
+
+def _largest(tracks: Sequence[Track]) -> Squircle:
+    """The largest estimate of the tracks (the start of a union fit, :func:`_refit_starts`)."""
+    return max((t.squircle for t in tracks), key=lambda q: q.size[0] * q.size[1])
 
 
 # ---------------------------------------------------------------------------------------- the known forest
