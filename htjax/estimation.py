@@ -29,7 +29,10 @@ Two perception modes:
      one box), is replaced by its pieces when they fit with less area (:func:`is_hollow`).
   5. **Refinement and merging** (:class:`Mapper`): points accumulate per tracked obstacle; a new
      cluster lying on or inside a tracked estimate (median signed distance below ``associate``) joins
-     it and the estimate is re-fitted from all its points; two tracks whose estimates overlap or explain
+     it and the estimate is re-fitted from all its points (only when the cluster brings ``min_points``
+     new points, farther than ``novel`` from the track's: the same face seen again moves no fit; the
+     refit starts from the current estimate); a refit or merge that claims much unseen area with little
+     of its perimeter seen is refused (:func:`claims_unseen`); two tracks whose estimates overlap or explain
      each other's points are merged when one squircle fits their union. Otherwise a cluster is a new
      obstacle (a new star or, when it overlaps a known one, a leaf of its tree when added to the world).
 """
@@ -87,7 +90,7 @@ class EstimationConfig:
         seen_min: see :func:`claims_unseen`.
         novel: a cluster refits its track only when at least ``min_points`` of its points lie farther
             than this from the track's points, and a seen-through estimate only for free samples this
-            far from those seen before (the same face seen again moves no fit: ~2/3 of the fits saved).
+            far from those seen before (the same face seen again moves no fit).
     """
 
     gap: float = 0.08

@@ -7,9 +7,14 @@ collision and with positive clearance against the *true* geometry, the known wor
 estimate (no overlap cycle: estimates that would close one are cut back, fit_into_forest), no estimate
 is a box claiming the inside of an L corner, and the known obstacles are estimates, not the true ones.
 
-Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied) does NOT pass yet (measured
-2026-12-16: the robot stalls on tight tree paths in office; in cluttered the mapper's fits cost ~2 s per
-scan). It is kept here, opt-in (HTJAX_ESTIMATE_MATRIX=1), for the session that makes it pass."""
+Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied) does NOT pass yet and is kept
+here, opt-in (HTJAX_ESTIMATE_MATRIX=1). Measured 2026-12-16 (2 shared cores, load 4–6): office seed 0
+satisfies the task (0 collisions, 2.5 cm clearance, 54 m, 281 s simulated) but takes ~9 min of wall
+time, over this file's budget; cluttered seed 0 stops at 11.5 s with "no path from _start to d4": the
+estimates lie on the true obstacles (the box a refit grew over free space is gone:
+estimation.claims_unseen), yet grown by the 3 cm margin they close the marginal passages out of the
+start's corner (under the tree planner's 0.15 m buffer) that the true obstacles leave open; without the
+margin the same estimates leave a path."""
 
 import os
 
