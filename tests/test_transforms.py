@@ -74,12 +74,34 @@ def test_star_to_sphere_maps_star_boundaries_onto_disks(scenarios, name):
     np.testing.assert_allclose(np.linalg.norm(img - np.asarray(w.ws_center), axis=1), float(w.rho0), rtol=1e-9)
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
+def _near_faces(w, per: int = 100, offsets=(1e-3, 3e-3, 1e-2)) -> np.ndarray:
+    """Free points at the given distances off every obstacle's boundary (along the centre ray), where the
+    switches of the chain change fastest."""
+    pts = []
+    for o in w.obstacles():
+        b = o.boundary(per)
+        n = (b - np.asarray(o.center)) / np.linalg.norm(b - np.asarray(o.center), axis=1, keepdims=True)
+        pts += [b + d * n for d in offsets]
+    pts = np.concatenate(pts)
+    return pts[np.asarray(w.is_free_np(pts))]
+
+
+FOLDS = {"cluttered": "issue #2 open: the star→sphere map folds in a ~5 cm × mm layer under obstacle 18 (1.08–1.10, "
+                      "4.24), where its purged child 15 joins, for goal d3 (λ = 10; λ = 40 removes it but drops d3's "
+                      "plain descents from 61% to 25%)"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=FOLDS[n], strict=True)) if n in FOLDS
+                                  else n for n in SCENARIOS])
 def test_chain_jacobian_has_positive_determinant(scenarios, name):
+    """det ∂Φ_T/∂q > 0 at random free points and at points 1 mm–1 cm off every obstacle, for every region as
+    the goal (a fold there is a spurious critical region of φ_T)."""
     sc = scenarios[name]
     w = sc.world
-    q = free_samples(w, 1000, seed=7)
-    J = np.asarray(_jac(w, jnp.asarray(q), jnp.asarray(goal_of(sc))))
-    det = np.linalg.det(J)
-    assert np.all(np.isfinite(det))
-    assert np.all(det > 0), f"{np.sum(det <= 0)} folded samples"
+    q = jnp.asarray(np.concatenate([free_samples(w, 1000, seed=7), _near_faces(w)]))
+    folded = {}
+    for r in sc.regions.values():
+        det = np.linalg.det(np.asarray(_jac(w, q, jnp.asarray(r.center))))
+        assert np.all(np.isfinite(det)), r.name
+        folded[r.name] = int(np.sum(det <= 0))
+    assert not any(folded.values()), f"folded samples per goal: {folded}"

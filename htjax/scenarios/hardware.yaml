@@ -21,5 +21,8 @@ regions:
   d3: {center: [2.2, 4.2], radius: 0.2, theta: 3.141592653589793}
 task: "F(p1 & F d1) & F(p1 & F d2) & F(p1 & F d3)"
 # ρ₀ = 3 × the workspace's largest ray: goals sit near the boundary here, and plain descents reach them
-# from 99-100% of starts instead of 25-66% at the default 1.05 (no folds: tests/test_transforms.py).
-params: {rho0_factor: 3.0}
+# from 97-100% of starts instead of 25-66% at the default 1.05. With ρ₀ that large the star→sphere map folds
+# at the default λ = 10 in mm-thin layers next to obstacle faces (82 of 123k samples, goals p1 and d2, most
+# within 1 cm of the obstacles at (4.2, 1.5) and (1.3, 3.9)); λ = 20 removes the folds (0 of 123k) and keeps
+# 97.0/99.0/98.3/99.7% of plain descents to p1/d1/d2/d3 (tests/test_transforms.py samples near the faces).
+params: {rho0_factor: 3.0, lambda: 20.0}
