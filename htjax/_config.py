@@ -37,9 +37,11 @@ def cpu_workers() -> int:
     """
     import os
 
-    env = os.environ.get("HTJAX_THREADS")
+    env = os.environ.get("HTJAX_THREADS", "").strip()
     if env:
-        return max(1, int(env))
+        if not env.isdigit() or int(env) < 1:
+            raise ValueError(f"HTJAX_THREADS must be a positive integer, got HTJAX_THREADS={env!r}")
+        return int(env)
     if jax.default_backend() != "cpu":
         return 1
     try:

@@ -58,6 +58,7 @@ def check_world(world) -> None:
 
 CHUNK = 2048  # large batches run as chunks of this size: one compiled shape, cache-sized intermediates
 _POOL: ThreadPoolExecutor | None = None
+_POOL_SIZE = 0
 
 
 def _bucket(n: int) -> int:
@@ -70,13 +71,13 @@ def map_chunks(call, chunks: list) -> list:
 
     The first chunk runs alone (it compiles the kernel once); JAX releases the GIL while XLA runs.
     """
-    global _POOL
+    global _POOL, _POOL_SIZE
     workers = min(cpu_workers(), len(chunks))
     first = jax.block_until_ready(call(chunks[0]))
     if workers <= 1:
         return [first] + [call(c) for c in chunks[1:]]
-    if _POOL is None or _POOL._max_workers < workers:
-        _POOL = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="htjax")
+    if _POOL is None or _POOL_SIZE < workers:
+        _POOL, _POOL_SIZE = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="htjax"), workers
     return [first] + list(_POOL.map(lambda c: jax.block_until_ready(call(c)), chunks[1:]))
 
 

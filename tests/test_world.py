@@ -87,3 +87,18 @@ def test_shapes_of_the_api(scenarios):
     phi, g = htjax.potential_and_gradient(w, (0.6, 4.6), q[0, 0])
     assert phi.shape == () and g.shape == (2,)
     assert htjax.is_free(w, q).shape == (3, 4)
+
+
+def test_threaded_chunks_equal_one_thread(scenarios, monkeypatch):
+    """A batch spread over worker threads (HTJAX_THREADS) gives the values of one thread, in order."""
+    w = scenarios["hardware"].world
+    rng = np.random.default_rng(0)
+    q = rng.uniform(0.3, 4.9, (700, 2))
+    monkeypatch.setenv("HTJAX_THREADS", "1")
+    one = np.asarray(htjax.potential(w, (0.6, 4.6), q))
+    monkeypatch.setenv("HTJAX_THREADS", "3")
+    three = np.asarray(htjax.potential(w, (0.6, 4.6), q))
+    np.testing.assert_array_equal(one, three)
+    monkeypatch.setenv("HTJAX_THREADS", "two")
+    with pytest.raises(ValueError, match="HTJAX_THREADS must be a positive integer, got HTJAX_THREADS='two'"):
+        htjax.potential(w, (0.6, 4.6), q)
