@@ -51,7 +51,7 @@ import optimistix as optx
 import htjax._config  # noqa: F401
 from htjax.forest import overlaps
 from htjax.numerics import safe_norm, safe_unit
-from htjax.shapes import Squircle, as_squircle, beta_np, ray_length_np
+from htjax.shapes import Squircle, as_squircle, beta_np, interior_samples_np, ray_length_np
 from htjax.squircles import ray_length
 
 N_ITER = 60  # Levenberg–Marquardt steps per fit (at most)
@@ -87,7 +87,7 @@ class EstimationConfig:
         near: tracks whose estimates come closer than this are merge candidates (like overlapping ones).
         seen_tol: a boundary point of a track's estimate within this of one of its points was seen
             (:func:`claims_unseen`: refits and merges must not claim much more than the seen boundary).
-        seen_min: see :func:`claims_unseen`.
+        seen_min, max_depth: see :func:`claims_unseen`.
         novel: a cluster refits its track only when at least ``min_points`` of its points lie farther
             than this from the track's points, and a seen-through estimate only for free samples this
             far from those seen before (the same face seen again moves no fit).
@@ -112,6 +112,7 @@ class EstimationConfig:
     near: float = 0.0
     seen_tol: float = 0.03
     seen_min: float = 0.35
+    max_depth: float = 0.6
     novel: float = 0.02
 
 
@@ -457,13 +458,21 @@ def claims_unseen(sq: Squircle, points: np.ndarray, config: EstimationConfig) ->
     estimate into a box over unseen space (in ``cluttered``: one face and a neighbour's tip, 26% of the
     box's perimeter, closed the passage to d4). A true box seen on two adjacent faces explains about
     half of its perimeter and is kept (measured: ≥ 38% for every other estimate of ``cluttered`` and
-    ``office``)."""
+    ``office``) unless some of its inside lies farther than ``max_depth`` from every point: two walls
+    of an L seen from outside look like a box's corner, and in ``office`` (seed 1) the box over such an
+    L (1.68 × 0.79, 0.81 m deep) closed the way into d2's room; correct estimates measured ≤ 0.54 m."""
+    from scipy.spatial import cKDTree
+
     area = sq.size[0] * sq.size[1]
     seen = seen_boundary(sq, points, config.seen_tol)
     if area <= config.hollow * config.min_width * seen:
         return False
     b = sq.boundary(256)
-    return seen < config.seen_min * float(np.sum(np.hypot(*(np.roll(b, -1, axis=0) - b).T)))
+    if seen < config.seen_min * float(np.sum(np.hypot(*(np.roll(b, -1, axis=0) - b).T))):
+        return True
+    # seen on two adjacent faces, like a box corner: a box deeper than max_depth behind them is an L
+    depth = cKDTree(np.asarray(points, np.float64)).query(interior_samples_np(sq, 64, 12))[0].max()
+    return bool(depth > config.max_depth)
 
 
 def _estimate_groups(clusters, free_pts, origin, keep_free, config, depth) -> list[list[Estimate]]:

@@ -203,7 +203,7 @@ def test_refits_do_not_grow_a_box_over_unseen_space():
 
 
 def test_claims_unseen_tells_a_face_and_a_tip_from_a_box_seen_on_two_faces():
-    """A box seen on half its boundary (kept); a box over one face and
+    """A box seen on half its boundary (kept); a box over an L of two walls (refused); a box over one face and
     a few points of a neighbour's corner explains a quarter of it and claims unseen area (refused); a
     slab on one face claims nothing."""
     from htjax.estimation import claims_unseen, seen_boundary
@@ -221,3 +221,17 @@ def test_claims_unseen_tells_a_face_and_a_tip_from_a_box_seen_on_two_faces():
     assert claims_unseen(hollow, pts, cfg)
     slab = Squircle((0.85, 2.15), (0.1, 0.8), 0.0, 0.95)
     assert not claims_unseen(slab, face, cfg)
+    # an L of two walls seen from outside (office, below d2's room): the left face of the short arm and the
+    # bottom face of the long one look like a box's corner; the box over them is 0.8 m deep: refused
+    arm = np.stack([np.full(40, 5.62), np.linspace(2.1, 2.85, 40)], -1)
+    base = np.stack([np.linspace(5.62, 7.3, 90), np.full(90, 2.1)], -1)
+    l_box = Squircle((6.46, 2.5), (1.68, 0.79), 0.013, 0.98)
+    l_pts = np.concatenate([arm, base])
+    assert seen_boundary(l_box, l_pts) > 0.4 * 2 * (1.68 + 0.79)  # as much seen as of a box's corner
+    assert claims_unseen(l_box, l_pts, cfg)
+    assert not claims_unseen(l_box, l_pts, EstimationConfig(max_depth=10.0))  # it is the depth that tells
+    # a solid box seen on the same two faces, 0.5 m deep (office's free-standing obstacle): kept
+    solid = Squircle((5.9, 2.35), (0.6, 0.5), 0.0, 0.98)
+    arm2 = np.stack([np.full(30, 5.6), np.linspace(2.1, 2.6, 30)], -1)
+    base2 = np.stack([np.linspace(5.6, 6.2, 40), np.full(40, 2.1)], -1)
+    assert not claims_unseen(solid, np.concatenate([arm2, base2]), cfg)
