@@ -68,10 +68,24 @@ def navigation_function(world, q, q_goal):
 
 
 def potential_and_gradient_point(world, q, q_goal):
-    """(φ_T(q), ∇φ_T(q)) for one point by forward-mode autodiff: one primal pass carrying the two unit
-    tangents as a batch (jax.jacfwd with the value as aux). Faster than reverse mode for a 2-D input and
-    than two separate JVPs (measured on office, 2,048 points: 23.9k vs 15.8k points/s), and composable
-    under a further jvp/jacfwd for J_Υ."""
+    """(φ_T(q), ∇φ_T(q)) for one point by forward-mode autodiff: two JVPs (faster than reverse mode for a
+    2-D input, and composable under a further jvp/jacfwd for J_Υ). The controller and the oriented field
+    use it.
+
+    One primal pass with the two tangents batched (:func:`potential_and_gradient_jacfwd`) is faster
+    but differs at round-off, and that alone flipped a chaotic wall-sliding ``office`` mission (oracle,
+    seed 4: task failed after 376 s instead of completing in 111 s), so the controller keeps this form.
+    """
+    f = lambda p: navigation_function(world, p, q_goal)  # noqa: E731
+    phi, dx = jax.jvp(f, (q,), (jnp.array([1.0, 0.0]),))
+    dy = jax.jvp(f, (q,), (jnp.array([0.0, 1.0]),))[1]
+    return phi, jnp.stack([dx, dy])
+
+
+def potential_and_gradient_jacfwd(world, q, q_goal):
+    """(φ_T(q), ∇φ_T(q)) in one primal pass carrying both unit tangents (jax.jacfwd with the value as aux):
+    what :func:`htjax.potential_and_gradient` evaluates on grids (measured on office, 2,048 points: 23.9k
+    against 15.8k points/s for two JVPs). Equal to :func:`potential_and_gradient_point` up to round-off."""
     f = lambda p: (lambda v: (v, v))(navigation_function(world, p, q_goal))  # noqa: E731
     grad, phi = jax.jacfwd(f, has_aux=True)(q)
     return phi, grad
