@@ -235,6 +235,25 @@ class TreeNavigator:
         self.headings = headings
         self.last = START
         self.infeasible: list = []
+        from htjax.planning.trees import SAFETY_BUFFER
+
+        self.buffer = SAFETY_BUFFER
+
+    #: the smallest safety buffer :meth:`relax` goes down to [m]
+    min_buffer = 0.04
+
+    def relax(self) -> bool:
+        """Halve the trees' safety buffer (not below :attr:`min_buffer`) and rebuild them: the mission's
+        answer to "no path" before it gives a map edge up. Fitted estimates are grown by a margin and the
+        buffer keeps tree edges 0.15 m further out, which can shut every passage around the robot that the
+        true obstacles leave open (measured: cluttered, estimate mode, seed 0, at 13.5 s). The field and
+        the controller keep the robot safe with any buffer; a smaller one only brings the tree's edges
+        closer to the obstacles. Returns False when the buffer is already at its minimum."""
+        if self.buffer <= self.min_buffer + 1e-12:
+            return False
+        self.buffer = max(self.min_buffer, 0.5 * self.buffer)
+        self.rebuild(self.world)
+        return True
 
     def _costed(self, vg):
         from htjax.planning import trees as T
@@ -251,10 +270,11 @@ class TreeNavigator:
         if self.headings == "field":
             from htjax.harmonic_trees import build_harmonic_trees
 
-            self.ht = build_harmonic_trees(world, self.regions, n_orientations=self.n_orientations)
+            self.ht = build_harmonic_trees(world, self.regions, n_orientations=self.n_orientations,
+                                           buffer=self.buffer)
             self.vg, self.og = self.ht.graph, self.ht.oriented
         else:
-            fs = T.free_space_of_squircles(world.workspace(), world.obstacles(), T.SAFETY_BUFFER)
+            fs = T.free_space_of_squircles(world.workspace(), world.obstacles(), self.buffer)
             centres = {n: np.asarray(v[:2]) for n, v in self.regions.items()}
             self.vg = T.build_visibility_graph(fs, centres)
             self.og = self._costed(self.vg)
@@ -590,11 +610,15 @@ class _Mission:
                 self._contingent(pending.pop(0))
             if not self.queue or self.failure is not None:  # done, or no plan is left: stop and report
                 break
+            # no path to the next node: drop that map edge and re-plan, until a plan has a first path or
+            # the planner reports that none is left (each try removes an edge, so this ends)
+            while self.wps is None and self.blocked and self.failure is None:
+                if not self._on_blocked():
+                    break
             if self.wps is None:
-                if self.blocked and not self._on_blocked():
-                    break
-                if self.wps is None:
-                    break
+                if self.failure is None:
+                    self.failure = f"no path from the robot's pose to {self.queue[0][0].region}"
+                break
             # control
             pose, index, out = _control_steps(self.robot, self.known, self.true_world, self.bounds, self.wps,
                                               self.index, jnp.asarray(self.pose), cfg.dt, n_sub,
@@ -629,6 +653,14 @@ class _Mission:
         """The navigator has no path to the next node: mark the map edge infeasible and re-plan."""
         target = self.queue[0][0]
         here = self.state[0]
+        relax = getattr(self.nav, "relax", None)
+        while relax is not None and relax():
+            self.events.append(dict(time=self.t, kind="safety buffer relaxed", buffer=self.nav.buffer,
+                                    target=target.region))
+            self.update_costs()
+            self._set_path()
+            if self.wps is not None:
+                return True
         self.planner.remove_edge(here, target.region)
         return self._replan(f"no path from {here.region} to {target.region}")
 

@@ -285,6 +285,83 @@ def _visibility(fs: FreeSpace, pts: np.ndarray, pairs: np.ndarray, max_length: f
     return ok
 
 
+def _passage_point(fs: FreeSpace, a: np.ndarray, b: np.ndarray, reach: float) -> np.ndarray | None:
+    """A vertex inside the passage between a and b: the middle of the piece of checked free space that the
+    perpendicular bisector of ab crosses nearest to ab's midpoint (None if it crosses none)."""
+    mid, d = 0.5 * (a + b), b - a
+    n = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-12)
+    cut = fs.check.intersection(LineString([mid - reach * n, mid + reach * n]))
+    pieces = [g for g in getattr(cut, "geoms", [cut]) if g.geom_type == "LineString" and g.length > 0]
+    if not pieces:
+        return None
+    best = min(pieces, key=lambda g: g.distance(shapely.Point(*mid)))
+    m = best.interpolate(0.5, normalized=True)
+    return np.array([m.x, m.y])
+
+
+def bridge_passages(
+    fs: FreeSpace, pts: np.ndarray, adj: np.ndarray, n_regions: int, max_length: float = math.inf,
+    rounds: int = 8, pairs: int = 3, reach: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Join corner vertices that lie in one piece of the checked free space but in different components of
+    the corner-only visibility graph, with vertices placed inside the passages between them.
+
+    Corners sit at buffer + offset (5 cm) from the keep-out set, so a passage narrower than that (open at
+    buffer + margin) gets no vertex, and its two sides are joined, if at all, only through a region vertex,
+    which a tree never passes (measured: cluttered, estimate mode, seed 0: the robot's side of the map
+    reached d4 only through d2's centre, and the mission stopped). Each round takes the ``pairs`` closest
+    vertex pairs between every two such components, puts a vertex in the middle of the passage crossing
+    their perpendicular bisector (:func:`_passage_point`) and connects it to every visible vertex; a curved
+    passage takes a few rounds. Returns the extended (points, adjacency).
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    polys = _polygons(fs.check)
+    if len(polys) == 0:
+        return pts, adj
+    for _ in range(rounds):
+        corner = np.arange(n_regions, len(pts))
+        if len(corner) < 2:
+            break
+        _, label = connected_components(csr_matrix(adj[np.ix_(corner, corner)]), directed=False)
+        piece = np.full(len(corner), -1)
+        for k, poly in enumerate(polys):
+            piece[np.asarray(shapely.contains_xy(poly, pts[corner, 0], pts[corner, 1]), bool)] = k
+        fresh = []
+        for k in range(len(polys)):
+            comps = np.unique(label[piece == k])
+            for ia in range(len(comps)):
+                for ib in range(ia + 1, len(comps)):
+                    A = corner[(piece == k) & (label == comps[ia])]
+                    B = corner[(piece == k) & (label == comps[ib])]
+                    dist = np.linalg.norm(pts[A][:, None] - pts[B][None], axis=-1)
+                    for flat in np.argsort(dist, axis=None)[:pairs]:
+                        i, j = np.unravel_index(flat, dist.shape)
+                        m = _passage_point(fs, pts[A[i]], pts[B[j]], reach)
+                        if m is not None:
+                            fresh.append(m)
+        if not fresh:
+            break
+        fresh = np.asarray(fresh)
+        fresh = fresh[points_free(fs, fresh)]
+        if len(pts):
+            fresh = fresh[np.min(np.linalg.norm(fresh[:, None] - pts[None], axis=-1), axis=1) > 1e-6]
+        if len(fresh) == 0:
+            break
+        n_old, n = len(pts), len(pts) + len(fresh)
+        pts = np.concatenate([pts, fresh])
+        big = np.zeros((n, n), bool)
+        big[:n_old, :n_old] = adj
+        ii, jj = np.meshgrid(np.arange(n_old, n), np.arange(n), indexing="ij")
+        pr = np.stack([ii.ravel(), jj.ravel()], axis=1)
+        pr = pr[(pr[:, 1] < n_old) | (pr[:, 1] > pr[:, 0])]
+        ok = _visibility(fs, pts, pr, max_length)
+        big[pr[ok, 0], pr[ok, 1]] = True
+        adj = big | big.T
+    return pts, adj
+
+
 def build_visibility_graph(
     fs: FreeSpace,
     regions: Mapping[str, npt.ArrayLike],
@@ -311,6 +388,7 @@ def build_visibility_graph(
     adj = np.zeros((n, n), bool)
     adj[i[ok], j[ok]] = True
     adj |= adj.T
+    pts, adj = bridge_passages(fs, pts, adj, len(names), max_length)
     return VisibilityGraph(pts, names, adj, fs, max_length)
 
 
@@ -381,8 +459,9 @@ def revise(
         ok = _visibility(fs, all_pts, pairs, vg.max_length)
         big[pairs[ok, 0], pairs[ok, 1]] = True
         big |= big.T
+    all_pts, big = bridge_passages(fs, all_pts, big, r, vg.max_length)
     new = VisibilityGraph(all_pts, list(vg.regions), big, fs, vg.max_length)
-    return Revision(new, np.flatnonzero(~keep), removed_edges, np.arange(n_old, n), old_to_new)
+    return Revision(new, np.flatnonzero(~keep), removed_edges, np.arange(n_old, len(all_pts)), old_to_new)
 
 
 # --------------------------------------------------------------------------------------- oriented graph
@@ -803,6 +882,7 @@ __all__ = [
     "VisibilityGraph",
     "astar_path",
     "build_visibility_graph",
+    "bridge_passages",
     "corner_vertices",
     "dijkstra_cost",
     "free_space_of_squircles",

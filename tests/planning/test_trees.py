@@ -294,3 +294,35 @@ def test_tree_costs_plug_into_the_navigation_map(graphs):
     )
     # the start node sits on region d1: it gets the same out-edges
     assert nav.graph[nav.start][b]["weight"] == pytest.approx(nav.graph[a][b]["weight"])
+
+
+def test_a_passage_narrower_than_the_vertex_offset_gets_vertices():
+    """A wall from the top leaves a 0.39 m gap at the bottom: open at buffer + margin (8 cm), shut at
+    buffer + offset, so no corner lies in it; bridge_passages must place vertices there (cluttered,
+    estimate mode, seed 0 stopped on this: the two sides met only through a region vertex)."""
+    ws = Squircle((1.5, 1.0), (3.0, 2.0), 0.0, 0.99)
+    wall = Squircle((1.5, 1.295), (0.3, 1.81), 0.0, 0.9)  # bottom face at y = 0.39, crosses the top
+    fs = T.free_space_of_squircles(ws, [wall])
+    regions = {"a": (0.5, 1.0), "b": (2.5, 1.0)}
+    # the premise: the corners alone see no way through (two components, one per side)
+    corners = T.corner_vertices(fs)
+    pts = np.concatenate([np.array(list(regions.values())), corners])
+    i, j = np.triu_indices(len(pts), 1)
+    seen = T.segments_free(fs, pts[i], pts[j])
+    import networkx as nx
+
+    g = nx.Graph([(a, b) for a, b, s in zip(i, j, seen, strict=True) if s and a >= 2 and b >= 2])
+    g.add_nodes_from(range(2, len(pts)))
+    assert nx.number_connected_components(g) == 2
+    vg = T.build_visibility_graph(fs, regions)
+    assert len(vg.points) > len(pts)
+    path = T.RegionTrees(_oriented(vg)).path("a", 0, "b", 0)
+    assert path is not None
+    s = _segments_of(path)
+    assert np.all(T.segments_free(fs, s[:, 0], s[:, 1]))
+    assert _min_clearance(ws, [wall], s[:, 0], s[:, 1]).min() >= T.SAFETY_BUFFER
+    assert np.min(path.poses[:, 1]) < 0.25  # it goes under the wall (bottom face at y = 0.39)
+    # the same through a local revision: the wall added to an empty world
+    empty = T.build_visibility_graph(T.free_space_of_squircles(ws, []), regions)
+    rev = T.revise(empty, wall.boundary(256))
+    assert T.RegionTrees(_oriented(rev.graph)).path("a", 0, "b", 0) is not None
