@@ -516,6 +516,9 @@ class _Mission:
     def _replan(self, reason: str) -> bool:
         t0 = time.perf_counter()
         plan = self.planner.replan(self.state)
+        # no plan left: first relax the trees' safety buffer (TreeNavigator.relax), re-cost and retry
+        while not plan.ok and self._relax(reason):
+            plan = self.planner.replan(self.state)
         dt = time.perf_counter() - t0
         self.planning_s += dt
         if not plan.ok:
@@ -649,15 +652,21 @@ class _Mission:
         self.times, self.poses, self.controls = np.array(times), np.array(poses), np.array(controls)
         self.collisions, self.min_clear = collisions, min_clear
 
+    def _relax(self, reason: str) -> bool:
+        """Halve the navigator's safety buffer if it can (:meth:`TreeNavigator.relax`) and re-cost the map;
+        logged as an event. False when there is nothing left to relax."""
+        relax = getattr(self.nav, "relax", None)
+        if relax is None or not relax():
+            return False
+        self.events.append(dict(time=self.t, kind="safety buffer relaxed", buffer=self.nav.buffer, reason=reason))
+        self.update_costs()
+        return True
+
     def _on_blocked(self) -> bool:
         """The navigator has no path to the next node: mark the map edge infeasible and re-plan."""
         target = self.queue[0][0]
         here = self.state[0]
-        relax = getattr(self.nav, "relax", None)
-        while relax is not None and relax():
-            self.events.append(dict(time=self.t, kind="safety buffer relaxed", buffer=self.nav.buffer,
-                                    target=target.region))
-            self.update_costs()
+        while self._relax(f"no path to {target.region}"):
             self._set_path()
             if self.wps is not None:
                 return True

@@ -82,6 +82,20 @@ task: "F a & F b"
 """
 
 
+NARROW = """
+name: narrow
+workspace: {center: [3.0, 1.5], size: [6.0, 3.0], theta: 0.0, s: 0.99}
+robot_radius: 0.1
+start: [0.5, 1.5, 0.0]
+obstacles:
+  - {center: [3.0, 0.59], size: [0.2, 1.38], theta: 0.0, s: 0.99}   # wall from the bottom, up to y = 1.28
+  - {center: [3.0, 2.41], size: [0.2, 1.38], theta: 0.0, s: 0.99}   # wall from the top, down to y = 1.72
+regions:
+  b: {center: [5.5, 1.5], radius: 0.2, theta: 0.0}
+task: "F b"
+"""
+
+
 def _write(tmp_path, text, name):
     path = tmp_path / f"{name}.yaml"
     path.write_text(text)
@@ -111,6 +125,19 @@ def test_an_enclosed_region_is_reported_infeasible_and_the_robot_stops(tmp_path)
     assert m["collisions"] == 0 and m["min_clearance_m"] > 0.05
     assert m["execution_s"] < 60.0
     assert any("no plan" in p["reason"] for p in res.plan_changes)
+
+
+def test_a_door_narrower_than_the_safety_buffers_is_passed_with_a_relaxed_buffer(tmp_path):
+    """The only door is 0.44 m wide (0.24 m between the inflated walls): the trees' 0.15 m buffer shuts it,
+    half of it does not. The mission relaxes the buffer instead of giving up, and goes through."""
+    res = M.run_mission(_write(tmp_path, NARROW, "narrow"), config=M.MissionConfig(max_time=120.0))
+    m = res.metrics
+    assert m["task_satisfied"] and m["collisions"] == 0 and m["min_clearance_m"] > 0, m
+    relaxed = [e for e in res.events if e["kind"] == "safety buffer relaxed"]
+    assert relaxed and relaxed[0]["buffer"] == pytest.approx(0.075)
+    x, y = res.poses[:, 0], res.poses[:, 1]
+    k = int(np.argmax(x > 3.0))
+    assert 1.28 < y[k] < 1.72, f"crossed x = 3 at y = {y[k]:.2f}"
 
 
 def test_an_unreachable_region_at_the_start_is_a_clear_error(tmp_path):
