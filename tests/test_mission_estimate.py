@@ -7,14 +7,15 @@ collision and with positive clearance against the *true* geometry, the known wor
 estimate (no overlap cycle: estimates that would close one are cut back, fit_into_forest), no estimate
 is a box claiming the inside of an L corner, and the known obstacles are estimates, not the true ones.
 
-Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied) does NOT pass yet and is kept
-here, opt-in (HTJAX_ESTIMATE_MATRIX=1). Measured 2026-12-16 (2 shared cores, load 4–6): office seed 0
-satisfies the task (0 collisions, 2.5 cm clearance, 54 m, 281 s simulated) but takes ~9 min of wall
-time, over this file's budget; cluttered seed 0 stops at 11.5 s with "no path from _start to d4": the
-estimates lie on the true obstacles (the box a refit grew over free space is gone:
-estimation.claims_unseen), yet grown by the 3 cm margin they close the marginal passages out of the
-start's corner (under the tree planner's 0.15 m buffer) that the true obstacles leave open; without the
-margin the same estimates leave a path."""
+Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied) is kept here, opt-in
+(HTJAX_ESTIMATE_MATRIX=1): each run takes 6–20 min of wall time on 2 cores, over the CI budget. Measured
+2026-12-17 (2 cores, two runs at a time): cluttered seeds 0–4 all satisfy the task with 0 collisions
+(103.6/112.8/177.2/125.8/188.7 s simulated, clearance 1.6–3.1 cm against the true obstacles). They needed two
+fixes in the planning layer, tested cheaply elsewhere: vertices in passages narrower than the vertex offset
+(trees.bridge_passages; seed 0 had "no path from _start to d4" because the two sides met only through d2's
+region vertex) and a halved safety buffer when the 0.15 m buffer shuts every door that the fitted estimates
+(grown by 3 cm) leave (TreeNavigator.relax; seeds 0 and 1). office seed 0 satisfied the task on 2026-12-16
+(0 collisions, 2.5 cm clearance, 281 s simulated, ~9 min wall); office seeds 1–4: see issue 8's notes."""
 
 import os
 
@@ -64,7 +65,7 @@ MATRIX = [(name, seed) for name in ("office", "cluttered") for seed in range(5)]
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("HTJAX_ESTIMATE_MATRIX"), reason="opt-in: does not pass yet (issue 8)")
+@pytest.mark.skipif(not os.environ.get("HTJAX_ESTIMATE_MATRIX"), reason="opt-in: 6-20 min per run; office seeds 1-4 open (issue 8)")
 @pytest.mark.parametrize("name, seed", MATRIX)
 def test_estimate_mission_matrix(name, seed):
     sc = load_scenario(name)
