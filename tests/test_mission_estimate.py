@@ -14,8 +14,9 @@ Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied)
 fixes in the planning layer, tested cheaply elsewhere: vertices in passages narrower than the vertex offset
 (trees.bridge_passages; seed 0 had "no path from _start to d4" because the two sides met only through d2's
 region vertex) and a halved safety buffer when the 0.15 m buffer shuts every door that the fitted estimates
-(grown by 3 cm) leave (TreeNavigator.relax; seeds 0 and 1). office seed 0 satisfied the task on 2026-12-16
-(0 collisions, 2.5 cm clearance, 281 s simulated, ~9 min wall); office seeds 1–4: see issue 8's notes."""
+(grown by 3 cm) leave (TreeNavigator.relax; seeds 0 and 1). office seeds 0–4 satisfy the task too, u1 served
+first (seed 0 on 2026-12-16: 281 s simulated; seeds 1–4 on 2026-12-17: 266.6/307.7/227.0/246.7 s simulated,
+0 collisions, clearance 2.5–3.0 cm, ~9 min wall each)."""
 
 import os
 
@@ -65,7 +66,7 @@ MATRIX = [(name, seed) for name in ("office", "cluttered") for seed in range(5)]
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("HTJAX_ESTIMATE_MATRIX"), reason="opt-in: 6-20 min per run; office seeds 1-4 open (issue 8)")
+@pytest.mark.skipif(not os.environ.get("HTJAX_ESTIMATE_MATRIX"), reason="opt-in: 6-20 min per run (issue 8)")
 @pytest.mark.parametrize("name, seed", MATRIX)
 def test_estimate_mission_matrix(name, seed):
     sc = load_scenario(name)
