@@ -54,11 +54,15 @@ def test_contingent_task_is_served_first():
     assert m["tasks"] == [sc.task, "F d3"] and m["task_satisfied"] and m["collisions"] == 0
 
 
-BLOCKED = """
-name: blocked
+# the 6 m x 3 m room of the small test scenarios below
+ROOM = """
 workspace: {center: [3.0, 1.5], size: [6.0, 3.0], theta: 0.0, s: 0.99}
 robot_radius: 0.1
-start: [0.5, 1.3, 0.0]
+"""
+
+BLOCKED = """
+name: blocked
+""" + ROOM + """start: [0.5, 1.3, 0.0]
 obstacles:
   - {center: [3.0, 0.45], size: [0.2, 1.1], theta: 0.0, s: 0.99}   # wall from the bottom
   - {center: [3.0, 1.9], size: [0.2, 0.7], theta: 0.0, s: 0.99}    # a free-standing piece
@@ -70,9 +74,7 @@ task: "F b"
 
 POCKET = """
 name: pocket
-workspace: {center: [3.0, 1.5], size: [6.0, 3.0], theta: 0.0, s: 0.99}
-robot_radius: 0.1
-start: [0.5, 1.3, 0.0]
+""" + ROOM + """start: [0.5, 1.3, 0.0]
 obstacles:
   - {center: [5.35, 2.35], size: [3.0, 0.1], theta: -0.7853981633974483, s: 0.99}  # cuts off a corner
 regions:
@@ -84,9 +86,7 @@ task: "F a & F b"
 
 NARROW = """
 name: narrow
-workspace: {center: [3.0, 1.5], size: [6.0, 3.0], theta: 0.0, s: 0.99}
-robot_radius: 0.1
-start: [0.5, 1.5, 0.0]
+""" + ROOM + """start: [0.5, 1.5, 0.0]
 obstacles:
   - {center: [3.0, 0.59], size: [0.2, 1.38], theta: 0.0, s: 0.99}   # wall from the bottom, up to y = 1.28
   - {center: [3.0, 2.41], size: [0.2, 1.38], theta: 0.0, s: 0.99}   # wall from the top, down to y = 1.72

@@ -285,6 +285,22 @@ def _visibility(fs: FreeSpace, pts: np.ndarray, pairs: np.ndarray, max_length: f
     return ok
 
 
+def _add_vertices(fs: FreeSpace, pts: np.ndarray, adj: np.ndarray, fresh: np.ndarray, max_length: float):
+    """Append vertices ``fresh`` (F, 2) to (pts, adj), connected to every vertex they see."""
+    n_old, n = len(pts), len(pts) + len(fresh)
+    all_pts = np.concatenate([pts, fresh])
+    big = np.zeros((n, n), bool)
+    big[:n_old, :n_old] = adj
+    if len(fresh):
+        ii, jj = np.meshgrid(np.arange(n_old, n), np.arange(n), indexing="ij")
+        pairs = np.stack([ii.ravel(), jj.ravel()], axis=1)
+        pairs = pairs[(pairs[:, 1] < n_old) | (pairs[:, 1] > pairs[:, 0])]
+        ok = _visibility(fs, all_pts, pairs, max_length)
+        big[pairs[ok, 0], pairs[ok, 1]] = True
+        big |= big.T
+    return all_pts, big
+
+
 def _passage_point(fs: FreeSpace, a: np.ndarray, b: np.ndarray, reach: float) -> np.ndarray | None:
     """A vertex inside the passage between a and b: the middle of the piece of checked free space that the
     perpendicular bisector of ab crosses nearest to ab's midpoint (None if it crosses none)."""
@@ -349,16 +365,7 @@ def bridge_passages(
             fresh = fresh[np.min(np.linalg.norm(fresh[:, None] - pts[None], axis=-1), axis=1) > 1e-6]
         if len(fresh) == 0:
             break
-        n_old, n = len(pts), len(pts) + len(fresh)
-        pts = np.concatenate([pts, fresh])
-        big = np.zeros((n, n), bool)
-        big[:n_old, :n_old] = adj
-        ii, jj = np.meshgrid(np.arange(n_old, n), np.arange(n), indexing="ij")
-        pr = np.stack([ii.ravel(), jj.ravel()], axis=1)
-        pr = pr[(pr[:, 1] < n_old) | (pr[:, 1] > pr[:, 0])]
-        ok = _visibility(fs, pts, pr, max_length)
-        big[pr[ok, 0], pr[ok, 1]] = True
-        adj = big | big.T
+        pts, adj = _add_vertices(fs, pts, adj, fresh, max_length)
     return pts, adj
 
 
@@ -448,17 +455,8 @@ def revise(
     if len(pts) and len(fresh):  # drop duplicates of kept vertices
         dmin = np.min(np.linalg.norm(fresh[:, None] - pts[None], axis=-1), axis=1)
         fresh = fresh[dmin > 1e-6]
-    n_old, n = len(pts), len(pts) + len(fresh)
-    all_pts = np.concatenate([pts, fresh])
-    big = np.zeros((n, n), bool)
-    big[:n_old, :n_old] = adj
-    if len(fresh):
-        ii, jj = np.meshgrid(np.arange(n_old, n), np.arange(n), indexing="ij")
-        pairs = np.stack([ii.ravel(), jj.ravel()], axis=1)
-        pairs = pairs[(pairs[:, 1] < n_old) | (pairs[:, 1] > pairs[:, 0])]
-        ok = _visibility(fs, all_pts, pairs, vg.max_length)
-        big[pairs[ok, 0], pairs[ok, 1]] = True
-        big |= big.T
+    n_old = len(pts)
+    all_pts, big = _add_vertices(fs, pts, adj, fresh, vg.max_length)
     all_pts, big = bridge_passages(fs, all_pts, big, r, vg.max_length)
     new = VisibilityGraph(all_pts, list(vg.regions), big, fs, vg.max_length)
     return Revision(new, np.flatnonzero(~keep), removed_edges, np.arange(n_old, len(all_pts)), old_to_new)

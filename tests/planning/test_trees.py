@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import networkx as nx
 import numpy as np
 import pytest
 import shapely
@@ -309,8 +310,6 @@ def test_a_passage_narrower_than_the_vertex_offset_gets_vertices():
     pts = np.concatenate([np.array(list(regions.values())), corners])
     i, j = np.triu_indices(len(pts), 1)
     seen = T.segments_free(fs, pts[i], pts[j])
-    import networkx as nx
-
     g = nx.Graph([(a, b) for a, b, s in zip(i, j, seen, strict=True) if s and a >= 2 and b >= 2])
     g.add_nodes_from(range(2, len(pts)))
     assert nx.number_connected_components(g) == 2
