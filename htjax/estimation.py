@@ -267,7 +267,12 @@ def _thin(points: np.ndarray, m: int) -> np.ndarray:
 def _nearest(free: np.ndarray, points: np.ndarray, m: int) -> np.ndarray:
     if len(free) <= m:
         return free
-    d = np.min(np.linalg.norm(free[:, None] - points[None, ::4], axis=-1), axis=1)
+    # distance to the nearest of every 4th point: min then sqrt (bit for bit the minimum of the norms,
+    # sqrt being monotone and correctly rounded) without the (n, k, 2) intermediate
+    p = points[::4]
+    dx = free[:, 0, None] - p[None, :, 0]
+    dy = free[:, 1, None] - p[None, :, 1]
+    d = np.sqrt(np.min(dx * dx + dy * dy, axis=1))
     return free[np.argpartition(d, m)[:m]]
 
 
@@ -520,7 +525,11 @@ def _dedup(pts: np.ndarray, cell: float = 0.02) -> np.ndarray:
     """One point per ``cell``-sized grid cell (free samples accumulate over scans: bounded by area)."""
     if len(pts) < 2:
         return pts
-    _, idx = np.unique(np.floor(pts / cell).astype(np.int64), axis=0, return_index=True)
+    ij = np.floor(pts / cell).astype(np.int64)
+    ij -= ij.min(axis=0)
+    # one int64 key per cell (a bijection of the cell pairs present): np.unique of a 1-D array sorts
+    # ~10x faster than of rows (axis=0); the first point of each cell is kept either way (stable sort)
+    _, idx = np.unique(ij[:, 0] * (ij[:, 1].max() + 1) + ij[:, 1], return_index=True)
     return pts[np.sort(idx)]
 
 

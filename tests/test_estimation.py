@@ -235,3 +235,25 @@ def test_claims_unseen_tells_a_face_and_a_tip_from_a_box_seen_on_two_faces():
     arm2 = np.stack([np.full(30, 5.6), np.linspace(2.1, 2.6, 30)], -1)
     base2 = np.stack([np.linspace(5.6, 6.2, 40), np.full(40, 2.1)], -1)
     assert not claims_unseen(solid, np.concatenate([arm2, base2]), cfg)
+
+
+def test_dedup_and_nearest_agree_with_direct_evaluations():
+    """The vectorised helpers against plain loops: _dedup keeps the first point of every grid cell, in the
+    input's order (negative coordinates and repeated points included); _nearest keeps the m free samples
+    nearest to every 4th cluster point."""
+    from htjax.estimation import _dedup, _nearest
+
+    rng = np.random.default_rng(3)
+    for n, spread, cell in ((1, 1.0, 0.02), (7, 0.03, 0.02), (400, 2.0, 0.02), (900, 0.5, 0.005)):
+        pts = rng.uniform(-spread, spread, (n, 2)) + rng.uniform(-3, 3, 2)
+        pts = np.concatenate([pts, pts[: n // 3]])[rng.permutation(n + n // 3)]
+        first = {}
+        for k, p in enumerate(pts):
+            first.setdefault((int(np.floor(p[0] / cell)), int(np.floor(p[1] / cell))), k)
+        assert np.array_equal(_dedup(pts, cell), pts[sorted(first.values())])
+    free, cluster = rng.uniform(0, 4, (700, 2)), rng.uniform(1, 2, (50, 2))
+    d = np.array([min(np.hypot(*(f - c)) for c in cluster[::4]) for f in free])
+    kept = _nearest(free, cluster, 100)
+    assert len(kept) == 100
+    assert {tuple(p) for p in kept} == {tuple(p) for p in free[np.argsort(d)[:100]]}
+    assert np.array_equal(_nearest(free[:80], cluster, 100), free[:80])
