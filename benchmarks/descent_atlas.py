@@ -15,6 +15,7 @@ import json
 import os
 import time
 
+import jax
 import jax.numpy as jnp
 import matplotlib
 
@@ -25,7 +26,7 @@ import numpy as np  # noqa: E402
 from htjax.cli_rollout import random_free_poses  # noqa: E402
 from htjax.descent import descend  # noqa: E402
 from htjax.plotting import draw_world  # noqa: E402
-from htjax.rollouts import padded_boundaries  # noqa: E402
+from htjax.rollouts import boundary_distance_exact, padded_boundaries  # noqa: E402
 from htjax.scenario import load_scenario  # noqa: E402
 from htjax.world import World  # noqa: E402
 
@@ -48,10 +49,7 @@ def atlas(name: str, params: dict, n: int, steps: int, mode: str, seed: int, ax=
     end = paths[:, -1]
     reached = np.linalg.norm(end - goal, axis=1) < 0.02
     b = padded_boundaries(world)
-    a, bb = np.asarray(b.a).reshape(-1, 2), np.asarray(b.b).reshape(-1, 2)
-    ab = bb - a
-    t = np.clip(np.einsum("nkd,kd->nk", end[:, None] - a, ab) / np.sum(ab * ab, -1), 0, 1)
-    clear = np.min(np.linalg.norm(a + t[..., None] * ab - end[:, None], axis=-1), axis=1)
+    clear = np.asarray(jax.vmap(lambda p: boundary_distance_exact(b, p))(jnp.asarray(end)))
     stalled_near = (~reached) & (clear < 0.02)
     if ax is not None:
         draw_world(ax, world)
