@@ -66,3 +66,12 @@ def check_mission(res):
     if m["scenario"] == "office":
         after = [r for t, r in res.visits if t > 78.6]
         assert after[0] == "u1", res.visits
+
+
+def known_gap(measured: float, floor: float, target: float, what: str) -> None:
+    """A measured rate where an open issue's target is not met yet: fail if it regresses below ``floor``
+    (the level measured when the gap was recorded, less a margin), xfail while it is below ``target``
+    (the issue's requirement), pass once the target is met. So the test can fail, unlike a blanket xfail."""
+    assert measured >= floor, f"{what}: {measured:.1%}, below the recorded floor {floor:.1%} (a regression)"
+    if measured < target:
+        pytest.xfail(f"{what}: {measured:.1%} (issue #2's target {target:.0%}; floor {floor:.1%})")

@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import SCENARIOS, free_samples, goal_of
+from conftest import SCENARIOS, free_samples, goal_of, known_gap
 
 import htjax
 from htjax.fields import navigation_function
@@ -62,12 +62,12 @@ def _boundary_probes(world, n_per=24):
     return np.concatenate(pts), np.concatenate(normals)
 
 
-@pytest.mark.parametrize(
-    "name",
-    [pytest.param(n, marks=pytest.mark.xfail(reason="issue #2 open: φ dips (1e-3–1e-2) in the thin switch layers "
-                                             "near walls and concave leaf–parent junctions", strict=False))
-     if n != "hardware" else n for n in SCENARIOS],
-)
+#: share of boundary probes where φ rises monotonically, measured 2026-12-17 (issue #2 open: φ dips by up to
+#: 0.67 in office and 0.10 in cluttered in the thin switch layers near walls and leaf–parent junctions)
+RISE_FLOOR = {"office": 0.42, "cluttered": 0.78}  # measured 44.7% of 432 and 80.8% of 339 probes
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
 def test_phi_rises_to_one_at_every_boundary(scenarios, name):
     sc = scenarios[name]
     w = sc.world
@@ -75,11 +75,13 @@ def test_phi_rises_to_one_at_every_boundary(scenarios, name):
     dists = [1e-2, 1e-4, 1e-6, 1e-9]
     phis = np.stack([np.asarray(htjax.potential(w, goal_of(sc), b + d * nrm)) for d in dists], axis=1)
     assert np.all(np.isfinite(phis))
+    assert np.all(phis <= 1.0) and np.all(phis[:, 0] < 1.0)
     d = np.diff(phis, axis=1)
     # strictly rising until float64 rounds φ to 1 (1 − φ < 1e-16 once φ_P > 37)
-    assert np.all((d > 0) | (phis[:, 1:] >= 1.0 - 1e-15)), "φ must rise monotonically towards every boundary"
-    assert np.all(phis <= 1.0) and np.all(phis[:, 0] < 1.0)
-    assert np.all(phis[:, -1] > phis[:, 0])
+    rising = np.all((d > 0) | (phis[:, 1:] >= 1.0 - 1e-15), axis=1) & (phis[:, -1] > phis[:, 0])
+    if name in RISE_FLOOR:
+        known_gap(float(rising.mean()), RISE_FLOOR[name], 1.0, f"{name}: boundary probes where φ rises to 1")
+    assert np.all(rising), "φ must rise monotonically towards every boundary"
 
 
 _grad = jax.jit(jax.vmap(jax.grad(navigation_function, argnums=1), in_axes=(None, 0, None)))

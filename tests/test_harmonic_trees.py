@@ -82,8 +82,8 @@ def test_tree_waypoints_oscillate_less_and_reach_more(runs, name):
 def _length_claim(name):
     marks = []
     if name == "office":
-        marks = pytest.mark.xfail(
-            strict=False,
+        marks = pytest.mark.xfail(  # strict: a pass means the claim now holds here too (update this)
+            strict=True,
             reason=(
                 "measured (4 starts at p2, to d2, 35 s): with the tree 7.8 m, 0.77 reversals/m, 4/4 reached; "
                 "the direct potential stalls after 1.0 m (0/4 reached, 5.0 m short, 15.9 reversals/m), so "
