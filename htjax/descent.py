@@ -17,6 +17,23 @@ from htjax.numerics import safe_norm
 from htjax.transforms import point_to_unbounded, sphere_to_point
 
 
+def _first_accepted(accept, q, dq, tries: int):
+    """q + 0.5^k dq for the smallest k < ``tries`` that ``accept`` takes, else q. A while loop that stops
+    at the first accepted k (under vmap: once every lane has one), not ``tries`` evaluations per step."""
+
+    def cond(carry):
+        k, done, _ = carry
+        return (k < tries) & ~done
+
+    def body(carry):
+        k, _, best = carry
+        cand = q + dq * 0.5**k
+        ok = accept(cand)
+        return k + 1, ok, jnp.where(ok, cand, best)
+
+    return jax.lax.while_loop(cond, body, (jnp.asarray(0), jnp.asarray(False), q))[2]
+
+
 def _plain_step(world, q_goal, q, h):
     """q ← q − h_k ∇φ/‖∇φ‖ with h_k = min(h, ‖q − q_G‖) halved only while the step would leave free space.
 
@@ -27,36 +44,21 @@ def _plain_step(world, q_goal, q, h):
     d = -g / jnp.maximum(safe_norm(g), 1e-300)
     step = jnp.minimum(h, safe_norm(q - q_goal))
 
-    def try_step(k, carry):
-        best, done = carry
-        cand = q + (step * 0.5**k) * d
-        ok = (free_margin(world, cand) > 0) & ~done
-        return jnp.where(ok, cand, best), done | ok
-
-    q_new, _ = jax.lax.fori_loop(0, 30, try_step, (q, jnp.asarray(False)))
-    return q_new
+    return _first_accepted(lambda c: free_margin(world, c) > 0, q, step * d, 30)
 
 
 def _model_step(world, q_goal, q, h):
     x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
-    x, J = jax.jvp(lambda p: model_map(world, p, q_goal), (q,), (jnp.zeros(2),))[0], jax.jacfwd(
-        lambda p: model_map(world, p, q_goal)
-    )(q)
+    J, x = jax.jacfwd(lambda p: (model_map(world, p, q_goal),) * 2, has_aux=True)(q)
     gx = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal))(x)
     det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
     dq = -jnp.linalg.solve(jnp.where(jnp.abs(det) > 1e-300, J, jnp.eye(2)), gx)
     dq = dq / jnp.maximum(safe_norm(dq), 1e-300)
     step = jnp.minimum(h, safe_norm(q - q_goal))
     cand = q + step * dq
-    phi_fn = lambda p: navigation_function(world, p, q_goal)  # noqa: E731
     # Halve the step while it would leave free space (φ = μ there) or raise φ.
-    def shrink(k, carry):
-        best, done = carry
-        c = q + step * 0.5**k * dq
-        ok = (phi_fn(c) < phi_fn(q)) & ~done
-        return jnp.where(ok, c, best), done | ok
-
-    q_new, _ = jax.lax.fori_loop(0, 12, shrink, (q, jnp.asarray(False)))
+    phi_q = navigation_function(world, q, q_goal)
+    q_new = _first_accepted(lambda c: navigation_function(world, c, q_goal) < phi_q, q, step * dq, 12)
     return jnp.where(jnp.all(jnp.isfinite(cand)), q_new, q)
 
 
