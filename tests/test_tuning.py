@@ -9,6 +9,7 @@ kernel from a persistent compilation cache that this module fills.
 
 import json
 import os
+import re
 from pathlib import Path
 
 import jax
@@ -108,7 +109,7 @@ def test_gradients_agree_with_central_differences(worlds):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["office", "cluttered"])
+@pytest.mark.parametrize("name", ["office"])  # cluttered: the notebook runs this very tuning (test_notebook_executes)
 def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
     world, goal = worlds[name]
     traces = tuning.KERNEL_TRACES[0]
@@ -229,5 +230,16 @@ def test_notebook_executes(worlds, cache_dir):
             os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
         else:
             os.environ["JAX_COMPILATION_CACHE_DIR"] = env_old
-    images = sum("image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-    assert images >= 2
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 2
+    # the notebook tunes cluttered exactly as test_tuning_lowers_the_heldout_cost_without_collisions tunes
+    # office (same poses, steps, rate): the same properties, read from what it prints
+    text = "".join(o.get("text", "") for o in outputs)
+    train = re.search(r"training cost ([\d.]+) -> ([\d.]+)", text)
+    held = re.search(r"held-out cost ([\d.]+) -> ([\d.]+); collisions (\d+) -> (\d+)", text)
+    w = re.search(r"max \|difference\| = ([\d.e+-]+)", text)
+    assert train and held and w, text
+    assert float(train[2]) < float(train[1])
+    assert float(held[2]) < float(held[1])
+    assert int(held[4]) <= int(held[3])
+    assert float(w[1]) < 1e-3, text  # gradient-descent w = least squares w
