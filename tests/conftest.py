@@ -68,18 +68,18 @@ def check_mission(res):
         assert after[0] == "u1", res.visits
 
 
-def known_gap(measured: float, floor: float, target: float, what: str) -> None:
+def known_gap(measured: float, floor: float, target: float, what: str, issue: int = 2) -> None:
     """A measured rate where an open issue's target is not met yet: fail if it regresses below ``floor``
     (the level measured when the gap was recorded, less a margin), xfail while it is below ``target``
     (the issue's requirement), pass once the target is met. So the test can fail, unlike a blanket xfail."""
     assert measured >= floor, f"{what}: {measured:.1%}, below the recorded floor {floor:.1%} (a regression)"
     if measured < target:
-        pytest.xfail(f"{what}: {measured:.1%} (issue #2's target {target:.0%}; floor {floor:.1%})")
+        pytest.xfail(f"{what}: {measured:.1%} (issue #{issue}'s target {target:.0%}; floor {floor:.1%})")
 
 
 # Longest files first (xdist's --dist loadfile sends whole files to the two workers in collection order with
-# --no-loadscope-reorder, pyproject.toml; pytest-xdist ≥ 3.8): the longest-processing-time-first rule keeps both workers busy
-# until the end. Seconds per file measured on 2 cores, 2026-12-17 (`pytest --durations=0`, summed per file);
+# --no-loadscope-reorder, pyproject.toml; pytest-xdist ≥ 3.8): the longest-processing-time-first rule
+# keeps both workers busy until the end. Seconds per file measured on 2 cores, 2026-12-17 (`pytest --durations=0`, summed per file);
 # files not listed keep their collection order after these.
 FILE_SECONDS = {
     "test_mission.py": 639, "test_tuning.py": 518, "test_descent.py": 369, "test_fields.py": 298,
