@@ -30,12 +30,17 @@ Per-robot metrics (all computed inside the scan):
 Sharding: with several local devices (a GPU host, or ``XLA_FLAGS=--xla_force_host_platform_device_count``
 on CPU) the robot axis is sharded over all of them with a 1-D ``jax.sharding.Mesh``; the world is
 replicated. Robots never interact, so the results equal the single-device ones to round-off (tested).
+On one CPU device the batch is split into one slice per core (:func:`htjax._config.cpu_workers`,
+``HTJAX_THREADS``), run from a thread pool: XLA:CPU runs a kernel on one core (measured 2026-12-17, office,
+1,024 robots × 100 steps: 5.3k robot-steps/s in one call, 8.9k in two slices on two cores); the results
+equal one call's to round-off (tested).
 """
 
 import dataclasses
 import math
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import equinox as eqx
 import jax
@@ -45,7 +50,7 @@ import numpy.typing as npt
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float
 
-import htjax._config  # noqa: F401
+from htjax._config import cpu_workers
 from htjax.controller import Robot, check_robot, make_robot, next_index, waypoint_control
 from htjax.fields import free_margin
 from htjax.numerics import safe_norm, wrap_angle
@@ -283,6 +288,45 @@ def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: 
     return jax.vmap(one)(states)
 
 
+_POOL: ThreadPoolExecutor | None = None
+_POOL_SIZE = 0
+_COMPILED: set = set()  # kernels (shapes) that one thread has compiled: later calls may run concurrently
+
+
+def _split_parts(size: int, ndev: int) -> int:
+    """Threads to run a batch of ``size`` robots on: on one CPU device, one part of ≥ MIN_BUCKET robots per
+    core (a power of two, so it divides the power-of-two bucket); XLA:CPU runs one kernel on one core."""
+    if ndev > 1 or size % 2:
+        return 1
+    parts = 1
+    while parts * 2 <= min(cpu_workers(), size // MIN_BUCKET):
+        parts *= 2
+    return parts
+
+
+def _advance_split(parts, robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record):
+    """:func:`_advance` on ``parts`` equal slices of the batch from a thread pool (JAX releases the GIL
+    while XLA runs), concatenated. The first call of a new shape runs its first slice alone (it compiles)."""
+    global _POOL, _POOL_SIZE
+    if parts <= 1:
+        return _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record)
+    m = states.pose.shape[0] // parts
+    pieces = [jax.tree_util.tree_map(lambda a, k=k: a[k * m:(k + 1) * m], states) for k in range(parts)]
+
+    def call(st):
+        return jax.block_until_ready(_advance(robot, world, bounds, waypoints, cfg, st, t0, n_left, n_steps, record))
+
+    key = (m, n_steps, record, *(np.shape(a) for a in jax.tree_util.tree_leaves((world, bounds, waypoints))))
+    outs = []
+    if key not in _COMPILED:
+        outs.append(call(pieces.pop(0)))
+        _COMPILED.add(key)
+    if _POOL is None or _POOL_SIZE < parts:
+        _POOL, _POOL_SIZE = ThreadPoolExecutor(max_workers=parts, thread_name_prefix="htjax-rollout"), parts
+    outs += list(_POOL.map(call, pieces))
+    return jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
+
+
 @eqx.filter_jit
 def _init_batch(world, bounds, poses):
     return jax.vmap(_initial_state, in_axes=(None, None, 0))(world, bounds, poses)
@@ -413,7 +457,7 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
         stop_at_goal: stop a robot once it has reached the goal (else it keeps tracking the field).
         record: return the trajectories (B × T × 5 floats); metrics are always computed.
         chunk: steps per compiled scan (the host loop runs ceil(steps/chunk) chunks).
-        shard: shard the robots over all local devices.
+        shard: shard the robots over all local devices (on one CPU device: slices run on all cores).
         compact: re-pack the robots still running into smaller batches between chunks.
         progress: show a tqdm bar (default: when B × steps > 2e5 and stderr is a terminal).
 
@@ -467,8 +511,9 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
     done_steps = 0
     while done_steps < steps:
         n_left = min(chunk, steps - done_steps)
-        states, ys = _advance(robot_d, world_d, bounds, wps_d, cfg_d, states,
-                              jnp.asarray(done_steps * dt, jnp.float64), jnp.asarray(n_left, jnp.int64), chunk, record)
+        states, ys = _advance_split(_split_parts(states.pose.shape[0], ndev), robot_d, world_d, bounds, wps_d,
+                                    cfg_d, states, jnp.asarray(done_steps * dt, jnp.float64),
+                                    jnp.asarray(n_left, jnp.int64), chunk, record)
         host = jax.tree_util.tree_map(np.asarray, states)
         k = len(rows)
         for name in RobotState.__dataclass_fields__:

@@ -120,6 +120,26 @@ def test_sharded_and_unsharded_rollouts_agree():
         assert r["metric_diff"][k] == 0, k
 
 
+def test_batch_split_over_threads_agrees_with_one_call(scenarios, monkeypatch):
+    """On one CPU device the batch runs in one slice per core from a thread pool (HTJAX_THREADS): the same
+    robots as one call, to round-off (different batch shapes vectorise differently), same discrete outcomes."""
+    from htjax import rollouts
+
+    sc = scenarios["hardware"]
+    goal = np.array([4.6, 4.6, 0.0])
+    poses = random_free_poses(sc.world, 32, 5)
+    out = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv("HTJAX_THREADS", threads)
+        assert rollouts._split_parts(32, 1) == int(threads)
+        out[threads] = rollout(sc.world, goal, poses, steps=120, chunk=60, shard=False)
+    a, b = out["1"], out["2"]
+    assert np.abs(a.controls[:, 0] - b.controls[:, 0]).max() < 1e-12
+    assert np.abs(a.poses[:, :21] - b.poses[:, :21]).max() < 1e-9
+    for k in ("reached", "collided", "steps_run", "waypoint_index"):
+        np.testing.assert_array_equal(a.metrics[k], b.metrics[k])
+
+
 @pytest.mark.parametrize("name", ["office", "cluttered"])
 def test_boundary_distance_equals_the_distance_to_every_segment(scenarios, name):
     """The nearest-boxes clearance equals the minimum over all segments (or is a lower bound), at random
