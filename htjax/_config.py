@@ -48,3 +48,32 @@ def cpu_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
+
+
+_POOL = None  # the thread pool of map_chunks, grown on demand
+_POOL_SIZE = 0
+_WARM: set = set()  # keys of kernels that map_chunks has compiled on one thread
+
+
+def map_chunks(call, chunks: list, key=None) -> list:
+    """``[call(c) for c in chunks]``, results ready, the chunks spread over :func:`cpu_workers` threads.
+
+    The first chunk runs alone, so that one thread compiles the kernel; JAX releases the GIL while XLA
+    runs. With a hashable ``key`` naming the kernel (its shapes), that happens only on the first call
+    for the key: later calls run every chunk at once (two chunks on two cores).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    global _POOL, _POOL_SIZE
+    workers = min(cpu_workers(), len(chunks))
+    if workers <= 1:
+        return [jax.block_until_ready(call(c)) for c in chunks]
+    out = []
+    if key is None or key not in _WARM:
+        out.append(jax.block_until_ready(call(chunks[0])))
+        chunks = chunks[1:]
+        if key is not None:
+            _WARM.add(key)
+    if _POOL is None or _POOL_SIZE < workers:
+        _POOL, _POOL_SIZE = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="htjax"), workers
+    return out + list(_POOL.map(lambda c: jax.block_until_ready(call(c)), chunks))

@@ -5,7 +5,6 @@ jitted kernels are module-level, so they compile once per (world capacity, batch
 again when obstacles are added (same shapes, new values).
 """
 
-from concurrent.futures import ThreadPoolExecutor
 
 import equinox as eqx
 import jax
@@ -13,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import numpy.typing as npt
 
-from htjax._config import cpu_workers
+from htjax._config import cpu_workers, map_chunks
 from htjax.fields import free_margin, model_map, navigation_function, potential_and_gradient_jacfwd
 from htjax.world import World
 
@@ -57,28 +56,11 @@ def check_world(world) -> None:
 
 
 CHUNK = 2048  # large batches run as chunks of this size: one compiled shape, cache-sized intermediates
-_POOL: ThreadPoolExecutor | None = None
-_POOL_SIZE = 0
 
 
 def _bucket(n: int) -> int:
     """Batch sizes are padded up to a power of two (64 ≤ size ≤ CHUNK), so few distinct shapes compile."""
     return min(CHUNK, max(64, 1 << max(n - 1, 0).bit_length()))
-
-
-def map_chunks(call, chunks: list) -> list:
-    """``[call(c) for c in chunks]``, results ready, the chunks spread over :func:`cpu_workers` threads.
-
-    The first chunk runs alone (it compiles the kernel once); JAX releases the GIL while XLA runs.
-    """
-    global _POOL, _POOL_SIZE
-    workers = min(cpu_workers(), len(chunks))
-    first = jax.block_until_ready(call(chunks[0]))
-    if workers <= 1:
-        return [first] + [call(c) for c in chunks[1:]]
-    if _POOL is None or _POOL_SIZE < workers:
-        _POOL, _POOL_SIZE = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="htjax"), workers
-    return [first] + list(_POOL.map(lambda c: jax.block_until_ready(call(c)), chunks[1:]))
 
 
 def run_batched(fn, world, g, pts, *extra, pad=None):

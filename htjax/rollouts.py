@@ -40,7 +40,6 @@ import dataclasses
 import math
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import equinox as eqx
 import jax
@@ -50,7 +49,7 @@ import numpy.typing as npt
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float
 
-from htjax._config import cpu_workers
+from htjax._config import cpu_workers, map_chunks
 from htjax.controller import Robot, check_robot, make_robot, next_index, waypoint_control
 from htjax.fields import free_margin
 from htjax.numerics import safe_norm, wrap_angle
@@ -288,11 +287,6 @@ def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: 
     return jax.vmap(one)(states)
 
 
-_POOL: ThreadPoolExecutor | None = None
-_POOL_SIZE = 0
-_COMPILED: set = set()  # kernels (shapes) that one thread has compiled: later calls may run concurrently
-
-
 def _split_parts(size: int, ndev: int) -> int:
     """Threads to run a batch of ``size`` robots on: on one CPU device, one part of ≥ MIN_BUCKET robots per
     core (a power of two, so it divides the power-of-two bucket); XLA:CPU runs one kernel on one core."""
@@ -305,25 +299,15 @@ def _split_parts(size: int, ndev: int) -> int:
 
 
 def _advance_split(parts, robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record):
-    """:func:`_advance` on ``parts`` equal slices of the batch from a thread pool (JAX releases the GIL
-    while XLA runs), concatenated. The first call of a new shape runs its first slice alone (it compiles)."""
-    global _POOL, _POOL_SIZE
+    """:func:`_advance` on ``parts`` equal slices of the batch, run by :func:`htjax._config.map_chunks`
+    (one thread per slice once the kernel is compiled), concatenated."""
     if parts <= 1:
         return _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record)
     m = states.pose.shape[0] // parts
     pieces = [jax.tree_util.tree_map(lambda a, k=k: a[k * m:(k + 1) * m], states) for k in range(parts)]
-
-    def call(st):
-        return jax.block_until_ready(_advance(robot, world, bounds, waypoints, cfg, st, t0, n_left, n_steps, record))
-
-    key = (m, n_steps, record, *(np.shape(a) for a in jax.tree_util.tree_leaves((world, bounds, waypoints))))
-    outs = []
-    if key not in _COMPILED:
-        outs.append(call(pieces.pop(0)))
-        _COMPILED.add(key)
-    if _POOL is None or _POOL_SIZE < parts:
-        _POOL, _POOL_SIZE = ThreadPoolExecutor(max_workers=parts, thread_name_prefix="htjax-rollout"), parts
-    outs += list(_POOL.map(call, pieces))
+    shapes = tuple(np.shape(a) for a in jax.tree_util.tree_leaves((world, bounds, waypoints)))
+    outs = map_chunks(lambda st: _advance(robot, world, bounds, waypoints, cfg, st, t0, n_left, n_steps, record),
+                      pieces, key=("rollout", m, n_steps, record, shapes))
     return jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
 
 
