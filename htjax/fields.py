@@ -40,7 +40,7 @@ def harmonic_log_potential(world, x, x_goal):
     """φ_P(x) of eq. [2] (may be −∞ at the goal; see :func:`navigation_function`)."""
     stars = world.active & (world.parent == ROOT)
     p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
-    d2 = jnp.sum((x[None, :] - p_obs) ** 2, axis=-1)
+    d2 = (x[0] - p_obs[:, 0]) ** 2 + (x[1] - p_obs[:, 1]) ** 2
     log_pi = jnp.sum(jnp.where(stars, safe_log(d2), 0.0))
     return safe_log(jnp.sum((x - x_goal) ** 2)) - log_pi / world.K
 
@@ -50,7 +50,7 @@ def _navigation_free(world, q, q_goal):
     x = model_map(world, q, q_goal)
     x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
     p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
-    d2 = jnp.sum((x[None, :] - p_obs) ** 2, axis=-1)
+    d2 = (x[0] - p_obs[:, 0]) ** 2 + (x[1] - p_obs[:, 1]) ** 2
     log_pi_k = jnp.sum(jnp.where(stars, safe_log(d2), 0.0)) / world.K
     G = jnp.sum((x - x_goal) ** 2)
     small = G < 1e-200

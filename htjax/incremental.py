@@ -61,7 +61,7 @@ from htjax.fields import free_margin
 from htjax.forest import ROOT
 from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_unit, sigmoid
 from htjax.shapes import Squircle
-from htjax.squircles import beta, ray_length
+from htjax.squircles import beta_rot, ray_length_rot
 from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point
 from htjax.transforms._betas import obstacle_betas, obstacle_ray_lengths, workspace_beta, workspace_ray_length
 from htjax.world import World
@@ -108,14 +108,14 @@ def _star_terms(world, q, q_goal):
 
 def _new_star_terms(world, q, k):
     """ln β̂_k and r_k of the one new star in slot k at one point."""
-    c, h, th, ka = world.centers[k], world.half[k], world.theta[k], world.kappa[k]
+    c, h, rot, ka = world.centers[k], world.half[k], world.rot[k], world.kappa[k]
     d = q - c
     r = safe_norm(d)
     n_hat = safe_unit(d)
-    rho_dir = ray_length(n_hat, h, th, ka)
+    rho_dir = ray_length_rot(n_hat, h, rot, ka)
     g = jnp.maximum(r / rho_dir, 1e-3)
     disp = r * (world.sphere_radius[k] / rho_dir - 1.0) * g**-4 * n_hat
-    return log_rescaled(beta(q, c, h, th, ka)), disp
+    return log_rescaled(beta_rot(q, c, h, rot, ka)), disp
 
 
 def _assemble_point(world, x_goal, p_obs, c: Cache) -> jax.Array:
@@ -171,8 +171,8 @@ def _empty_cache(q, margin, capacity) -> Cache:
 def _update(world, q_goal, c: Cache, k, mode):
     """One update after obstacle slot k was added: ``mode`` MODE_STAR (exact Ψ_α log-add) or MODE_FULL."""
     TRACES["update"] += 1
-    h, th, ka = world.half[k], world.theta[k], world.kappa[k]
-    beta_k = jax.vmap(lambda p: beta(p, world.centers[k], h, th, ka))(c.q)
+    h, rot, ka = world.half[k], world.rot[k], world.kappa[k]
+    beta_k = jax.vmap(lambda p: beta_rot(p, world.centers[k], h, rot, ka))(c.q)
     margin = jnp.where(world.active[k], jnp.minimum(c.margin, beta_k), c.margin)
 
     def full(c):

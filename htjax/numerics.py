@@ -34,6 +34,21 @@ def safe_unit(x, eps: float = 1e-15):
     return jnp.where(tiny, fallback, x / n)
 
 
+def safe_norm_xy(x, y, eps: float = 1e-15):
+    """‖(x, y)‖ from separate components (no stacked minor axis of 2 under vmap), zero gradient at 0."""
+    sq = x * x + y * y
+    tiny = sq < eps**2
+    return jnp.where(tiny, 0.0, jnp.sqrt(jnp.where(tiny, 1.0, sq)))
+
+
+def safe_unit_xy(x, y, eps: float = 1e-15):
+    """(x, y)/‖(x, y)‖ as two components; (1, 0) where ‖(x, y)‖ = 0, with finite gradients."""
+    sq = x * x + y * y
+    tiny = sq < eps**2
+    n = jnp.sqrt(jnp.where(tiny, 1.0, sq))
+    return jnp.where(tiny, 1.0, x / n), jnp.where(tiny, 0.0, y / n)
+
+
 def safe_log(x, floor: float = TINY):
     """ln(max(x, floor)); the gradient is 0 below ``floor`` instead of inf."""
     ok = x > floor

@@ -63,11 +63,13 @@ class World(eqx.Module):
     ws_half: Float[Array, "2"]
     ws_theta: Float[Array, ""]
     ws_kappa: Float[Array, ""]
+    ws_rot: Float[Array, "2"]  # (cos ϑ₀, sin ϑ₀), see htjax.squircles.rotation
     # obstacles (inflated), padded
     centers: Float[Array, "C 2"]
     half: Float[Array, "C 2"]
     theta: Float[Array, " C"]
     kappa: Float[Array, " C"]
+    rot: Float[Array, "C 2"]  # (cos ϑ, sin ϑ) per slot: computed once here, not per point inside kernels
     active: Bool[Array, " C"]
     # forest structure (SPEC §2)
     parent: Int[Array, " C"]  # ROOT (-1), WORKSPACE (-2) for walls, else the parent's slot
@@ -311,6 +313,7 @@ def _add_fast(world: "World", new: Squircle) -> "World | None":
     p = row(world.p, att.center_common)
     changes = dict(
         centers=centers, half=row(world.half, new.half), theta=row(world.theta, new.theta),
+        rot=row(world.rot, (math.cos(new.theta), math.sin(new.theta))),
         kappa=row(world.kappa, new.s), active=active, parent=parent, depth=depth, tree=tree, p=p,
         order=order, order_mask=np.arange(world.capacity) < len(order_n), rank=rank, sphere_radius=radius,
     )
@@ -388,10 +391,12 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor) -> Wo
         ws_half=f64(ws.half),
         ws_theta=f64(ws.theta),
         ws_kappa=f64(ws.s),
+        ws_rot=f64((math.cos(ws.theta), math.sin(ws.theta))),
         centers=f64(padded([o.center for o in obs], c0, (2,))),
         half=f64(padded([o.half for o in obs], (1.0, 1.0), (2,))),
         theta=f64(padded([o.theta for o in obs], 0.0)),
         kappa=f64(padded([o.s for o in obs], 0.0)),
+        rot=f64(padded([(math.cos(o.theta), math.sin(o.theta)) for o in obs], (1.0, 0.0), (2,))),
         active=jnp.asarray(np.arange(capacity) < n),
         parent=i64(forest.parent),
         depth=jnp.asarray(np.concatenate([forest.depth, np.zeros(pad, np.int64)])),

@@ -43,6 +43,26 @@ def test_add_obstacle_keeps_shapes_and_does_not_recompile():
     del before
 
 
+def test_rotation_cache_matches_theta_after_build_and_add():
+    """World.rot / ws_rot (cos ϑ, sin ϑ), precomputed for the kernels, agree with θ, and β through them
+    (the transforms' helper) equals the squircle's own β from θ, for a rotated workspace and obstacles."""
+    from htjax.squircles import beta
+    from htjax.transforms._betas import obstacle_betas, workspace_beta
+
+    ws = Squircle((2.5, 2.5), (5.0, 4.0), 0.2, 0.9)
+    w = htjax.World.build(ws, OBS, capacity=4).add_obstacle(Squircle((3.0, 1.2), (0.6, 0.2), -1.1, 0.8))
+    act = np.asarray(w.active)
+    th = np.asarray(w.theta)
+    np.testing.assert_allclose(np.asarray(w.rot)[act], np.stack([np.cos(th), np.sin(th)], -1)[act], atol=1e-15)
+    np.testing.assert_allclose(np.asarray(w.ws_rot), [np.cos(0.2), np.sin(0.2)], atol=1e-15)
+    q = jnp.array([2.2, 1.9])
+    direct = [float(beta(q, w.centers[i], w.half[i], w.theta[i], w.kappa[i])) for i in np.flatnonzero(act)]
+    np.testing.assert_allclose(np.asarray(obstacle_betas(w, q))[act], direct, rtol=1e-13)
+    np.testing.assert_allclose(
+        float(workspace_beta(w, q)), -float(beta(q, w.ws_center, w.ws_half, w.ws_theta, w.ws_kappa)), rtol=1e-13
+    )
+
+
 def test_world_full():
     w = htjax.World.build(WS, OBS, capacity=2)
     with pytest.raises(ValueError, match="capacity=2"):

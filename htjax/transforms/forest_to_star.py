@@ -17,7 +17,7 @@ import jax.numpy as jnp
 
 from htjax.forest import WORKSPACE
 from htjax.numerics import rescaled, safe_norm, safe_sqrt, safe_unit
-from htjax.squircles import gauge, rotate
+from htjax.squircles import gauge_rot, unrotate
 from htjax.transforms._betas import obstacle_betas, workspace_beta
 
 N_NEWTON = 3  # stop-gradient Newton steps from the rectangle bound (then one differentiable step)
@@ -39,15 +39,15 @@ def _newton(f, t0, n_iter):
     return step(t)
 
 
-def slab_distance(center, half, theta, p, n, entry):
+def slab_distance(center, half, rot, p, n, entry):
     """Exit (entry=False) or entry (entry=True) distance along p + t n of the rectangle with the
     squircle's centre, half-widths and rotation: the slab method, closed form.
 
     A squircle lies inside its rectangle, so this bounds the squircle's exit distance from above and
     its entry distance from below: a monotone start for Newton on the convex gauge.
     """
-    z = rotate(-theta, p - center)
-    m = rotate(-theta, n)
+    z = unrotate(rot, p - center)
+    m = unrotate(rot, n)
     small = jnp.abs(m) < 1e-12
     m_safe = jnp.where(small, 1.0, m)
     t1 = (-half - z) / m_safe
@@ -68,11 +68,11 @@ def parent_ray_length(world, par_slot, is_wall, p, n):
     """
     center = jnp.where(is_wall, world.ws_center, world.centers[par_slot])
     half = jnp.where(is_wall, world.ws_half, world.half[par_slot])
-    theta = jnp.where(is_wall, world.ws_theta, world.theta[par_slot])
+    rot = jnp.where(is_wall, world.ws_rot, world.rot[par_slot])
     kappa = jnp.where(is_wall, world.ws_kappa, world.kappa[par_slot])
-    t0 = slab_distance(center, half, theta, p, n, is_wall)
+    t0 = slab_distance(center, half, rot, p, n, is_wall)
     t0 = jnp.where(jnp.isfinite(t0), t0, 0.0)
-    return _newton(lambda t: gauge(p + t * n, center, half, theta, kappa) - 1.0, t0, N_NEWTON)
+    return _newton(lambda t: gauge_rot(p + t * n, center, half, rot, kappa) - 1.0, t0, N_NEWTON)
 
 
 def smooth_max_helpers(beta_parent, beta_i, E):

@@ -10,15 +10,16 @@ Every disk collapses to its centre; the map is the identity beyond distance δ f
 import jax.numpy as jnp
 
 from htjax.forest import ROOT
-from htjax.numerics import safe_norm, smooth_switch
+from htjax.numerics import safe_norm, safe_norm_xy, smooth_switch
 
 
 def sphere_to_point(world, q):
     """Φ_{M→P̄}(q) for one point q (2,) of the sphere world."""
     stars = world.active & (world.parent == ROOT)
-    b = safe_norm(q[None, :] - world.centers) - world.sphere_radius
+    dx, dy = world.centers[:, 0] - q[0], world.centers[:, 1] - q[1]
+    b = safe_norm_xy(dx, dy) - world.sphere_radius
     w = jnp.where(stars, 1.0 - smooth_switch(b, world.delta), 0.0)
-    return q + jnp.sum(w[:, None] * (world.centers - q[None, :]), axis=0)
+    return q + jnp.stack([jnp.sum(w * dx), jnp.sum(w * dy)])
 
 
 def point_to_unbounded(world, x):

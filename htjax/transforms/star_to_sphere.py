@@ -16,8 +16,8 @@ corrections of SPEC §3:
 import jax.numpy as jnp
 
 from htjax.forest import ROOT
-from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_unit, sigmoid
-from htjax.transforms._betas import obstacle_betas, obstacle_ray_lengths, workspace_beta, workspace_ray_length
+from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_norm_xy, safe_unit, safe_unit_xy, sigmoid
+from htjax.transforms._betas import obstacle_betas, obstacle_ray_lengths_xy, workspace_beta, workspace_ray_length
 
 
 def star_to_sphere(world, q, q_goal):
@@ -31,13 +31,13 @@ def star_to_sphere(world, q, q_goal):
     base = safe_log(jnp.sum((q - q_goal) ** 2)) - jnp.log(world.lam)
     sigma = jnp.where(stars, sigmoid(base + total - 2.0 * log_b), 0.0)  # (C,)
     sigma0 = sigmoid(base + total - 2.0 * log_b0)
-    # obstacle displacements T_i − q = r (ρ^M/ρ(n̂) − 1) g⁻⁴ n̂
-    d = q[None, :] - world.centers
-    r = safe_norm(d)
-    n_hat = safe_unit(d)
-    rho_dir = obstacle_ray_lengths(world, n_hat)
+    # obstacle displacements T_i − q = r (ρ^M/ρ(n̂) − 1) g⁻⁴ n̂ (x and y apart: see htjax.squircles)
+    dx, dy = q[0] - world.centers[:, 0], q[1] - world.centers[:, 1]
+    r = safe_norm_xy(dx, dy)
+    nx, ny = safe_unit_xy(dx, dy)
+    rho_dir = obstacle_ray_lengths_xy(world, nx, ny)
     g = jnp.maximum(r / rho_dir, 1e-3)
-    disp = (r * (world.sphere_radius / rho_dir - 1.0) * g**-4)[:, None] * n_hat
+    scale = sigma * r * (world.sphere_radius / rho_dir - 1.0) * g**-4
     # workspace displacement T₀ − q = r (ρ₀/ρ₀(n̂) − 1) g₀⁴ n̂
     d0 = q - world.ws_center
     r0 = safe_norm(d0)
@@ -45,4 +45,4 @@ def star_to_sphere(world, q, q_goal):
     rho0_dir = workspace_ray_length(world, n0)
     g0 = r0 / rho0_dir
     disp0 = r0 * (world.rho0 / rho0_dir - 1.0) * g0**4 * n0
-    return q + jnp.sum(sigma[:, None] * disp, axis=0) + sigma0 * disp0
+    return q + jnp.stack([jnp.sum(scale * nx), jnp.sum(scale * ny)]) + sigma0 * disp0
