@@ -52,7 +52,7 @@ from jaxtyping import Array, Float
 from htjax._config import cpu_workers, map_chunks
 from htjax.controller import Robot, check_robot, make_robot, next_index, waypoint_control
 from htjax.fields import free_margin
-from htjax.numerics import safe_norm, wrap_angle
+from htjax.numerics import safe_norm, safe_norm_xy, wrap_angle
 from htjax.oriented import check_world
 from htjax.shapes import beta_np
 from htjax.world import World
@@ -99,9 +99,16 @@ def free_space_boundaries(world: World, n: int = BOUNDARY_VERTICES) -> Boundarie
 
 
 def _segment_distance(a, b, q):
-    ab = b - a
-    t = jnp.clip(jnp.sum((q - a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-300), 0.0, 1.0)
-    return safe_norm(a + t[..., None] * ab - q)
+    """Distance from q (2,) to each segment [a, b] (a, b of shape (..., 2))."""
+    return _segment_distance_xy(a[..., 0], a[..., 1], b[..., 0], b[..., 1], q)
+
+
+def _segment_distance_xy(ax, ay, bx, by, q):
+    """:func:`_segment_distance` with the end points as separate x and y arrays (no minor axis of 2 under
+    vmap, which XLA:CPU does not vectorise; see :mod:`htjax.squircles`)."""
+    abx, aby = bx - ax, by - ay
+    t = jnp.clip(((q[0] - ax) * abx + (q[1] - ay) * aby) / jnp.maximum(abx * abx + aby * aby, 1e-300), 0.0, 1.0)
+    return safe_norm_xy(ax + t * abx - q[0], ay + t * aby - q[1])
 
 
 def boundary_distance_exact(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:
@@ -130,15 +137,16 @@ def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, 
     near; otherwise it returns that box distance, a lower bound of the true clearance (never an
     over-estimate). 8 of 496 runs on office: ~16× fewer segments than measuring all of them.
     """
-    gap = jnp.maximum(jnp.maximum(bounds.lo - q, q - bounds.hi), 0.0)
-    box2 = jax.lax.stop_gradient(jnp.sum(gap * gap, -1))
+    gx = jnp.maximum(jnp.maximum(bounds.lo[:, 0] - q[0], q[0] - bounds.hi[:, 0]), 0.0)
+    gy = jnp.maximum(jnp.maximum(bounds.lo[:, 1] - q[1], q[1] - bounds.hi[:, 1]), 0.0)
+    box2 = jax.lax.stop_gradient(gx * gx + gy * gy)
     k = min(NEAREST_GROUPS + 1, box2.shape[0])
     idx = _smallest(box2, k)
     near = idx[: k - 1] if k > 1 else idx
-    a = bounds.a.reshape(-1, GROUP, 2)[near]
-    b = bounds.b.reshape(-1, GROUP, 2)[near]
-    d = jnp.min(_segment_distance(a, b, q))
-    return d if k <= NEAREST_GROUPS else jnp.minimum(d, safe_norm(gap[idx[-1]]))
+    runs = lambda v: v.reshape(-1, GROUP)[near]  # noqa: E731  (x or y of every run's segment ends)
+    d = jnp.min(_segment_distance_xy(runs(bounds.a[..., 0]), runs(bounds.a[..., 1]), runs(bounds.b[..., 0]),
+                                     runs(bounds.b[..., 1]), q))
+    return d if k <= NEAREST_GROUPS else jnp.minimum(d, safe_norm_xy(gx[idx[-1]], gy[idx[-1]]))
 
 
 def padded_boundaries(world: World, n: int = BOUNDARY_VERTICES, count: int | None = None) -> Boundaries:
