@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 
 from htjax.forest import WORKSPACE
-from htjax.numerics import rescaled, safe_norm, safe_sqrt, safe_unit
+from htjax.numerics import positive_prod, rescaled, safe_norm, safe_sqrt, safe_unit
 from htjax.squircles import gauge_rot, unrotate
 from htjax.transforms._betas import obstacle_betas, workspace_beta
 
@@ -106,7 +106,7 @@ def purge_step(world, q, q_goal, t):
     slots = jnp.arange(world.capacity)
     remaining = world.active & (world.rank > t) & (slots != jnp.where(is_wall, -1, par_slot))
     bbar = (
-        jnp.prod(jnp.where(remaining, rescaled(betas), 1.0))
+        positive_prod(jnp.where(remaining, rescaled(betas), 1.0))
         * jnp.where(is_wall, 1.0, rescaled(beta0))
         * rescaled(b_tilde)
     )
