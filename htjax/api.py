@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from htjax._config import cpu_workers, map_chunks
-from htjax.fields import free_margin, model_map, navigation_function, potential_and_gradient_jacfwd
+from htjax.fields import free_margin, model_map, navigation_function, potential_and_gradient_point
 from htjax.world import World
 
 
@@ -36,7 +36,7 @@ def _gradient_batch(world, q_goal, qs):
 
 @eqx.filter_jit
 def _value_and_gradient_batch(world, q_goal, qs):
-    return jax.vmap(potential_and_gradient_jacfwd, in_axes=(None, 0, None))(world, qs, q_goal)
+    return jax.vmap(potential_and_gradient_point, in_axes=(None, 0, None))(world, qs, q_goal)
 
 
 @eqx.filter_jit

@@ -68,24 +68,16 @@ def navigation_function(world, q, q_goal):
 
 
 def potential_and_gradient_point(world, q, q_goal):
-    """(φ_T(q), ∇φ_T(q)) for one point by forward-mode autodiff: two JVPs (faster than reverse mode for a
-    2-D input, and composable under a further jvp/jacfwd for J_Υ). The controller and the oriented field
-    use it.
+    """(φ_T(q), ∇φ_T(q)) for one point in one forward-mode pass carrying both unit tangents (jax.jacfwd with
+    the value as aux): faster than reverse mode for a 2-D input, and composable under a further jvp/jacfwd for
+    J_Υ. The grid API, the oriented field and the controller all use it.
 
-    One primal pass with the two tangents batched (:func:`potential_and_gradient_jacfwd`) is faster
-    but differs at round-off, and that alone flipped a chaotic wall-sliding ``office`` mission (oracle,
-    seed 4: task failed after 376 s instead of completing in 111 s), so the controller keeps this form.
+    Measured (office, one core, 1,024 points): the controller's (Υ, J_Υ·Θ) 53 µs per robot with this form
+    against 69 µs with two separate JVPs (one per unit tangent, each repeating the primal pass). The two
+    forms differ at round-off, and that alone flipped a chaotic wall-sliding ``office`` mission (oracle: seed 4
+    at first, seed 0 after the engine's layout change); since positive_prod the mission matrix passes with
+    this form.
     """
-    f = lambda p: navigation_function(world, p, q_goal)  # noqa: E731
-    phi, dx = jax.jvp(f, (q,), (jnp.array([1.0, 0.0]),))
-    dy = jax.jvp(f, (q,), (jnp.array([0.0, 1.0]),))[1]
-    return phi, jnp.stack([dx, dy])
-
-
-def potential_and_gradient_jacfwd(world, q, q_goal):
-    """(φ_T(q), ∇φ_T(q)) in one primal pass carrying both unit tangents (jax.jacfwd with the value as aux):
-    what :func:`htjax.potential_and_gradient` evaluates on grids (measured on office, 2,048 points: 23.9k
-    against 15.8k points/s for two JVPs). Equal to :func:`potential_and_gradient_point` up to round-off."""
     f = lambda p: (lambda v: (v, v))(navigation_function(world, p, q_goal))  # noqa: E731
     grad, phi = jax.jacfwd(f, has_aux=True)(q)
     return phi, grad
