@@ -4,7 +4,8 @@ Usage: python benchmarks/bench_rollout.py [--quick] [--scenarios office hardware
 ``--devices N`` splits the CPU into N XLA host devices (``--xla_force_host_platform_device_count``, set
 before JAX starts) and the robots are sharded over them, as on a multi-GPU host. Without it, one CPU
 device runs the batch in one slice per core from a thread pool (measured 2026-12-17, office, 1,024 robots
-x 100 steps: 8.9k robot-steps/s; 5.3k with HTJAX_THREADS=1; 7.6k with --devices 2). Prints a table and writes benchmarks/results/rollout.json. Compilation is timed apart (first call); the
+x 100 steps: 8.9k robot-steps/s; 5.3k with HTJAX_THREADS=1; 7.6k with --devices 2; on 2026-12-18, after the
+engine's layout changes, 32.5k). Prints a table and writes benchmarks/results/rollout.json. Compilation is timed apart (first call); the
 rate is robots × steps / the best of repeated runs. Each step evaluates φ, ∇φ, Υ and J_Υ Θ (SPEC §7).
 """
 
