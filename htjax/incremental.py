@@ -63,7 +63,8 @@ from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_unit, sigmoid
 from htjax.shapes import Squircle
 from htjax.squircles import beta_rot, ray_length_rot
 from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point
-from htjax.transforms._betas import obstacle_betas, obstacle_ray_lengths, workspace_beta, workspace_ray_length
+from htjax.transforms._betas import obstacle_betas, workspace_beta, workspace_ray_length
+from htjax.transforms.star_to_sphere import obstacle_directions
 from htjax.world import World
 
 TRACES: Counter = Counter()  # kernel name -> number of traces (= compilations of a jitted kernel)
@@ -90,14 +91,10 @@ def _star_terms(world, q, q_goal):
     stars = world.active & (world.parent == ROOT)
     log_b = jnp.where(stars, log_rescaled(obstacle_betas(world, q)), 0.0)
     log_b0 = log_rescaled(workspace_beta(world, q))
-    d = q[None, :] - world.centers
-    r = safe_norm(d)
-    n_hat = safe_unit(d)
-    rho_dir = obstacle_ray_lengths(world, n_hat)
+    r, nx, ny, rho_dir = obstacle_directions(world, q)
     g = jnp.maximum(r / rho_dir, 1e-3)
-    disp = jnp.where(
-        stars[:, None], (r * (world.sphere_radius / rho_dir - 1.0) * g**-4)[:, None] * n_hat, 0.0
-    )
+    f = jnp.where(stars, r * (world.sphere_radius / rho_dir - 1.0) * g**-4, 0.0)
+    disp = jnp.stack([f * nx, f * ny], -1)
     d0 = q - world.ws_center
     r0 = safe_norm(d0)
     n0 = safe_unit(d0)

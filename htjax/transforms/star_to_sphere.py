@@ -20,6 +20,14 @@ from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_norm_xy, safe
 from htjax.transforms._betas import obstacle_betas, obstacle_ray_lengths_xy, workspace_beta, workspace_ray_length
 
 
+def obstacle_directions(world, q):
+    """r_j = ‖q − c_j‖, the unit direction n̂_j = (q − c_j)/r_j as x and y arrays, and the ray length
+    ρ_j(n̂_j), for every slot: four arrays of shape (C,) (x and y apart: see :mod:`htjax.squircles`)."""
+    dx, dy = q[0] - world.centers[:, 0], q[1] - world.centers[:, 1]
+    nx, ny = safe_unit_xy(dx, dy)
+    return safe_norm_xy(dx, dy), nx, ny, obstacle_ray_lengths_xy(world, nx, ny)
+
+
 def star_to_sphere(world, q, q_goal):
     """Φ_{S→M}(q) for one point q (2,) of the star world; the goal q_G is a fixed point."""
     stars = world.active & (world.parent == ROOT)
@@ -32,10 +40,7 @@ def star_to_sphere(world, q, q_goal):
     sigma = jnp.where(stars, sigmoid(base + total - 2.0 * log_b), 0.0)  # (C,)
     sigma0 = sigmoid(base + total - 2.0 * log_b0)
     # obstacle displacements T_i − q = r (ρ^M/ρ(n̂) − 1) g⁻⁴ n̂ (x and y apart: see htjax.squircles)
-    dx, dy = q[0] - world.centers[:, 0], q[1] - world.centers[:, 1]
-    r = safe_norm_xy(dx, dy)
-    nx, ny = safe_unit_xy(dx, dy)
-    rho_dir = obstacle_ray_lengths_xy(world, nx, ny)
+    r, nx, ny, rho_dir = obstacle_directions(world, q)
     g = jnp.maximum(r / rho_dir, 1e-3)
     scale = sigma * r * (world.sphere_radius / rho_dir - 1.0) * g**-4
     # workspace displacement T₀ − q = r (ρ₀/ρ₀(n̂) − 1) g₀⁴ n̂
