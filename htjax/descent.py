@@ -12,7 +12,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from htjax.fields import free_margin, harmonic_log_potential, model_map, navigation_function
+from htjax.fields import free_margin, goal_point, harmonic_log_potential, model_map, navigation_function
 from htjax.numerics import safe_norm
 from htjax.transforms import point_to_unbounded, sphere_to_point
 
@@ -48,7 +48,7 @@ def _plain_step(world, q_goal, q, h):
 
 
 def _model_step(world, q_goal, q, h):
-    x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
+    x_goal = goal_point(world, q_goal)
     J, x = jax.jacfwd(lambda p: (model_map(world, p, q_goal),) * 2, has_aux=True)(q)
     gx = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal))(x)
     det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]

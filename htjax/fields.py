@@ -19,10 +19,20 @@ from htjax.transforms._betas import obstacle_betas, workspace_beta
 
 def chain(world, q, q_goal):
     """The intermediate images of q: (star, sphere, bounded point, unbounded point) worlds."""
-    q_star = forest_to_star(world, q, q_goal)
-    q_sphere = star_to_sphere(world, q_star, q_goal)
+    q_star = forest_to_star(world, q)
+    q_sphere = star_to_sphere(world, q_star, goal_star(world, q_goal))
     x_bounded = sphere_to_point(world, q_sphere)
     return q_star, q_sphere, x_bounded, point_to_unbounded(world, x_bounded)
+
+
+def goal_star(world, q_goal):
+    """The goal's image in the star world (the purge moves it when it lies in a leaf's support)."""
+    return forest_to_star(world, q_goal)
+
+
+def goal_point(world, q_goal):
+    """P_G = Φ_T(q_G) in the unbounded point world (star→sphere fixes its own goal)."""
+    return point_to_unbounded(world, sphere_to_point(world, goal_star(world, q_goal)))
 
 
 def model_map(world, q, q_goal):
@@ -48,7 +58,7 @@ def harmonic_log_potential(world, x, x_goal):
 def _navigation_free(world, q, q_goal):
     stars = world.active & (world.parent == ROOT)
     x = model_map(world, q, q_goal)
-    x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
+    x_goal = goal_point(world, q_goal)
     p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
     d2 = (x[0] - p_obs[:, 0]) ** 2 + (x[1] - p_obs[:, 1]) ** 2
     log_pi_k = jnp.sum(jnp.where(stars, safe_log(d2), 0.0)) / world.K

@@ -57,7 +57,7 @@ import numpy as np
 
 import htjax._config  # noqa: F401
 from htjax.api import CHUNK, _goal, check_world, points_array
-from htjax.fields import free_margin
+from htjax.fields import free_margin, goal_point
 from htjax.forest import ROOT
 from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_unit, sigmoid
 from htjax.shapes import Squircle
@@ -134,7 +134,7 @@ def _assemble_point(world, x_goal, p_obs, c: Cache) -> jax.Array:
 
 def _assemble(world, q_goal, c: Cache) -> jax.Array:
     """φ on all cached points (in chunks of ``CHUNK`` points: cache-sized intermediates)."""
-    x_goal = point_to_unbounded(world, sphere_to_point(world, q_goal))
+    x_goal = goal_point(world, q_goal)
     p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
     return _map(lambda ci: _assemble_point(world, x_goal, p_obs, ci), c)
 
@@ -145,8 +145,9 @@ def _map(f, xs):
 
 
 def _full_cache(world, q_goal, q, margin) -> Cache:
-    q_star = _map(lambda p: forest_to_star(world, p, q_goal), q)
-    lg, lb, lb0, disp, disp0 = _map(lambda p: _star_terms(world, p, q_goal), q_star)
+    q_star = _map(lambda p: forest_to_star(world, p), q)
+    g_star = forest_to_star(world, q_goal)  # star→sphere's γ is about the goal's star-world image
+    lg, lb, lb0, disp, disp0 = _map(lambda p: _star_terms(world, p, g_star), q_star)
     c = Cache(q, margin, q_star, lg, lb, lb0, jnp.sum(lb, axis=1) + lb0, disp, disp0, jnp.zeros_like(margin))
     return eqx.tree_at(lambda c: c.phi, c, _assemble(world, q_goal, c))
 

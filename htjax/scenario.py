@@ -12,7 +12,7 @@ Format (every field is checked, errors name the field and the value)::
     regions:                           # name -> disk; the centre must be free with clearance ≥ radius
       p1: {center: [0.5, 0.6], radius: 0.2, theta: 0.0}   # theta: default goal heading [rad]
     task: "F(p1 & F d1)"               # LTL over region names (optional)
-    params: {lambda: 10, xi: [1e4, 1e4, 1e5], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional
+    params: {lambda: 10, xi: [0.1, 0.1, 0.2], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional
     events:                            # optional: contingent tasks requested during a mission (htjax run)
       - {time: 78.6, task: "F u1"}     # at 78.6 s of simulated time, serve "F u1" first
 

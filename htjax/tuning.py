@@ -40,16 +40,16 @@ World and a Robot with eqx.tree_at, so nothing is closed over and nothing recomp
 The optimiser works on unconstrained coordinates (:func:`to_unconstrained`): ln λ, ln ξ, ln k_v, ln k_ω,
 logit η_s, and w itself, projected after every step onto :data:`BOUNDS`.
 
-**Valid ranges (BOUNDS).** λ ∈ [6, 100] and ξ_d ∈ [1e3, 1e8] (every level). How they were chosen: SPEC §3
+**Valid ranges (BOUNDS).** λ ∈ [6, 100] and ξ_d ∈ [0.01, 10] (every level). How they were chosen: SPEC §3
 validated λ = 3, 10, 30 in a prototype, and the as-written switch needs λ ≈ 1e16 with µm-thin layers (large
-λ sharpens the switches and worsens the conditioning: not a regime to drift into); SPEC §2 validated ξ ∈
-[1e4, 1e6], with ξ = 1e2 folding the prototype's map. On this engine the chain's Jacobian det ∂Φ_T/∂q was
-then checked at 4000 random free points of office and cluttered (capacity-32 worlds, the first region as
-goal) for λ ∈ {1, 3, 4, 5, 10, 100, 300} and ξ (all levels) ∈ {1e2, 1e3, default, 1e8, 1e10}: λ = 1 folds
-(1–2 points of 2000), λ = 3 and 4 fold cluttered (3 and 1 points of 4000, at either ξ corner), λ = 5 and every
-larger λ tried showed no fold and no non-finite value, nor did any ξ at λ = 10, nor the four corners
-(5 | 100) × (1e3 | 1e8). The box keeps a margin above λ = 5 and stays within a decade of the validated ξ;
-the defaults λ = 10, ξ_d = 10^(3 + max(d, 1)) lie inside. η_s ∈ [0.05, 0.95] ((0, 1) by SPEC §6),
+λ sharpens the switches and worsens the conditioning: not a regime to drift into). On this engine the chain's
+Jacobian det ∂Φ_T/∂q was checked at 4000 random free points of office and cluttered (capacity-32 worlds, the
+first region as goal) for λ ∈ {1, 3, 4, 5, 10, 100, 300}: λ = 1 folds (1–2 points of 2000), λ = 3 and 4 fold
+cluttered (3 and 1 points of 4000), λ = 5 and every larger λ tried showed no fold and no non-finite value.
+The box keeps a margin above λ = 5. ξ is the compact purge switch's σ = A/(A + ξ β̂) (SPEC §2 as
+corrected here): every ξ > 0 gives an exact, fold-free purge, and the box keeps it where φ still rises
+monotonically to 1 at the boundaries (ξ ≤ 3) and plain descents keep their rate (ξ ≥ 0.03; default 0.1).
+η_s ∈ [0.05, 0.95] ((0, 1) by SPEC §6),
 k_v ∈ [0.1, 5] m/s, k_ω ∈ [0.1, 10] 1/s, w ∈ [0, 10]² (w > 0, paper §4.1.3).
 """
 
@@ -81,7 +81,7 @@ _ALIASES = {"lam": "lambda", "kv": "k_v", "kw": "k_w", "etas": "eta_s", "eta": "
 
 BOUNDS = {  # natural-value box of each parameter (see the module docstring for how it was chosen)
     "lambda": (6.0, 100.0),
-    "xi": (1e3, 1e8),
+    "xi": (0.01, 10.0),
     "eta_s": (0.05, 0.95),
     "k_v": (0.1, 5.0),
     "k_w": (0.1, 10.0),

@@ -22,10 +22,11 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from htjax.forest import ROOT, WORKSPACE, attach, build_forest, purge_order
-from htjax.shapes import Squircle, as_squircle, beta_np, inradius_np, max_ray_np
+from htjax.shapes import Squircle, as_squircle, beta_np, boundary_points_np, inradius_np, max_ray_np
 
 DEFAULT_LAMBDA = 10.0  # SPEC §3, validated
-DEFAULT_E = 0.1  # SPEC §2: geometric margin E_i (0.02–0.5 made no difference)
+DEFAULT_E = 0.5  # SPEC §2: geometric margin E_i; a leaf's purge support is at most 2E_i (β units)
+DEFAULT_XI = 0.1  # compact purge switch, every depth level (see default_xi)
 DEFAULT_DEPTH_CAPACITY = 6
 DEFAULT_HEADROOM = 8
 DEFAULT_RHO0_FACTOR = 1.05  # SPEC §3; larger values help goals near the boundary but fold cluttered (1.5: 7 folds)
@@ -45,9 +46,13 @@ def default_K(n_trees: int) -> float:
 
 
 def default_xi(depth_capacity: int) -> np.ndarray:
-    """ξ per depth level d = 0..D−1: 1e4 at depth 1, ×10 per deeper level (SPEC §2, validated 1e4–1e6)."""
-    d = np.arange(depth_capacity)
-    return 10.0 ** (3.0 + np.maximum(d, 1))
+    """ξ per depth level d = 0..D−1 of the compact purge switch σ = A/(A + ξ β̂): 0.1 at every level.
+
+    Measured (share of boundary probes where φ rises monotonically to 1, office / cluttered): ξ = 3: 79% /
+    99%; 1: 89% / 100%; 0.3: 98% / 100%; 0.1: 100% / 100%; 0.03: 100% / 100% but plain descents in
+    ``cluttered`` fall from 72% to 46% (the switch then stays near 1 over most of the support).
+    """
+    return np.full(depth_capacity, DEFAULT_XI)
 
 
 class World(eqx.Module):
@@ -77,6 +82,7 @@ class World(eqx.Module):
     tree: Int[Array, " C"]
     p: Float[Array, "C 2"]  # common centre p_i with the parent
     E: Float[Array, " C"]
+    support: Float[Array, " C"]  # δ_i: leaf i's purge acts where 0 < β_i < δ_i (see purge_supports)
     order: Int[Array, " C"]  # purge order (slots), deepest leaves first, padded with 0
     order_mask: Bool[Array, " C"]
     rank: Int[Array, " C"]  # position of each slot in the purge order; C for roots and padding
@@ -122,7 +128,7 @@ class World(eqx.Module):
             capacity: obstacle slots (default: the count plus 8 of head-room).
             depth_capacity: number of ξ levels (static); trees may be at most this deep − 1.
             lam: λ of the star→sphere switches (default 10, SPEC §3).
-            xi: ξ per depth level, a float for all levels or a sequence (default 1e4·10^(d−1)).
+            xi: ξ per depth level of the purge switch, a float for all levels or a sequence (default 0.1).
             delta: δ of the sphere→point switch (default: half the smallest disk gap, SPEC §4).
             K: the harmonic potential's K > N (default N + 1, see :func:`default_K`).
             mu: μ, the navigation function's value on the boundary.
@@ -317,6 +323,7 @@ def _add_fast(world: "World", new: Squircle) -> "World | None":
         kappa=row(world.kappa, new.s), active=active, parent=parent, depth=depth, tree=tree, p=p,
         order=order, order_mask=np.arange(world.capacity) < len(order_n), rank=rank, sphere_radius=radius,
     )
+    changes["support"] = purge_supports(ws, world.obstacles() + [new], parent, rank, np.asarray(world.E), world.capacity)
     changes = jax.device_put(dict(changes, delta=np.float64(delta), K=np.float64(K)))  # one batched transfer
     return dataclasses.replace(world, **changes)
 
@@ -353,6 +360,35 @@ def sphere_geometry(ws: Squircle, roots: list[Squircle], rho0_factor: float = DE
     if gap <= 0:
         raise ValueError("sphere-world disks overlap: two obstacles' centres are too close")
     return rho, rho0, 0.5 * gap
+
+
+def purge_supports(ws: Squircle, obs: list[Squircle], parent, rank, E, capacity: int) -> np.ndarray:
+    """δ_i per slot: the purge of leaf i moves only points with 0 < β_i < δ_i (SPEC §2, compact switch).
+
+    δ_i = min(2E_i, ½ min β_i) over the boundaries the purge must leave in place: every obstacle not yet
+    purged when i is (its parent excepted) and, unless i is a wall, the workspace boundary (512 samples per
+    obstacle, 2,048 on the workspace). δ_i ≤ 2E_i keeps κ̃_i = 0, so T_i = q, on the parent's boundary
+    inside the support. Roots and padded slots get 1 (unused). Measured (plain descents, 200 starts): a
+    support capped at β = 1 lifts ``cluttered`` from 40% to 72%; a cap of 0.1 changed nothing.
+    """
+    n = len(obs)
+    out = np.ones(capacity)
+    rank = np.asarray(rank)
+    bnd = [boundary_points_np(o, 512) for o in obs]
+    ws_b = boundary_points_np(ws, 2048)
+    for i in range(n):
+        if parent[i] == ROOT:
+            continue
+        lo = [np.inf]
+        for j in range(n):
+            if j == i or j == parent[i] or rank[j] < rank[i]:
+                continue
+            lo.append(beta_np(bnd[j], obs[i]).min())
+        if parent[i] != WORKSPACE:
+            lo.append(beta_np(ws_b, obs[i]).min())
+        e_i = float(np.asarray(E, np.float64).reshape(-1)[min(i, np.size(E) - 1)])
+        out[i] = max(min(2.0 * e_i, 0.5 * min(lo)), 1e-6)
+    return out
 
 
 def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor) -> World:
@@ -403,6 +439,7 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor) -> Wo
         tree=i64(forest.tree),
         p=f64(padded(forest.center_common, c0, (2,))),
         E=f64(np.full(capacity, E)),
+        support=f64(purge_supports(ws, obs, forest.parent, rank, E, capacity)),
         order=jnp.asarray(order),
         order_mask=jnp.asarray(order_mask),
         rank=jnp.asarray(rank),

@@ -19,9 +19,10 @@ def _reach_rate(sc, seed: int, n_steps: int, mode: str, n: int = 500) -> float:
     return float(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
 
 
-# Reach rates measured 2026-12-17 where issue #2's targets are not met: each test fails below its floor (a
-# regression), xfails between floor and target, passes at the target (conftest.known_gap).
-MODEL_FLOOR = {"office": 0.06, "cluttered": 0.77}  # measured 7.8% and 79.4% (seed 11, 600 steps)
+# Reach rates measured 2026-12-18 (compact purge switch) where issue #2's targets are not met: each test fails
+# below its floor (a regression), xfails between floor and target, passes at the target (conftest.known_gap).
+# The paper's purge switch (until 2026-12-17) gave: model 7.8% / 79.4%, plain 8.6% / 38.6%, random forests 94.5%.
+MODEL_FLOOR = {"office": 0.16, "cluttered": 0.96}  # measured 18.2% and 98.6% (seed 11, 600 steps)
 
 
 @pytest.mark.slow
@@ -35,7 +36,7 @@ def test_model_space_descent_reaches_the_goal_from_every_start(scenarios, name):
     assert rate == 1.0, f"only {rate:.1%} of 500 starts reached the goal"
 
 
-PLAIN_FLOOR = {"office": 0.07, "cluttered": 0.36}  # measured 8.6% and 38.6% (seed 5, 800 steps): walls, leaf faces
+PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.66}  # measured 5.4% and 69.0% (seed 5, 800 steps): walls, valleys
 
 
 @pytest.mark.slow
@@ -51,9 +52,11 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 @pytest.mark.slow
 def test_plain_descent_in_random_forests():
     """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls), 100 starts each (issue #2
-    asks ≥ 500 and ≥ 99%). Measured 2026-12-17: 94.5% on average (78–100% per forest). Many failures end
-    pinned within ~1e-9 of a leaf's boundary, where φ dips before it rises to 1 (forest 11, a depth-2
-    leaf: 0.70 at 1 mm, 0.54 at 1e-10 m, 0.64 at 1e-12 m); the others stall in the open or mm from a face."""
+    asks ≥ 500 and ≥ 99%). Measured 2026-12-18: 91.3% on average (50–100% per forest; 94.5% with the paper's
+    purge switch, 94.4% with the compact support but σ = A). The failures are not minima: in forest 14 they
+    alternate between two points 2 cm apart across a valley under 1 mm wide (det J ≈ 400–740 there, the
+    valley floor keeps descending), which a fixed 2 cm normalised step cannot follow; a step that halves
+    until φ decreases ends in the same valleys (88% after 800 steps, 92% after 3,000)."""
     rates = []
     for seed in range(20):
         ws, obs = random_forest(100 + seed, 8, 2, (4.0, 4.0), gap=0.3)
@@ -64,4 +67,4 @@ def test_plain_descent_in_random_forests():
         rates.append(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
     rates = np.asarray(rates)
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
-    known_gap(float(rates.mean()), 0.93, 0.99, "random forests: plain descents reaching the goal")
+    known_gap(float(rates.mean()), 0.89, 0.99, "random forests: plain descents reaching the goal")

@@ -62,11 +62,6 @@ def _boundary_probes(world, n_per=24):
     return np.concatenate(pts), np.concatenate(normals)
 
 
-#: share of boundary probes where φ rises monotonically, measured 2026-12-17 (issue #2 open: φ dips by up to
-#: 0.67 in office and 0.10 in cluttered in the thin switch layers near walls and leaf–parent junctions)
-RISE_FLOOR = {"office": 0.42, "cluttered": 0.78}  # measured 44.7% of 432 and 80.8% of 339 probes
-
-
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_phi_rises_to_one_at_every_boundary(scenarios, name):
     sc = scenarios[name]
@@ -79,8 +74,6 @@ def test_phi_rises_to_one_at_every_boundary(scenarios, name):
     d = np.diff(phis, axis=1)
     # strictly rising until float64 rounds φ to 1 (1 − φ < 1e-16 once φ_P > 37)
     rising = np.all((d > 0) | (phis[:, 1:] >= 1.0 - 1e-15), axis=1) & (phis[:, -1] > phis[:, 0])
-    if name in RISE_FLOOR:
-        known_gap(float(rising.mean()), RISE_FLOOR[name], 1.0, f"{name}: boundary probes where φ rises to 1")
     assert np.all(rising), "φ must rise monotonically towards every boundary"
 
 

@@ -12,8 +12,9 @@ import pytest
 from htjax.cli_rollout import random_free_poses
 from htjax.rollouts import rollout
 
-ENGINE_GAP = ("engine limitation (issue #2 open): φ is flat (~0.99) in the middle and plain tracking hugs the "
-              "workspace boundary; measured office 13/256 reached after 60 s simulated. Run with HTJAX_FULL_ROLLOUT=1")
+ENGINE_GAP = ("engine limitation (issue #2 open): office's wall faces map next to the outer boundary, where φ is "
+              "nearly flat along it, and tracking stalls on them; measured 2026-12-18: 28/256 (10.9%) reached in "
+              "200 s, 0 collisions. Run with HTJAX_FULL_ROLLOUT=1")
 FULL = os.environ.get("HTJAX_FULL_ROLLOUT") == "1"
 
 
@@ -40,9 +41,11 @@ def test_hardware_reach_and_no_collisions(hardware_run):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=ENGINE_GAP, strict=False, run=FULL))
-                                  for n in ("office", "cluttered")])
+@pytest.mark.parametrize("name", [pytest.param("office", marks=pytest.mark.xfail(reason=ENGINE_GAP, strict=False, run=FULL)),
+                                  "cluttered"])
 def test_reach_and_no_collisions(scenarios, name):
+    """≥ 97% of 256 random free poses reach the first region's goal pose within 200 s, 0 collisions (issue #3).
+    cluttered, measured 2026-12-18 (compact purge switch): 256/256, oscillation median 7.3 reversals/m."""
     sc = scenarios[name]
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])

@@ -12,7 +12,7 @@ from htjax.forest import ROOT, WORKSPACE
 from htjax.shapes import beta_np
 from htjax.transforms import forest_to_star, star_to_sphere
 
-_purge = jax.jit(jax.vmap(forest_to_star, in_axes=(None, 0, None)))
+_purge = jax.jit(jax.vmap(forest_to_star, in_axes=(None, 0)))
 _s2s = jax.jit(jax.vmap(star_to_sphere, in_axes=(None, 0, None)))
 _jac = jax.jit(jax.vmap(jax.jacfwd(model_map, argnums=1), in_axes=(None, 0, None)))
 
@@ -30,7 +30,6 @@ def test_purging_maps_leaf_boundaries_onto_the_root(scenarios, name):
     parent = np.asarray(w.parent)
     obs = w.obstacles()
     ws = w.workspace()
-    g = jnp.asarray(goal_of(sc))
     checked = 0
     for i in range(w.n_obstacles):
         if parent[i] == ROOT:
@@ -43,18 +42,17 @@ def test_purging_maps_leaf_boundaries_onto_the_root(scenarios, name):
             keep &= beta_np(b, o) > 1e-3
         if not keep.any():
             continue
-        img = np.asarray(_purge(w, jnp.asarray(b[keep]), g))
+        img = np.asarray(_purge(w, jnp.asarray(b[keep])))
         r = _root_of(parent, i)
         if parent[i] == WORKSPACE or parent[r] == WORKSPACE:
             target = np.abs(beta_np(img, ws))
         else:
             target = np.abs(beta_np(img, obs[r]))
-        # Exact for leaves one level above the star (1e-11). Below that, floating-point residuals of a
-        # deeper level are amplified by the next (SPEC §2: ~1e5x); see issue #2's notes.
-        if parent[i] == WORKSPACE or parent[parent[i]] == ROOT:
-            assert target.max() < 1e-7, f"leaf {i}: image off the root boundary by β = {target.max():.2e}"
-            checked += 1
-    assert checked >= 3
+        # Every level: the compact switch is exactly 1 on a leaf's boundary and exactly 0 on every boundary
+        # purged later, so no residual of a deeper level is left for the next one to amplify.
+        assert target.max() < 1e-9, f"leaf {i}: image off the root boundary by β = {target.max():.2e}"
+        checked += 1
+    assert checked >= 8
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -105,3 +103,30 @@ def test_chain_jacobian_has_positive_determinant(scenarios, name):
         assert np.all(np.isfinite(det)), r.name
         folded[r.name] = int(np.sum(det <= 0))
     assert not any(folded.values()), f"folded samples per goal: {folded}"
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_purging_leaves_the_other_boundaries_in_place(scenarios, name):
+    """The compact switch is exactly 0 outside each leaf's support, and κ̃ = 0 on the parent's boundary inside
+    it: the star obstacles' boundaries and the free part of the workspace boundary do not move (walls purge
+    into the workspace boundary, so its points move along it at most by round-off of the Newton ray length)."""
+    sc = scenarios[name]
+    w = sc.world
+    parent = np.asarray(w.parent)
+    obs = w.obstacles()
+    pts = []
+    for i in np.flatnonzero(parent[: w.n_obstacles] == ROOT):
+        b = obs[i].boundary(128)
+        free = np.ones(len(b), bool)
+        for j, o in enumerate(obs):
+            if j != i:
+                free &= beta_np(b, o) > 1e-3
+        pts.append(b[free])
+    wb = w.workspace().boundary(512)
+    free = np.ones(len(wb), bool)
+    for o in obs:
+        free &= beta_np(wb, o) > 1e-3
+    pts.append(wb[free])
+    pts = np.concatenate(pts)
+    img = np.asarray(_purge(w, jnp.asarray(pts)))
+    assert np.abs(img - pts).max() < 1e-9, f"moved by up to {np.abs(img - pts).max():.2e} m"

@@ -64,6 +64,30 @@ def _poses_near(world, goal, n, seed, radius):
     return np.asarray(out)
 
 
+def _pose_in_a_leaf_support(world, goal):
+    """A free pose inside the purge support of the depth-1 leaf nearest the goal (β_i = 0.3 δ_i along the
+    leaf's centre ray), heading for the goal: the compact purge switch, and so ξ, acts only there."""
+    from htjax.forest import ROOT, WORKSPACE
+    from htjax.shapes import ray_length_np
+
+    parent, depth, sup = np.asarray(world.parent), np.asarray(world.depth), np.asarray(world.support)
+    obs = world.obstacles()
+    best = None
+    for i in range(world.n_obstacles):
+        if parent[i] in (ROOT, WORKSPACE) or depth[i] != 1:
+            continue
+        ang = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+        n = np.stack([np.cos(ang), np.sin(ang)], -1)
+        pts = np.asarray(obs[i].center) + (ray_length_np(n, obs[i]) * np.sqrt(1 + 0.3 * sup[i]))[:, None] * n
+        ok = world.is_free_np(pts)
+        for p in pts[ok]:
+            d = np.hypot(*(p - goal[:2]))
+            if best is None or d < best[0]:
+                best = (d, p)
+    p = best[1]
+    return np.array([*p, np.arctan2(*(goal[:2] - p)[::-1])])
+
+
 # ------------------------------------------------------------------------------------------ gradients
 
 
@@ -74,7 +98,8 @@ def test_gradients_agree_with_central_differences(worlds):
     measurement, under stop_gradient, so the term's gradient reaches w only)."""
     world, goal = worlds["cluttered"]
     s1, s4 = (_poses_near(world, goal, B, seed=s, radius=1.2) for s in (1, 4))
-    poses = np.concatenate([s1[:3], s4[1:2]])  # no collision (a frozen robot's collision step would jump)
+    # no collision (a frozen robot's collision step would jump); the last pose starts in a leaf's purge support
+    poses = np.concatenate([s1[:3], _pose_in_a_leaf_support(world, goal)[None]])
     depths = set(np.asarray(world.depth)[np.asarray(world.active) & (np.asarray(world.parent) >= 0)].tolist())
     assert depths == {1, 2, 3, 4}  # cluttered: leaves at depths 1-4 use ξ_1..ξ_4
     z = to_unconstrained(params_of(world))
@@ -102,7 +127,7 @@ def test_gradients_agree_with_central_differences(worlds):
                 print(f"d cost / d {name}[{i}]: autodiff {g[i]:+.10e}  central FD {fd:+.10e}")
                 np.testing.assert_allclose(g[i], fd, rtol=1e-4, atol=1e-10)
                 checked += abs(g[i]) > 1e2 * 1e-10
-    assert checked >= 7  # λ, ξ_1 (~1e-7), η_s, k_v, k_ω, w₁, w₂: well above the absolute tolerance
+    assert checked >= 7  # λ, ξ of the leaf's level, η_s, k_v, k_ω, w₁, w₂: well above the absolute tolerance
 
 
 # ------------------------------------------------------------------------------------------ tuning
@@ -115,7 +140,7 @@ def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
     traces = tuning.KERNEL_TRACES[0]
     train = _poses_near(world, goal, 2 * B, seed=10, radius=1.5)  # two kernel calls per step
     held = _poses_near(world, goal, 2 * B, seed=20, radius=1.5)
-    res = tune(world, goal, train, params="lambda,xi,kv,kw", steps=6, learning_rate=0.1, horizon=T, batch=B)
+    res = tune(world, goal, train, params="lambda,xi,kv,kw", steps=6, learning_rate=0.05, horizon=T, batch=B)
     problem = make_problem(world, goal, horizon=T, batch=B)
     before, after = evaluate(problem, res.params_before, held), evaluate(problem, res.params_after, held)
     print(f"{name}: train {res.history['cost'][0]:.4f} -> {res.history['cost'][res.best_step]:.4f}; held-out "

@@ -6,19 +6,24 @@ leaf-by-leaf method does). One purge step for leaf i with parent i* and common c
 
     f_i(q) = (1 − σ_i(q)) q + σ_i(q) T_i(q),                 T_i(q) = ν_i(q)(q − p_i) + p_i   [18]
     ν_i(q) = ρ_{i*}(q) (1 + β_i κ̃_i/(1 + κ̃_i)) / ‖q − p_i‖     (corrected [17], SPEC §2)
-    σ_i(q) = γ β̄_i / (γ β̄_i + ξ_{d_i} β_i),  γ = ‖q − q_G‖²    [19], with rescaled β̂ = β/(1+β)
+    σ_i(q) = A/(A + ξ_{d_i} β̂_i),  A = 1 − s(β_i/δ_i)         (compact switch, replaces [19])
 
-computed in log space: σ_i = sigmoid(ln γ + ln β̄̂_i − ln ξ − ln β̂_i). Walls (children of the
-workspace) use β_{i*} := β₀ and the entry distance into the workspace as ρ_{i*}; their β̄_i omits β₀.
+The paper's switch [19], σ_i = γ β̄_i/(γ β̄_i + ξ β_i) with the product β̄_i over all other obstacles,
+is 0 on the other boundaries only because β̄_i vanishes there, so it needs ξ ≈ 1e4–1e8 to stay local,
+and then the whole purge happens within ~0.1 µm of the leaf (measured in ``office``: descents pinned
+there, φ dipping to 0.51 at 1 nm from a wall). The compact switch is exactly 0 outside the leaf's support
+{β_i < δ_i}, which by construction reaches no other boundary, so ξ can be O(0.1) and the purge is spread
+over centimetres to decimetres. Walls (children of the workspace) use β_{i*} := β₀ and the entry distance
+into the workspace as ρ_{i*}.
 """
 
 import jax
 import jax.numpy as jnp
 
 from htjax.forest import WORKSPACE
-from htjax.numerics import positive_prod, rescaled, safe_norm, safe_sqrt, safe_unit
-from htjax.squircles import gauge_rot, unrotate
-from htjax.transforms._betas import obstacle_betas, workspace_beta
+from htjax.numerics import rescaled, safe_sqrt, safe_unit, smooth_switch
+from htjax.squircles import beta_rot, gauge_rot, unrotate
+from htjax.transforms._betas import workspace_beta
 
 N_NEWTON = 3  # stop-gradient Newton steps from the rectangle bound (then one differentiable step)
 
@@ -83,56 +88,62 @@ def smooth_max_helpers(beta_parent, beta_i, E):
     return k_tilde, b_tilde
 
 
-def purge_step(world, q, q_goal, t):
+def purge_switch(world, beta_i, i):
+    """σ_i of the compact purge switch (SPEC §2, corrected [19]): a function of β_i alone.
+
+        σ_i = A/(A + ξ_{d_i} β̂_i),   A = 1 − s(β_i/δ_i),   β̂ = β/(1 + β),
+
+    with s the C^∞ switch of eq. [1] (s(0) = 0, s(x ≥ 1) = 1). σ_i = 1 on ∂O_i and exactly 0 where
+    β_i ≥ δ_i, the leaf's support (:func:`htjax.world.purge_supports`: it never reaches another obstacle
+    still to be purged, nor the workspace boundary unless i is a wall). σ_i decreases along every ray
+    from p_i, which keeps the purge fold-free.
+    """
+    delta = world.support[i]
+    b = jnp.maximum(beta_i, 0.0)
+    A = 1.0 - smooth_switch(jnp.minimum(b / delta, 1.0), 1.0)
+    den = A + world.xi[world.depth[i]] * rescaled(b)
+    return jnp.where(den > 0, A / jnp.where(den > 0, den, 1.0), 0.0)
+
+
+def purge_step(world, q, t):
     """Apply f_i for the t-th leaf of the purge order to one point q (2,) (eqs. [17]–[19]).
 
-    The displacement T_i − q is localised by w_i = (1 + β_i)⁻² = g_i⁻⁴ (1 on ∂O_i): the paper's ν_i
-    grows like β_i far from the leaf while σ_i, built from rescaled β̂ ≤ 1, does not decay, so the
-    literal map moves far-away points by metres (measured: 0.7 m at 5 m from a wall, office world).
+    f_i(q) = q + σ_i(q) (T_i(q) − q) moves q along the ray from p_i only, so its Jacobian in polar
+    coordinates about p_i is triangular: det J = (f_r/r) ∂f_r/∂r > 0 wherever σ_i decreases outwards and T_i
+    lies between p_i and q, which the support's bound δ_i ≤ 2E_i ensures (κ̃_i = 0 on the parent's boundary
+    there, so the parent's boundary stays in place).
     """
     i = world.order[t]
     valid = world.order_mask[t]
-    betas = obstacle_betas(world, q)
-    beta0 = workspace_beta(world, q)
     par = world.parent[i]
     is_wall = par == WORKSPACE
     par_slot = jnp.maximum(par, 0)
-    beta_i = betas[i]
-    beta_par = jnp.where(is_wall, beta0, betas[par_slot])
-    k_tilde, b_tilde = smooth_max_helpers(beta_par, beta_i, world.E[i])
-    # β̄̂_i: the remaining obstacles except i and i*, the workspace unless i is a wall, and β̃_i.
-    # A plain product of rescaled β̂ ∈ [0, 1): it cannot overflow, and it underflows only within
-    # ~1e-250 m of a boundary, where σ_i → 0 is the right limit anyway.
-    slots = jnp.arange(world.capacity)
-    remaining = world.active & (world.rank > t) & (slots != jnp.where(is_wall, -1, par_slot))
-    bbar = (
-        positive_prod(jnp.where(remaining, rescaled(betas), 1.0))
-        * jnp.where(is_wall, 1.0, rescaled(beta0))
-        * rescaled(b_tilde)
+    beta_i = beta_rot(q, world.centers[i], world.half[i], world.rot[i], world.kappa[i])
+    beta_par = jnp.where(
+        is_wall,
+        workspace_beta(world, q),
+        beta_rot(q, world.centers[par_slot], world.half[par_slot], world.rot[par_slot], world.kappa[par_slot]),
     )
-    gamma = jnp.sum((q - q_goal) ** 2)
-    num = gamma * bbar
-    den = num + world.xi[world.depth[i]] * rescaled(beta_i)
-    sigma = jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), 0.0)
+    k_tilde, _ = smooth_max_helpers(beta_par, beta_i, world.E[i])
+    sigma = purge_switch(world, beta_i, i)
     # T_i(q) = p_i + ρ_{i*}(n̂) (1 + β_i κ̃/(1 + κ̃)) n̂, n̂ = (q − p_i)/‖q − p_i‖
     p = world.p[i]
     n_hat = safe_unit(q - p)
     rho_par = parent_ray_length(world, par_slot, is_wall, p, n_hat)
     k_pos = jnp.maximum(k_tilde, 0.0)
     T = p + rho_par * (1.0 + beta_i * k_pos / (1.0 + k_pos)) * n_hat
-    weight = 1.0 / (1.0 + jnp.maximum(beta_i, 0.0)) ** 2
-    q_new = q + sigma * weight * (T - q)
-    return jnp.where(valid, q_new, q)
+    return jnp.where(valid, q + sigma * (T - q), q)
 
 
-def forest_to_star(world, q, q_goal):
-    """Φ_{F→S}(q): purge every leaf, deepest first (eq. [13]); one point q (2,), goal q_G (2,).
+def forest_to_star(world, q):
+    """Φ_{F→S}(q): purge every leaf, deepest first (eq. [13]); one point q (2,).
 
-    The goal is a fixed point of every purge step (σ_i(q_G) = 0).
+    The compact switch does not depend on the goal, so the goal moves too when it lies in a leaf's support:
+    the star-world goal is ``forest_to_star(world, q_goal)`` (:func:`htjax.fields.goal_star`).
     """
 
     def body(t, q):
         # order_mask does not depend on q, so under vmap this stays a real branch: padded steps cost nothing.
-        return jax.lax.cond(world.order_mask[t], lambda q: purge_step(world, q, q_goal, t), lambda q: q, q)
+        return jax.lax.cond(world.order_mask[t], lambda q: purge_step(world, q, t), lambda q: q, q)
 
     return jax.lax.fori_loop(0, world.capacity, body, q)
