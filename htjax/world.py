@@ -323,7 +323,7 @@ def _add_fast(world: "World", new: Squircle) -> "World | None":
         kappa=row(world.kappa, new.s), active=active, parent=parent, depth=depth, tree=tree, p=p,
         order=order, order_mask=np.arange(world.capacity) < len(order_n), rank=rank, sphere_radius=radius,
     )
-    changes["support"] = purge_supports(ws, world.obstacles() + [new], parent, rank, np.asarray(world.E), world.capacity)
+    changes["support"] = _supports_after_add(world, ws, new, n, parent, rank)
     changes = jax.device_put(dict(changes, delta=np.float64(delta), K=np.float64(K)))  # one batched transfer
     return dataclasses.replace(world, **changes)
 
@@ -371,23 +371,51 @@ def purge_supports(ws: Squircle, obs: list[Squircle], parent, rank, E, capacity:
     inside the support. Roots and padded slots get 1 (unused). Measured (plain descents, 200 starts): a
     support capped at β = 1 lifts ``cluttered`` from 40% to 72%; a cap of 0.1 changed nothing.
     """
-    n = len(obs)
     out = np.ones(capacity)
-    rank = np.asarray(rank)
-    bnd = [boundary_points_np(o, 512) for o in obs]
-    ws_b = boundary_points_np(ws, 2048)
-    for i in range(n):
-        if parent[i] == ROOT:
-            continue
-        lo = [np.inf]
-        for j in range(n):
-            if j == i or j == parent[i] or rank[j] < rank[i]:
-                continue
+    bnd = [boundary_points_np(o, N_SUPPORT_SAMPLES) for o in obs]
+    ws_b = boundary_points_np(ws, 4 * N_SUPPORT_SAMPLES)
+    for i in range(len(obs)):
+        if parent[i] != ROOT:
+            out[i] = _leaf_support(i, obs, bnd, ws_b, parent, np.asarray(rank), _slot_value(E, i))
+    return out
+
+
+N_SUPPORT_SAMPLES = 512  # boundary samples per obstacle for the supports (4x on the workspace)
+
+
+def _slot_value(E, i: int) -> float:
+    return float(np.asarray(E, np.float64).reshape(-1)[min(i, np.size(E) - 1)])
+
+
+def _leaf_support(i, obs, bnd, ws_b, parent, rank, e_i) -> float:
+    """δ_i of one leaf i (see :func:`purge_supports`); bnd[j]: boundary samples of obs[j]."""
+    lo = [np.inf]
+    for j in range(len(obs)):
+        if j != i and j != parent[i] and rank[j] >= rank[i]:
             lo.append(beta_np(bnd[j], obs[i]).min())
-        if parent[i] != WORKSPACE:
-            lo.append(beta_np(ws_b, obs[i]).min())
-        e_i = float(np.asarray(E, np.float64).reshape(-1)[min(i, np.size(E) - 1)])
-        out[i] = max(min(2.0 * e_i, 0.5 * min(lo)), 1e-6)
+    if parent[i] != WORKSPACE:
+        lo.append(beta_np(ws_b, obs[i]).min())
+    return max(min(2.0 * e_i, 0.5 * min(lo)), 1e-6)
+
+
+def _supports_after_add(world: "World", ws: Squircle, new: Squircle, n: int, parent, rank) -> np.ndarray:
+    """:func:`purge_supports` after obstacle ``new`` joined in slot n, updated rather than recomputed.
+
+    The purge order is stable in slot order, so the existing obstacles keep their relative order: an existing
+    leaf i gains one boundary to keep, new's, exactly when new is purged after it (rank_n > rank_i), and
+    δ_i ← max(min(δ_i, ½ min_∂new β_i), 1e-6); new's own support (if it is a leaf) is computed in full.
+    Equal to the full recomputation (tested); costs O(n) boundary evaluations instead of O(n²).
+    """
+    out = np.asarray(world.support).copy()
+    obs = world.obstacles() + [new]
+    bnd_new = boundary_points_np(new, N_SUPPORT_SAMPLES)
+    for i in range(n):
+        if parent[i] != ROOT and rank[n] > rank[i]:
+            out[i] = max(min(out[i], 0.5 * beta_np(bnd_new, obs[i]).min()), 1e-6)
+    if parent[n] != ROOT:
+        bnd = [boundary_points_np(o, N_SUPPORT_SAMPLES) for o in obs[:n]] + [bnd_new]
+        ws_b = boundary_points_np(ws, 4 * N_SUPPORT_SAMPLES) if parent[n] != WORKSPACE else None
+        out[n] = _leaf_support(n, obs, bnd, ws_b, parent, rank, _slot_value(world.E, n))
     return out
 
 

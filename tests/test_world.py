@@ -151,3 +151,12 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     assert float(w2.support[leaf]) <= 0.5 * beta_np(w2.obstacles()[3].boundary(512), o[leaf]).min() + 1e-12
     rebuilt = htjax.World.build(ws, obs + [near], capacity=6)
     np.testing.assert_allclose(np.asarray(w2.support)[:4], np.asarray(rebuilt.support)[:4], rtol=1e-12)
+    # the fast path updates the supports incrementally: a deeper leaf (the purge order shifts), then a wall
+    deeper = Squircle((2.5, 2.82), (0.12, 0.1), 0.0, 0.9)  # on the leaf's top, short of `near`
+    wall = Squircle((0.1, 1.0), (0.6, 0.3), 0.0, 0.9)
+    w3 = w2.add_obstacle(deeper).add_obstacle(wall)
+    assert int(np.asarray(w3.parent)[4]) == leaf and int(np.asarray(w3.parent)[5]) == WORKSPACE
+    rebuilt = htjax.World.build(ws, obs + [near, deeper, wall], capacity=6)
+    np.testing.assert_array_equal(np.asarray(w3.parent), np.asarray(rebuilt.parent))
+    assert float(w3.support[leaf]) <= float(w2.support[leaf])
+    np.testing.assert_allclose(np.asarray(w3.support), np.asarray(rebuilt.support), rtol=1e-12)
