@@ -130,3 +130,27 @@ def test_purging_leaves_the_other_boundaries_in_place(scenarios, name):
     pts = np.concatenate(pts)
     img = np.asarray(_purge(w, jnp.asarray(pts)))
     assert np.abs(img - pts).max() < 1e-9, f"moved by up to {np.abs(img - pts).max():.2e} m"
+
+
+_purge_jac = jax.jit(jax.vmap(jax.jacfwd(lambda w, q: forest_to_star(w, q), argnums=1), in_axes=(None, 0)))
+_purge_hess_dir = jax.jit(jax.vmap(lambda w, q, v: jax.jvp(lambda p: jax.jacfwd(lambda r: forest_to_star(w, r))(p),
+                                                           (q,), (v,))[1], in_axes=(None, 0, None)))
+
+
+def test_purge_second_derivatives_match_differences_of_the_jacobian():
+    """The controller's J_Υ differentiates ∇φ, so the purge's second derivatives must be right too: the parent ray
+    length's derivatives come from the implicit function theorem at the Newton root (ray_root's custom JVP).
+    Forward-over-forward mode against central differences of the Jacobian (h = 1e-6) at 256 free office points;
+    differentiating through the last Newton step instead was off by up to 3% (2.5 of 77)."""
+    import htjax
+
+    w = htjax.load_scenario("office").world
+    q = jnp.asarray(free_samples(w, 256, seed=3))
+    v = jnp.array([0.6, 0.8])
+    h = 1e-6
+    fd = (np.asarray(_purge_jac(w, q + h * v)) - np.asarray(_purge_jac(w, q - h * v))) / (2 * h)
+    ad = np.asarray(_purge_hess_dir(w, q, v))
+    scale = np.maximum(np.abs(fd).reshape(len(q), -1).max(axis=1), 1.0)
+    err = np.abs(ad - fd).reshape(len(q), -1).max(axis=1) / scale
+    assert np.all(np.isfinite(ad))
+    assert err.max() < 1e-4, f"worst relative error {err.max():.2e} at {np.asarray(q)[err.argmax()]}"

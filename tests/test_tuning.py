@@ -138,8 +138,11 @@ def test_gradients_agree_with_central_differences(worlds):
 def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
     world, goal = worlds[name]
     traces = tuning.KERNEL_TRACES[0]
-    train = _poses_near(world, goal, 2 * B, seed=10, radius=1.5)  # two kernel calls per step
-    held = _poses_near(world, goal, 2 * B, seed=20, radius=1.5)
+    # 16 training and 32 held-out poses: with 8 and 8 the held-out mean was decided by one or two 3-s rollouts, and
+    # it flipped (5.21 -> 5.75) when the purge's second derivatives became exact; with these sets, measured
+    # 2026-12-18: train 9.29 -> 7.78, held-out 7.13 -> 6.83, 0 collisions
+    train = _poses_near(world, goal, 4 * B, seed=10, radius=1.5)  # four kernel calls per step
+    held = _poses_near(world, goal, 8 * B, seed=20, radius=1.5)
     res = tune(world, goal, train, params="lambda,xi,kv,kw", steps=6, learning_rate=0.05, horizon=T, batch=B)
     problem = make_problem(world, goal, horizon=T, batch=B)
     before, after = evaluate(problem, res.params_before, held), evaluate(problem, res.params_after, held)

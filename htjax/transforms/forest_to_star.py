@@ -25,23 +25,41 @@ from htjax.numerics import rescaled, safe_sqrt, safe_unit, smooth_switch
 from htjax.squircles import beta_rot, gauge_rot, unrotate
 from htjax.transforms._betas import workspace_beta
 
-N_NEWTON = 3  # stop-gradient Newton steps from the rectangle bound (then one differentiable step)
+N_NEWTON = 4  # Newton steps from the rectangle bound (monotone, quadratic: ~1e-12 relative residual)
 
 
-def _newton(f, t0, n_iter):
-    """Solve f(t) = 0 by Newton: n_iter steps without gradient, then one differentiable step.
+def _residual(t, p, n, center, half, rot, kappa):
+    return gauge_rot(p + t * n, center, half, rot, kappa) - 1.0
 
-    The last step makes autodiff see the implicit-function derivative −f_θ/f_t of the exact root.
+
+def _newton_step(t, args):
+    val, slope = jax.jvp(lambda tt: _residual(tt, *args), (t,), (jnp.ones_like(t),))
+    ok = jnp.abs(slope) > 1e-12
+    return jnp.where(ok, t - val / jnp.where(ok, slope, 1.0), t)
+
+
+@jax.custom_jvp
+def ray_root(t0, p, n, center, half, rot, kappa):
+    """The root t of g(p + t n) = 1 (g: the squircle's gauge) by N_NEWTON Newton steps from t0.
+
+    Its derivatives are the implicit function theorem's, dt = −(∂g/∂(p, n, shape)·d(·))/(∂g/∂t) at the root,
+    exact to every order (the rule is itself differentiable and calls ray_root for the root), and independent of
+    the start t0. Differentiating through a last Newton step instead gave first derivatives off by O(residual)
+    and second derivatives (the controller's J_Υ) off by up to 12% at free office points (tested); the cost is
+    the same (office, one core: the purge's forward-over-forward 19–22 µs per point either way).
     """
+    args = (p, n, center, half, rot, kappa)
+    return jax.lax.fori_loop(0, N_NEWTON, lambda _, t: _newton_step(t, args), t0)
 
-    def step(t):
-        val, slope = jax.jvp(f, (t,), (jnp.ones_like(t),))
-        ok = jnp.abs(slope) > 1e-12
-        return jnp.where(ok, t - val / jnp.where(ok, slope, 1.0), t)
 
-    t = jax.lax.stop_gradient(t0)
-    t = jax.lax.fori_loop(0, n_iter, lambda _, t: jax.lax.stop_gradient(step(t)), t)
-    return step(t)
+@ray_root.defjvp
+def _ray_root_jvp(primals, tangents):
+    t = ray_root(*primals)
+    args, dargs = primals[1:], tangents[1:]
+    _, f_dot = jax.jvp(lambda *a: _residual(t, *a), args, dargs)
+    _, f_t = jax.jvp(lambda tt: _residual(tt, *args), (t,), (jnp.ones_like(t),))
+    ok = jnp.abs(f_t) > 1e-12
+    return t, jnp.where(ok, -f_dot / jnp.where(ok, f_t, 1.0), 0.0)
 
 
 def slab_distance(center, half, rot, p, n, entry):
@@ -77,15 +95,14 @@ def parent_ray_length(world, par_slot, is_wall, p, n):
     kappa = jnp.where(is_wall, world.ws_kappa, world.kappa[par_slot])
     t0 = slab_distance(center, half, rot, p, n, is_wall)
     t0 = jnp.where(jnp.isfinite(t0), t0, 0.0)
-    return _newton(lambda t: gauge_rot(p + t * n, center, half, rot, kappa) - 1.0, t0, N_NEWTON)
+    return ray_root(jax.lax.stop_gradient(t0), p, n, center, half, rot, kappa)
 
 
-def smooth_max_helpers(beta_parent, beta_i, E):
-    """κ̃_i and β̃_i of SPEC §2: a + b + sqrt(a² + b²) with b = ±(β_i − 2E_i)."""
+def kappa_tilde(beta_parent, beta_i, E):
+    """κ̃_i of SPEC §2: a + b + sqrt(a² + b²) with a = β_{i*}, b = β_i − 2E_i (its companion β̃_i entered only
+    the paper's switch [19], which the compact switch replaced)."""
     b = beta_i - 2.0 * E
-    k_tilde = beta_parent + b + safe_sqrt(beta_parent**2 + b**2)
-    b_tilde = beta_parent - b + safe_sqrt(beta_parent**2 + b**2)
-    return k_tilde, b_tilde
+    return beta_parent + b + safe_sqrt(beta_parent**2 + b**2)
 
 
 def purge_switch(world, beta_i, i):
@@ -124,7 +141,7 @@ def purge_step(world, q, t):
         workspace_beta(world, q),
         beta_rot(q, world.centers[par_slot], world.half[par_slot], world.rot[par_slot], world.kappa[par_slot]),
     )
-    k_tilde, _ = smooth_max_helpers(beta_par, beta_i, world.E[i])
+    k_tilde = kappa_tilde(beta_par, beta_i, world.E[i])
     sigma = purge_switch(world, beta_i, i)
     # T_i(q) = p_i + ρ_{i*}(n̂) (1 + β_i κ̃/(1 + κ̃)) n̂, n̂ = (q − p_i)/‖q − p_i‖
     p = world.p[i]
