@@ -177,10 +177,10 @@ def waypoint_control(robot: Robot, world, waypoints: Float[Array, "W 3"], index:
     :func:`track_control` (the oriented field) or :func:`gradient_control` (the NF baseline).
     """
     w_count = waypoints.shape[0]
+    if w_count == 1:  # index is 0: an unbatched goal, so its images are computed once per batch, not per robot
+        return law(robot, world, waypoints[0], pose)
     current = waypoints[index]
     v_n, w_n = law(robot, world, current, pose)
-    if w_count == 1:
-        return v_n, w_n
     nxt = waypoints[jnp.minimum(index + 1, w_count - 1)]
     v_m, w_m = law(robot, world, nxt, pose)
     eta = jnp.where(index < w_count - 1, waypoint_switch(robot, safe_norm(pose[:2] - current[:2])), 0.0)

@@ -17,10 +17,14 @@ from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point
 from htjax.transforms._betas import obstacle_betas, workspace_beta
 
 
-def chain(world, q, q_goal):
-    """The intermediate images of q: (star, sphere, bounded point, unbounded point) worlds."""
+def chain(world, q, q_goal, g_star=None):
+    """The intermediate images of q: (star, sphere, bounded point, unbounded point) worlds.
+
+    ``g_star``: the goal's star-world image :func:`goal_star` when the caller has it already.
+    """
+    g_star = goal_star(world, q_goal) if g_star is None else g_star
     q_star = forest_to_star(world, q)
-    q_sphere = star_to_sphere(world, q_star, goal_star(world, q_goal))
+    q_sphere = star_to_sphere(world, q_star, g_star)
     x_bounded = sphere_to_point(world, q_sphere)
     return q_star, q_sphere, x_bounded, point_to_unbounded(world, x_bounded)
 
@@ -30,9 +34,10 @@ def goal_star(world, q_goal):
     return forest_to_star(world, q_goal)
 
 
-def goal_point(world, q_goal):
+def goal_point(world, q_goal, g_star=None):
     """P_G = Φ_T(q_G) in the unbounded point world (star→sphere fixes its own goal)."""
-    return point_to_unbounded(world, sphere_to_point(world, goal_star(world, q_goal)))
+    g_star = goal_star(world, q_goal) if g_star is None else g_star
+    return point_to_unbounded(world, sphere_to_point(world, g_star))
 
 
 def model_map(world, q, q_goal):
@@ -57,8 +62,9 @@ def harmonic_log_potential(world, x, x_goal):
 
 def _navigation_free(world, q, q_goal):
     stars = world.active & (world.parent == ROOT)
-    x = model_map(world, q, q_goal)
-    x_goal = goal_point(world, q_goal)
+    g_star = goal_star(world, q_goal)  # one purge of the goal per evaluation (it is batched in rollouts)
+    x = chain(world, q, q_goal, g_star)[3]
+    x_goal = goal_point(world, q_goal, g_star)
     p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
     d2 = (x[0] - p_obs[:, 0]) ** 2 + (x[1] - p_obs[:, 1]) ** 2
     log_pi_k = jnp.sum(jnp.where(stars, safe_log(d2), 0.0)) / world.K
@@ -85,8 +91,8 @@ def potential_and_gradient_point(world, q, q_goal):
     Measured (office, one core, 1,024 points): the controller's (Υ, J_Υ·Θ) 53 µs per robot with this form
     against 69 µs with two separate JVPs (one per unit tangent, each repeating the primal pass). The two
     forms differ at round-off, and that alone flipped a chaotic wall-sliding ``office`` mission (oracle: seed 4
-    at first, seed 0 after the engine's layout change); since positive_prod the mission matrix passes with
-    this form.
+    at first, seed 0 after the engine's layout change); since the purge's product got a cheap derivative rule
+    (and then went away with the compact switch) the mission matrix passes with this form.
     """
     f = lambda p: (lambda v: (v, v))(navigation_function(world, p, q_goal))  # noqa: E731
     grad, phi = jax.jacfwd(f, has_aux=True)(q)

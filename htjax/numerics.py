@@ -76,26 +76,6 @@ def rescaled(beta):
     return b / (1.0 + b)
 
 
-@jax.custom_jvp
-def positive_prod(x):
-    """Π x over the last axis for x ≥ 0, the value of jnp.prod, with the derivative written as
-    d Π = Π · Σ dx_j/x_j (terms with x_j ≤ 1e-300 dropped: Π is then ≤ 1e-300 too).
-
-    jnp.prod's own JVP builds a tree of exclusive products, and differentiating that again (the
-    controller's J_Υ is a derivative of ∇φ) multiplies its cost: measured on office, one core, the
-    controller's (Υ, J_Υ·Θ) 140 → ~70 µs per robot with this rule.
-    """
-    return jnp.prod(x, axis=-1)
-
-
-@positive_prod.defjvp
-def _positive_prod_jvp(primals, tangents):
-    (x,), (dx,) = primals, tangents
-    p = positive_prod(x)
-    ok = x > TINY
-    return p, p * jnp.sum(jnp.where(ok, dx / jnp.where(ok, x, 1.0), 0.0), axis=-1)
-
-
 def bump(x):
     """ς(x) = exp(−1/x) for x > 0, else 0 (SPEC §4). exp(−1/x) is never evaluated at x ≤ 0."""
     pos = x > 0
