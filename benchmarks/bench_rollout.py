@@ -5,7 +5,8 @@ Usage: python benchmarks/bench_rollout.py [--quick] [--scenarios office hardware
 before JAX starts) and the robots are sharded over them, as on a multi-GPU host. Without it, one CPU
 device runs the batch in one slice per core from a thread pool (measured 2026-12-17, office, 1,024 robots
 x 100 steps: 8.9k robot-steps/s; 5.3k with HTJAX_THREADS=1; 7.6k with --devices 2; on 2026-12-18, after the
-engine's layout changes, 32.5k; with the compact purge switch, 44.8k). Prints a table and writes benchmarks/results/rollout.json. Compilation is timed apart (first call); the
+engine's layout changes, 32.5k; with the compact purge switch, 44.8k; in a later run, with exact implicit derivatives of the purge's ray lengths,
+50.1k, where the previous code gave 49.1k). Prints a table and writes benchmarks/results/rollout.json. Compilation is timed apart (first call); the
 rate is robots × steps / the best of repeated runs. Each step evaluates φ, ∇φ, Υ and J_Υ Θ (SPEC §7).
 """
 
