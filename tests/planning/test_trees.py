@@ -325,3 +325,21 @@ def test_a_passage_narrower_than_the_vertex_offset_gets_vertices():
     empty = T.build_visibility_graph(T.free_space_of_squircles(ws, []), regions)
     rev = T.revise(empty, wall.boundary(256))
     assert T.RegionTrees(_oriented(rev.graph)).path("a", 0, "b", 0) is not None
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_core_disc_rejection_gives_shapely_s_answers(graphs, name):
+    """segments_free rejects segments that enter a disc inside an obstacle before asking shapely: on 4,000 random
+    segments its answers equal shapely's covers on the checked free space, and the discs decide a good share."""
+    sc, ws, obs, vg, _ = graphs[name]
+    fs = vg.free_space
+    rng = np.random.default_rng(5)
+    lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
+    a, b = rng.uniform(lo, hi, (4000, 2)), rng.uniform(lo, hi, (4000, 2))
+    b[:2000] = a[:2000] + rng.normal(0.0, 0.3, (2000, 2))  # short ones too, many of them free
+    ref = np.asarray(shapely.covers(fs.check, shapely.linestrings(np.stack([a, b], axis=1))), bool)
+    got = T.segments_free(fs, a, b)
+    np.testing.assert_array_equal(got, ref)
+    cored = T._enters_a_core(fs, a, b)
+    assert len(fs.core_radii) == len(obs) and np.all(fs.core_radii > 0)
+    assert 0.2 < cored.mean() and not np.any(cored & ref) and ref.sum() > 200
