@@ -270,7 +270,8 @@ def _add_fast(world: "World", new: Squircle) -> "World | None":
     n = world.n_obstacles
     depth = np.asarray(world.depth).copy()
     ws = world.workspace()
-    att = attach(new, world.obstacles(), depth[:n], ws)
+    old = world.obstacles()
+    att = attach(new, old, depth[:n], ws)
     if att is None:
         return None
     if att.depth >= world.xi.shape[0]:
@@ -323,7 +324,7 @@ def _add_fast(world: "World", new: Squircle) -> "World | None":
         kappa=row(world.kappa, new.s), active=active, parent=parent, depth=depth, tree=tree, p=p,
         order=order, order_mask=np.arange(world.capacity) < len(order_n), rank=rank, sphere_radius=radius,
     )
-    changes["support"] = _supports_after_add(world, ws, new, n, parent, rank)
+    changes["support"] = _supports_after_add(world, ws, old + [new], parent, rank)
     changes = jax.device_put(dict(changes, delta=np.float64(delta), K=np.float64(K)))  # one batched transfer
     return dataclasses.replace(world, **changes)
 
@@ -398,8 +399,9 @@ def _leaf_support(i, obs, bnd, ws_b, parent, rank, e_i) -> float:
     return max(min(2.0 * e_i, 0.5 * min(lo)), 1e-6)
 
 
-def _supports_after_add(world: "World", ws: Squircle, new: Squircle, n: int, parent, rank) -> np.ndarray:
-    """:func:`purge_supports` after obstacle ``new`` joined in slot n, updated rather than recomputed.
+def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], parent, rank) -> np.ndarray:
+    """:func:`purge_supports` after obstacle ``new`` = obs[-1] joined in slot n = len(obs) − 1 of ``world``, updated
+    rather than recomputed.
 
     The purge order is stable in slot order, so the existing obstacles keep their relative order: an existing
     leaf i gains one boundary to keep, new's, exactly when new is purged after it (rank_n > rank_i), and
@@ -407,8 +409,8 @@ def _supports_after_add(world: "World", ws: Squircle, new: Squircle, n: int, par
     Equal to the full recomputation (tested); costs O(n) boundary evaluations instead of O(n²).
     """
     out = np.asarray(world.support).copy()
-    obs = world.obstacles() + [new]
-    bnd_new = boundary_points_np(new, N_SUPPORT_SAMPLES)
+    n = len(obs) - 1
+    bnd_new = boundary_points_np(obs[n], N_SUPPORT_SAMPLES)
     for i in range(n):
         if parent[i] != ROOT and rank[n] > rank[i]:
             out[i] = max(min(out[i], 0.5 * beta_np(bnd_new, obs[i]).min()), 1e-6)
