@@ -4,8 +4,9 @@ the model-space (preconditioned) flow — the two checks of a single minimum (SP
 * ``plain``: q ← q − h ∇φ_T/‖∇φ_T‖ (h is capped by the distance to the goal and halved only while
   the step would leave free space).
 * ``model``: the pull-back of the point world's gradient flow, q̇ = −J⁻¹ ∇_x φ_P(Φ_T(q)) with
-  J = ∂Φ_T/∂q (jax.jacfwd), normalised to step h in the workspace. It reaches the goal from every
-  start exactly when Φ_T is a diffeomorphism along the way (the point world has one minimum).
+  J = ∂Φ_T/∂q (jax.jacfwd), normalised to step h in the workspace (halved only to stay in free space). It
+  reaches the goal from every start exactly when Φ_T is a diffeomorphism along the way (the point world has
+  one minimum).
 """
 
 import equinox as eqx
@@ -14,7 +15,6 @@ import jax.numpy as jnp
 
 from htjax.fields import free_margin, goal_point, harmonic_log_potential, model_map, navigation_function
 from htjax.numerics import safe_norm
-from htjax.transforms import point_to_unbounded, sphere_to_point
 
 
 def _first_accepted(accept, q, dq, tries: int):
@@ -48,18 +48,24 @@ def _plain_step(world, q_goal, q, h):
 
 
 def _model_step(world, q_goal, q, h):
+    """q ← q + h_k d/‖d‖ with d = −J⁻¹ ∇_x φ_P(Φ_T(q)), h_k = min(h, ‖q − q_G‖) halved only while the step
+    would leave free space (as :func:`_plain_step`).
+
+    d is a descent direction of φ_T wherever det J ≠ 0 (∇φ_Tᵀ d = −c ∇φ_Pᵀ ∇φ_P with c > 0). No φ-decrease
+    test: the pulled-back flow follows valleys whose width across is ~1e-4 of their length (J's singular
+    values 7,000 and 0.4 at a doorway of ``office``), where a 2 cm chord of a curved flow line raises φ; a
+    φ-decrease test there halved every step to < 1e-4 m and stalled 80% of ``office``'s descents.
+    Measured (500 starts, 600 steps): ``cluttered`` 98.6% → 100%, ``office`` 18.2% → 41% (K = 7).
+    """
     x_goal = goal_point(world, q_goal)
     J, x = jax.jacfwd(lambda p: (model_map(world, p, q_goal),) * 2, has_aux=True)(q)
     gx = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal))(x)
     det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
     dq = -jnp.linalg.solve(jnp.where(jnp.abs(det) > 1e-300, J, jnp.eye(2)), gx)
     dq = dq / jnp.maximum(safe_norm(dq), 1e-300)
+    dq = jnp.where(jnp.all(jnp.isfinite(dq)), dq, 0.0)
     step = jnp.minimum(h, safe_norm(q - q_goal))
-    cand = q + step * dq
-    # Halve the step while it would leave free space (φ = μ there) or raise φ.
-    phi_q = navigation_function(world, q, q_goal)
-    q_new = _first_accepted(lambda c: navigation_function(world, c, q_goal) < phi_q, q, step * dq, 12)
-    return jnp.where(jnp.all(jnp.isfinite(cand)), q_new, q)
+    return _first_accepted(lambda c: free_margin(world, c) > 0, q, step * dq, 30)
 
 
 @eqx.filter_jit

@@ -41,6 +41,18 @@ def default_K(n_trees: int) -> float:
     a larger K helps instead: 50% at K = 7, 98–100% at K = 14, 88–95% at K = 28 (1500–2000 steps),
     because the workspace term (1 − N/K) ln‖x‖² then keeps descents off the outer boundary. Near
     boundaries φ also rises monotonically only for small K (at K = 4(N + 1) it dips by ~1e-5 first).
+
+    Walls (measured 2026-12-18, ``office``, N = 6): a wall is purged into the outer boundary, so the free
+    space along its faces maps near infinity, where φ_P ≈ (1 − N/K) ln‖x‖² plus the goal–obstacle dipole;
+    on the obstacles' side away from the goal the radial force points *outwards* up to a valley at distance
+    ≈ N|P_G − P̄|/(K − N) (~150 at K = 7), and single-potential descents and robots are carried out to it
+    and crawl round it along the wall faces. A larger K pulls the valley in: of 256 rollouts to p1 in 200 s,
+    K = 7: 11.3%, 24: 61%, 50: 75%, 100: 82%, 1000: 90% reach (0 collisions); model-space descents (2,000
+    steps) 69% at K = 7, 85% at 50, 99.8% at 100; φ's monotone rise at the boundary probes holds at K ≤ 50
+    only (99.5% at 100, 92% at 1000). But the harmonic-tree path p2 → d2 (short segments, what missions
+    run) then takes 36–41 s instead of 21 s (K = 14, 24, 50), with 2–3× the turn reversals, and the tuning
+    test's cost no longer falls. So the default stays N + 1; pass ``K=50`` to :meth:`World.build` for
+    long single-potential runs in a walled world.
     """
     return n_trees + 1.0
 

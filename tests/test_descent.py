@@ -19,18 +19,21 @@ def _reach_rate(sc, seed: int, n_steps: int, mode: str, n: int = 500) -> float:
     return float(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
 
 
-# Reach rates measured 2026-12-18 (compact purge switch) where issue #2's targets are not met: each test fails
-# below its floor (a regression), xfails between floor and target, passes at the target (conftest.known_gap).
-# The paper's purge switch (until 2026-12-17) gave: model 7.8% / 79.4%, plain 8.6% / 38.6%, random forests 94.5%.
-MODEL_FLOOR = {"office": 0.16, "cluttered": 0.96}  # measured 18.2% and 98.6% (seed 11, 600 steps)
+# Reach rates measured where issue #2's targets are not met: each test fails below its floor (a regression),
+# xfails between floor and target, passes at the target (conftest.known_gap). The paper's purge switch (until
+# 2026-12-17) gave: model 7.8% / 79.4%, plain 8.6% / 38.6%, random forests 94.5%.
+# Model-space descents, seed 11, 2,000 steps: office 68.8% (2026-12-18, no φ-decrease test in the model step;
+# 18.2% in 600 steps with it). Its flow lines hug the wall faces and the outer boundary round the wall tips
+# (4–12 m long), and the failures are slow, not stuck: 85% at K = 50, 99.8% at K = 100 (htjax.world.default_K).
+MODEL_FLOOR = {"office": 0.65}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_model_space_descent_reaches_the_goal_from_every_start(scenarios, name):
-    """The model-space flow reaches the goal from all 500 starts (hardware; office and cluttered are below
-    target: deep-tree residual amplification and walls' conditioning, see issue #2)."""
-    rate = _reach_rate(scenarios[name], seed=11, n_steps=600, mode="model")
+    """The model-space flow reaches the goal from all 500 starts (cluttered, hardware; office is below target:
+    walls' conditioning, see issue #2)."""
+    rate = _reach_rate(scenarios[name], seed=11, n_steps=2000, mode="model")
     if name in MODEL_FLOOR:
         known_gap(rate, MODEL_FLOOR[name], 1.0, f"{name}: model-space descents reaching the goal")
     assert rate == 1.0, f"only {rate:.1%} of 500 starts reached the goal"

@@ -8,14 +8,16 @@ import textwrap
 
 import numpy as np
 import pytest
+from conftest import known_gap
 
 from htjax.cli_rollout import random_free_poses
 from htjax.rollouts import rollout
+from htjax.world import World
 
-ENGINE_GAP = ("engine limitation (issue #2 open): office's wall faces map next to the outer boundary, where φ is "
-              "nearly flat along it, and tracking stalls on them; measured 2026-12-18: 28/256 (10.9%) reached in "
-              "200 s, 0 collisions. Run with HTJAX_FULL_ROLLOUT=1")
-FULL = os.environ.get("HTJAX_FULL_ROLLOUT") == "1"
+# office's reach is below issue #3's 97% (engine limitation, issue #2: its wall faces map near infinity in the
+# point world, and robots crawl along them). Measured 2026-12-18, 0 collisions each: 29/256 (11.3%) at the
+# default K = N + 1 = 7, 191/256 (74.6%) at K = 50 (htjax.world.default_K says why 50 is not the default).
+REACH_FLOOR = {"office": 0.09, "office-K50": 0.70}
 
 
 @pytest.fixture(scope="module")
@@ -32,6 +34,8 @@ def _check_reach(res, name):
     print(f"{name}: reached {m['reached'].mean():.3f}, collisions {m['collided'].sum()}, oscillation median "
           f"{np.median(m['oscillation']):.2f}/m, time to reach median {np.nanmedian(m['time_to_reach']):.1f} s")
     assert m["collided"].sum() == 0
+    if name in REACH_FLOOR:
+        known_gap(float(m["reached"].mean()), REACH_FLOOR[name], 0.97, f"{name}: rollouts reaching the goal", issue=3)
     assert m["reached"].mean() >= 0.97
 
 
@@ -41,15 +45,18 @@ def test_hardware_reach_and_no_collisions(hardware_run):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [pytest.param("office", marks=pytest.mark.xfail(reason=ENGINE_GAP, strict=False, run=FULL)),
-                                  "cluttered"])
+@pytest.mark.parametrize("name", ["office", "office-K50", "cluttered"])
 def test_reach_and_no_collisions(scenarios, name):
     """≥ 97% of 256 random free poses reach the first region's goal pose within 200 s, 0 collisions (issue #3).
-    cluttered, measured 2026-12-18 (compact purge switch): 256/256, oscillation median 7.3 reversals/m."""
-    sc = scenarios[name]
+    cluttered, measured 2026-12-18 (compact purge switch): 256/256, oscillation median 7.3 reversals/m.
+    ``office-K50``: office's world with K = 50 (the same shapes, so the rollout kernel is not compiled again)."""
+    sc = scenarios[name.split("-")[0]]
+    world = sc.world
+    if name == "office-K50":
+        world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, **{**sc.params, "K": 50.0})
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
-    res = rollout(sc.world, goal, random_free_poses(sc.world, 256, seed=1), steps=4000, record=False)
+    res = rollout(world, goal, random_free_poses(world, 256, seed=1), steps=4000, record=False)
     _check_reach(res, name)
 
 
