@@ -39,14 +39,16 @@ def test_model_space_descent_reaches_the_goal_from_every_start(scenarios, name):
     assert rate == 1.0, f"only {rate:.1%} of 500 starts reached the goal"
 
 
-PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.66}  # measured 5.4% and 69.0% (seed 5, 800 steps): walls, valleys
+# Plain descents, seed 5, 3,000 steps of 2 cm (2026-12-18): office 5.4% (stuck on wall faces and the boundary),
+# cluttered 92.2% (69.0% in 800 steps, 93.6% in 8,000: most of its failures were slow, along the boundary).
+PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.89}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_plain_descent_in_builtin_scenarios(scenarios, name):
     """Plain normalised gradient descent (jax.grad) in the workspace: ≥ 95% of 500 starts reach the goal."""
-    rate = _reach_rate(scenarios[name], seed=5, n_steps=800, mode="plain")
+    rate = _reach_rate(scenarios[name], seed=5, n_steps=3000, mode="plain")
     if name in PLAIN_FLOOR:
         known_gap(rate, PLAIN_FLOOR[name], 0.95, f"{name}: plain descents reaching the goal")
     assert rate >= 0.95, f"{rate:.1%} reached"
@@ -59,7 +61,9 @@ def test_plain_descent_in_random_forests():
     purge switch, 94.4% with the compact support but σ = A). The failures are not minima: in forest 14 they
     alternate between two points 2 cm apart across a valley under 1 mm wide (det J ≈ 400–740 there, the
     valley floor keeps descending), which a fixed 2 cm normalised step cannot follow; a step that halves
-    until φ decreases ends in the same valleys (88% after 800 steps, 92% after 3,000)."""
+    until φ decreases ends in the same valleys (88% after 800 steps, 92% after 3,000). Over all 20 forests the
+    failures are stuck, not slow: 91.9% after 3,000 fixed steps; a step halved whenever the direction reverses
+    (and grown by 1.2 while it does not) reaches 90.0% after 800."""
     rates = []
     for seed in range(20):
         ws, obs = random_forest(100 + seed, 8, 2, (4.0, 4.0), gap=0.3)
