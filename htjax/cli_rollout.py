@@ -23,6 +23,9 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed of the initial poses (default 0)")
     p.add_argument("--steps", type=int, default=4000, help="steps of dt = 0.05 s (default 4000 = 200 s)")
     p.add_argument("--dt", type=float, default=0.05, help="time step [s] (default 0.05)")
+    p.add_argument("--K", type=float, default=None,
+                   help="the harmonic potential's K > N (default: the scenario's, N + 1; in a world with walls "
+                        "like office, 50 helps long single-potential runs: see htjax.world.default_K)")
     p.add_argument("--json", default=None, help="write the JSON summary here (it is printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: rollout_<scenario>.png)")
     p.set_defaults(func=run_rollout)
@@ -81,6 +84,10 @@ def run_rollout(args) -> int:
         raise ValueError(f"--steps must be ≥ 1, got {args.steps}")
     sc = load_scenario(args.scenario)
     world = sc.world
+    if args.K is not None:
+        from htjax.world import World
+
+        world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, **{**sc.params, "K": args.K})
     if args.goal is not None:
         goal = np.asarray(args.goal, np.float64)
     elif sc.regions:
@@ -99,19 +106,20 @@ def run_rollout(args) -> int:
         with open(args.json, "w") as fh:
             fh.write(text + "\n")
     out = args.out or f"rollout_{sc.name}.png"
-    plot_rollout(out, sc, goal, res)
+    plot_rollout(out, sc, goal, res, world=world)
     print(f"figure: {out}")
     return 0
 
 
-def plot_rollout(path, sc, goal, res, grid: int = 40) -> None:
-    """Trajectories over the oriented field (left) and heading vs time converging to θ_G (right)."""
+def plot_rollout(path, sc, goal, res, grid: int = 40, world=None) -> None:
+    """Trajectories over the oriented field (left) and heading vs time converging to θ_G (right);
+    ``world``: the world the robots ran in (default the scenario's)."""
     import numpy as np
 
     from htjax.oriented import oriented_field
     from htjax.plotting import draw_world, plt
 
-    world = sc.world
+    world = sc.world if world is None else world
     ws = world.raw_workspace().boundary(400)
     lo, hi = ws.min(axis=0), ws.max(axis=0)
     x, y = np.linspace(lo[0], hi[0], grid), np.linspace(lo[1], hi[1], grid)

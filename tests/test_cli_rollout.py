@@ -9,7 +9,7 @@ from htjax.cli_rollout import SUMMARY_KEYS
 def test_rollout_cli_writes_summary_and_figure(tmp_path, capsys):
     js, png = tmp_path / "r.json", tmp_path / "r.png"
     rc = main(["rollout", "hardware", "--goal", "0.6", "4.6", "1.5708", "--n", "16", "--seed", "2",
-               "--steps", "200", "--json", str(js), "--out", str(png)])
+               "--steps", "200", "--K", "20", "--json", str(js), "--out", str(png)])
     assert rc == 0
     summary = json.loads(js.read_text())
     assert tuple(summary) == SUMMARY_KEYS
@@ -23,3 +23,5 @@ def test_rollout_cli_errors(capsys):
     assert "--steps must be ≥ 1, got 0" in capsys.readouterr().err
     assert main(["rollout", "hardware", "--goal", "2.6", "2.6", "0"]) == 2
     assert "not in free space" in capsys.readouterr().err
+    assert main(["rollout", "hardware", "--K", "6"]) == 2  # hardware has N = 6 trees
+    assert "K must exceed the number of trees N=6, got K=6.0" in capsys.readouterr().err
