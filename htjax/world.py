@@ -46,13 +46,18 @@ def default_K(n_trees: int) -> float:
     space along its faces maps near infinity, where φ_P ≈ (1 − N/K) ln‖x‖² plus the goal–obstacle dipole;
     on the obstacles' side away from the goal the radial force points *outwards* up to a valley at distance
     ≈ N|P_G − P̄|/(K − N) (~150 at K = 7), and single-potential descents and robots are carried out to it
-    and crawl round it along the wall faces. A larger K pulls the valley in: of 256 rollouts to p1 in 200 s,
-    K = 7: 11.3%, 24: 61%, 50: 75%, 100: 82%, 1000: 90% reach (0 collisions); model-space descents (2,000
-    steps) 69% at K = 7, 85% at 50, 99.8% at 100; φ's monotone rise at the boundary probes holds at K ≤ 50
-    only (99.5% at 100, 92% at 1000). But the harmonic-tree path p2 → d2 (short segments, what missions
-    run) then takes 36–41 s instead of 21 s (K = 14, 24, 50), with 2–3× the turn reversals, and the tuning
-    test's cost no longer falls. So the default stays N + 1; pass ``K=50`` to :meth:`World.build` for
-    long single-potential runs in a walled world.
+    and crawl round it along the wall faces. A larger K pulls the valley in: model-space descents (2,000
+    steps, no controller) reach the goal from 69% of 500 starts at K = 7, 85% at 50, 99.8% at 100. Of 256
+    rollouts to p1 in 200 s, K = 7: 11.3%, 24: 61%, 50: 75%, 100: 82%, 1000: 90% reach (0 collisions), but
+    there the gain comes from the oriented field's goal switch s_d, a function of φ's *value*: a larger K
+    lifts φ towards μ almost everywhere, so s_d ≈ 0 and Υ ≈ −∇φ outside a small zone round the goal.
+    Measured: K = 50 for ∇φ with s_d read from φ at K = 7: 11.7% reach; K = 7 for ∇φ with s_d read from φ
+    at K = 50: 58%; s_d times exp(−‖q − q_G‖²/r²): r = 1 m 27%, r = 0.5 m 62%. Each way of confining the
+    dipole slows the harmonic-tree path p2 → d2 (short segments, what missions run) from 19–21 s to
+    37–53 s, with 2–4× the turn reversals (r = 1 m: 23.5 s), and at K = 50 the tuning test's cost no
+    longer falls; φ's monotone rise at the boundary probes holds at K ≤ 50 only (99.5% at 100, 92% at
+    1000). So the default stays N + 1; pass ``K=50`` to :meth:`World.build` for long single-potential
+    runs in a walled world.
     """
     return n_trees + 1.0
 
