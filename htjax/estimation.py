@@ -256,7 +256,10 @@ MAX_POINTS = 128  # points per fit (larger clusters are thinned evenly)
 MAX_FREE = 256  # free-space samples per fit (the nearest to the cluster)
 MAX_CLUSTERS = 8  # recent clusters a track keeps for decomposition
 #: LM starts per kernel call: batches run in chunks of this size, so the kernel compiles once (each
-#: batch size compiled ~10 s on 2 cores; a chunk of 16 runs in ~0.1 s)
+#: batch size compiled ~10 s on 2 cores; a chunk of 16 runs in ~0.1 s). The chunks run one after the other:
+#: two concurrent executions of this LM kernel (htjax._config.map_chunks) deadlock XLA:CPU in
+#: block_until_ready (reproduced 2026-12-18 with the kernel alone from two threads; the Eigen intra-op
+#: pool's re-entry deadlock, avoided only by the process-wide --xla_cpu_multi_thread_eigen=false)
 CHUNK = 16
 
 
