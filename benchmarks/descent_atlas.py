@@ -28,14 +28,13 @@ from htjax.descent import descend  # noqa: E402
 from htjax.plotting import draw_world  # noqa: E402
 from htjax.rollouts import boundary_distance_exact, padded_boundaries  # noqa: E402
 from htjax.scenario import load_scenario  # noqa: E402
-from htjax.world import World  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 
 
 def atlas(name: str, params: dict, n: int, steps: int, mode: str, seed: int, ax=None) -> dict:
     sc = load_scenario(name)
-    world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, **{**sc.params, **params})
+    world = sc.build_world(**params)
     region = next(iter(sc.regions.values()))
     goal = np.asarray(region.center)
     starts = random_free_poses(world, n, seed)[:, :2]

@@ -85,9 +85,7 @@ def run_rollout(args) -> int:
     sc = load_scenario(args.scenario)
     world = sc.world
     if args.K is not None:
-        from htjax.world import World
-
-        world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, **{**sc.params, "K": args.K})
+        world = sc.build_world(K=args.K)
     if args.goal is not None:
         goal = np.asarray(args.goal, np.float64)
     elif sc.regions:

@@ -74,10 +74,15 @@ class Scenario:
     def world(self):
         """The :class:`htjax.World` of this scenario (built once, then cached)."""
         if self._world is None:
-            from htjax.world import World
-
-            self._world = World.build(self.workspace, self.obstacles, self.robot_radius, **self.params)
+            self._world = self.build_world()
         return self._world
+
+    def build_world(self, **overrides):
+        """A new :class:`htjax.World` of this scenario with ``overrides`` of its ``params`` (e.g. ``K=50``,
+        ``capacity=32``); the keyword arguments of :meth:`htjax.World.build`."""
+        from htjax.world import World
+
+        return World.build(self.workspace, self.obstacles, self.robot_radius, **{**self.params, **overrides})
 
 
 def builtin_dir() -> Path:

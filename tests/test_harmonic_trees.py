@@ -13,7 +13,6 @@ import pytest
 import htjax
 from htjax import harmonic_trees as H
 from htjax.planning import trees as T
-from htjax.world import World
 
 PAIRS = {"office": ("p2", "d2"), "cluttered": ("d3", "d2")}  # far regions, through narrow passages
 N_STARTS = 4
@@ -25,7 +24,7 @@ def runs():
     out = {}
     for name, (a, b) in PAIRS.items():
         sc = htjax.load_scenario(name)
-        world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, **{**sc.params, "capacity": 32})
+        world = sc.build_world(capacity=32)
         ht = H.build_harmonic_trees(world, sc.regions)
         starts = H.start_poses(sc.regions[a].center, sc.regions[a].theta, N_STARTS, seed=1)
         cmp = H.compare_with_direct(ht, a, b, starts, steps=STEPS)

@@ -12,7 +12,6 @@ from conftest import known_gap
 
 from htjax.cli_rollout import random_free_poses
 from htjax.rollouts import rollout
-from htjax.world import World
 
 # office's reach is below issue #3's 97% (engine limitation, issue #2: its wall faces map near infinity in the
 # point world, and robots crawl along them). Measured 2026-12-18, 0 collisions each: 29/256 (11.3%) at the
@@ -53,7 +52,7 @@ def test_reach_and_no_collisions(scenarios, name):
     sc = scenarios[name.split("-")[0]]
     world = sc.world
     if name == "office-K50":
-        world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, **{**sc.params, "K": 50.0})
+        world = sc.build_world(K=50.0)
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
     res = rollout(world, goal, random_free_poses(world, 256, seed=1), steps=4000, record=False)

@@ -35,6 +35,14 @@ def test_builtins(scenarios):
             assert sc.world.is_free_np(reg.center)
 
 
+def test_build_world_applies_overrides_to_the_scenario_params(scenarios):
+    office = scenarios["office"]
+    w = office.build_world(K=50.0, capacity=40)
+    assert float(w.K) == 50.0 and w.capacity == 40 and float(office.world.K) == 7.0
+    assert w.n_obstacles == office.world.n_obstacles and float(w.lam) == float(office.world.lam)
+    assert office.build_world().capacity == office.world.capacity
+
+
 @pytest.mark.parametrize(
     "path, value, match",
     [
