@@ -5,6 +5,7 @@ jitted kernels are module-level, so they compile once per (world capacity, batch
 again when obstacles are added (same shapes, new values).
 """
 
+from collections import Counter
 
 import equinox as eqx
 import jax
@@ -13,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from htjax._config import cpu_workers, map_chunks
-from htjax.fields import free_margin, model_map, navigation_function, potential_and_gradient_point
+from htjax.fields import free_margin, model_map, navigation_batch, navigation_function, potential_and_gradient_batch
 from htjax.world import World
 
 
@@ -24,9 +25,13 @@ def _phi(world, q_goal, q):
 _grad_phi = jax.grad(_phi, argnums=2)
 
 
+TRACES: Counter = Counter()  # kernel name -> number of traces (= compilations): tests count them
+
+
 @eqx.filter_jit
 def _potential_batch(world, q_goal, qs):
-    return jax.vmap(_phi, in_axes=(None, None, 0))(world, q_goal, qs)
+    TRACES["potential"] += 1
+    return navigation_batch(world, qs, q_goal)
 
 
 @eqx.filter_jit
@@ -36,7 +41,8 @@ def _gradient_batch(world, q_goal, qs):
 
 @eqx.filter_jit
 def _value_and_gradient_batch(world, q_goal, qs):
-    return jax.vmap(potential_and_gradient_point, in_axes=(None, 0, None))(world, qs, q_goal)
+    TRACES["potential_and_gradient"] += 1
+    return potential_and_gradient_batch(world, qs, q_goal)
 
 
 @eqx.filter_jit
@@ -63,9 +69,25 @@ def _bucket(n: int) -> int:
     return min(CHUNK, max(64, 1 << max(n - 1, 0).bit_length()))
 
 
-def run_batched(fn, world, g, pts, *extra, pad=None):
+def morton_order(pts: np.ndarray) -> np.ndarray:
+    """The permutation that sorts points (n, 2) along a Morton (Z-order) curve over their bounding box, so that
+    consecutive points are close in the plane (16 bits per axis)."""
+    lo, hi = pts.min(0), pts.max(0)
+    cells = ((pts - lo) / np.maximum(hi - lo, 1e-300) * 65535.0).astype(np.uint64)
+
+    def spread(x):  # 16 bits → the even bits of 32
+        for shift, mask in ((8, 0x00FF00FF), (4, 0x0F0F0F0F), (2, 0x33333333), (1, 0x55555555)):
+            x = (x | (x << np.uint64(shift))) & np.uint64(mask)
+        return x
+
+    return np.argsort(spread(cells[:, 0]) | (spread(cells[:, 1]) << np.uint64(1)), kind="stable")
+
+
+def run_batched(fn, world, g, pts, *extra, pad=None, spatial=False):
     """Run ``fn(world, g, chunk, *extra)`` on the batch in chunks of one bucketed size, padding with
-    ``pad`` (default: the goal ``g``, a free point).
+    ``pad`` (default: the goal ``g``, a free point). ``spatial``: evaluate the points in Morton order
+    (:func:`morton_order`; results come back in the caller's order), for kernels that skip work per tile
+    (:func:`htjax.fields.navigation_batch`).
 
     Batches above :data:`CHUNK` points are split: the compiled kernel is reused for every chunk, and
     the (chunk, capacity) intermediates stay in cache (measured on office: 6.1k φ+∇φ points/s for one
@@ -73,12 +95,18 @@ def run_batched(fn, world, g, pts, *extra, pad=None):
     every core gets a chunk, and the chunks run on :func:`cpu_workers` threads.
     """
     n = pts.shape[0]
+    order = morton_order(np.asarray(pts)) if spatial and n > 1 else None
+    if order is not None:
+        pts = jnp.asarray(np.asarray(pts)[order])
     m = _bucket(-(-n // cpu_workers()))
     total = -(-n // m) * m
     fill = g if pad is None else pad
     padded = jnp.concatenate([pts, jnp.broadcast_to(fill, (total - n, 2))]) if total > n else pts
     outs = map_chunks(lambda c: fn(world, g, c, *extra), [padded[k : k + m] for k in range(0, total, m)])
     out = outs[0] if len(outs) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
+    if order is not None:
+        inverse = jnp.asarray(np.argsort(order))
+        return jax.tree_util.tree_map(lambda a: a[:n][inverse], out)
     return jax.tree_util.tree_map(lambda a: a[:n], out)
 
 
@@ -118,7 +146,7 @@ def potential(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Arr
     check_world(world)
     g = _goal(world, goal_xy)
     pts, lead = points_array("q", q)
-    return run_batched(_potential_batch, world, g, pts).reshape(lead)
+    return run_batched(_potential_batch, world, g, pts, spatial=True).reshape(lead)
 
 
 def gradient(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Array:
@@ -135,7 +163,7 @@ def potential_and_gradient(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLik
     check_world(world)
     g = _goal(world, goal_xy)
     pts, lead = points_array("q", q)
-    phi, grad = run_batched(_value_and_gradient_batch, world, g, pts)
+    phi, grad = run_batched(_value_and_gradient_batch, world, g, pts, spatial=True)
     return phi.reshape(lead), grad.reshape(lead + (2,))
 
 

@@ -14,6 +14,9 @@ import jax.numpy as jnp
 from htjax.forest import ROOT
 from htjax.numerics import safe_log
 from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point, star_to_sphere
+from htjax.transforms.forest_to_star import forest_to_star_batch
+from htjax.transforms.sphere_to_point import sphere_to_point_stars_only
+from htjax.transforms.star_to_sphere import star_to_sphere_stars_only
 from htjax.transforms._betas import obstacle_betas, workspace_beta
 
 
@@ -61,13 +64,34 @@ def harmonic_log_potential(world, x, x_goal):
 
 
 def _navigation_free(world, q, q_goal):
-    stars = world.active & (world.parent == ROOT)
     g_star = goal_star(world, q_goal)  # one purge of the goal per evaluation (it is batched in rollouts)
-    x = chain(world, q, q_goal, g_star)[3]
+    return _navigation_from_star(world, forest_to_star(world, q), q_goal, g_star)
+
+
+def _navigation_from_star(world, q_star, q_goal, g_star, stars_only=False):
+    """φ_T at a free point given its star-world image q_star and the goal's g_star.
+
+    ``stars_only`` (static): evaluate star→sphere, sphere→point and the obstacle product over the star slots only
+    (loops with ``lax.cond`` on the slot mask: :func:`star_to_sphere_stars_only`); the same value to round-off,
+    with a cost that scales with the number of stars instead of the capacity. The batched grid kernels use it;
+    the point function (rollouts, controller, missions) keeps the masked vector form.
+    """
+    stars = world.active & (world.parent == ROOT)
+    if stars_only:
+        x = point_to_unbounded(world, sphere_to_point_stars_only(world, star_to_sphere_stars_only(world, q_star, g_star)))
+    else:
+        x = point_to_unbounded(world, sphere_to_point(world, star_to_sphere(world, q_star, g_star)))
     x_goal = goal_point(world, q_goal, g_star)
     p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
-    d2 = (x[0] - p_obs[:, 0]) ** 2 + (x[1] - p_obs[:, 1]) ** 2
-    log_pi_k = jnp.sum(jnp.where(stars, safe_log(d2), 0.0)) / world.K
+    if stars_only:
+        def add(i, acc):
+            d2 = (x[0] - p_obs[i, 0]) ** 2 + (x[1] - p_obs[i, 1]) ** 2
+            return jax.lax.cond(stars[i], lambda a: a + safe_log(d2), lambda a: a, acc)
+
+        log_pi_k = jax.lax.fori_loop(0, world.capacity, add, jnp.zeros(())) / world.K
+    else:
+        d2 = (x[0] - p_obs[:, 0]) ** 2 + (x[1] - p_obs[:, 1]) ** 2
+        log_pi_k = jnp.sum(jnp.where(stars, safe_log(d2), 0.0)) / world.K
     G = jnp.sum((x - x_goal) ** 2)
     small = G < 1e-200
     G_safe = jnp.where(small, 1.0, G)
@@ -86,7 +110,7 @@ def navigation_function(world, q, q_goal):
 def potential_and_gradient_point(world, q, q_goal):
     """(φ_T(q), ∇φ_T(q)) for one point in one forward-mode pass carrying both unit tangents (jax.jacfwd with
     the value as aux): faster than reverse mode for a 2-D input, and composable under a further jvp/jacfwd for
-    J_Υ. The grid API, the oriented field and the controller all use it.
+    J_Υ. The oriented field and the controller use it; the grid API uses :func:`potential_and_gradient_batch`.
 
     Measured (office, one core, 1,024 points): the controller's (Υ, J_Υ·Θ) 53 µs per robot with this form
     against 69 µs with two separate JVPs (one per unit tangent, each repeating the primal pass). The two
@@ -97,3 +121,38 @@ def potential_and_gradient_point(world, q, q_goal):
     f = lambda p: (lambda v: (v, v))(navigation_function(world, p, q_goal))  # noqa: E731
     grad, phi = jax.jacfwd(f, has_aux=True)(q)
     return phi, grad
+
+
+TILE = 128  # points per tile of the batched kernels (navigation_batch): see forest_to_star_batch
+
+
+def navigation_batch(world, qs, q_goal):
+    """:func:`navigation_function` at a batch of points qs (m, 2).
+
+    The same values as ``vmap(navigation_function)`` (to round-off), faster on spatially coherent batches: the
+    batch runs as tiles of :data:`TILE` points one after the other (padded with the goal), and in each tile the
+    purge steps of leaves whose support no point of the tile meets are skipped (:func:`forest_to_star_batch`).
+    """
+    m = qs.shape[0]
+    tile = min(TILE, m)
+    n_tiles = -(-m // tile)
+    g_star = goal_star(world, q_goal)
+
+    def one_tile(t):
+        free = jax.vmap(free_margin, in_axes=(None, 0))(world, t) > 0
+        q_star = forest_to_star_batch(world, jnp.where(free[:, None], t, q_goal))
+        phi = jax.vmap(lambda p: _navigation_from_star(world, p, q_goal, g_star, stars_only=True))(q_star)
+        return jnp.where(free, phi, world.mu)
+
+    padded = jnp.concatenate([qs, jnp.broadcast_to(q_goal, (n_tiles * tile - m, 2))])
+    return jax.lax.map(one_tile, padded.reshape(n_tiles, tile, 2)).reshape(-1)[:m]
+
+
+def potential_and_gradient_batch(world, qs, q_goal):
+    """(φ_T, ∇φ_T) at a batch qs (m, 2) by forward mode: :func:`navigation_batch` pushed forward along the two
+    unit tangents (the batch's points are independent, so one tangent per axis gives every point's gradient)."""
+    f = lambda p: navigation_batch(world, p, q_goal)  # noqa: E731
+    basis = jnp.broadcast_to(jnp.eye(2)[:, None, :], (2,) + qs.shape)
+    phi, d = jax.vmap(lambda v: jax.jvp(f, (qs,), (v,)), out_axes=(None, 0))(basis)
+    return phi, jnp.moveaxis(d, 0, -1)
+

@@ -101,3 +101,20 @@ def test_grad_matches_central_differences(scenarios, name):
     # forward mode (potential_and_gradient) equals reverse mode (gradient)
     fwd = np.asarray(htjax.potential_and_gradient(w, goal_of(sc), q)[1])
     np.testing.assert_allclose(fwd, ad, rtol=1e-9, atol=1e-13)
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_grid_api_returns_points_in_the_callers_order(scenarios, name):
+    """The API evaluates batches in Morton order by tiles (htjax.fields.navigation_batch): a shuffled batch gives
+    the shuffled values exactly, and the values agree with the point-by-point navigation function."""
+    sc = scenarios[name]
+    w, g = sc.world, goal_of(sc)
+    q = free_samples(w, 3000, seed=5)
+    perm = np.random.default_rng(0).permutation(len(q))
+    phi, grad = (np.asarray(a) for a in htjax.potential_and_gradient(w, g, q))
+    phi_p, grad_p = (np.asarray(a) for a in htjax.potential_and_gradient(w, g, q[perm]))
+    np.testing.assert_array_equal(phi_p, phi[perm])
+    np.testing.assert_array_equal(grad_p, grad[perm])
+    np.testing.assert_array_equal(np.asarray(htjax.potential(w, g, q[perm])), np.asarray(htjax.potential(w, g, q))[perm])
+    ref = np.asarray(_phi(w, jnp.asarray(q), jnp.asarray(g)))
+    np.testing.assert_allclose(phi, ref, rtol=1e-11, atol=1e-14)

@@ -11,6 +11,7 @@ from htjax.fields import model_map
 from htjax.forest import ROOT, WORKSPACE
 from htjax.shapes import beta_np
 from htjax.transforms import forest_to_star, star_to_sphere
+from htjax.transforms.forest_to_star import forest_to_star_batch
 
 _purge = jax.jit(jax.vmap(forest_to_star, in_axes=(None, 0)))
 _s2s = jax.jit(jax.vmap(star_to_sphere, in_axes=(None, 0, None)))
@@ -154,3 +155,49 @@ def test_purge_second_derivatives_match_differences_of_the_jacobian():
     err = np.abs(ad - fd).reshape(len(q), -1).max(axis=1) / scale
     assert np.all(np.isfinite(ad))
     assert err.max() < 1e-4, f"worst relative error {err.max():.2e} at {np.asarray(q)[err.argmax()]}"
+
+
+_purge_batch = jax.jit(forest_to_star_batch)
+_purge_batch_jac = jax.jit(lambda w, q: jax.vmap(lambda v: jax.jvp(lambda p: forest_to_star_batch(w, p), (q,), (v,))[1])(
+    jnp.broadcast_to(jnp.eye(2)[:, None, :], (2,) + q.shape)))
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_batched_purge_equals_the_pointwise_purge(scenarios, name):
+    """forest_to_star_batch (whole-batch skips of leaves whose support no point meets) against the point-by-point
+    purge: values and Jacobians, on a spatially coherent tile (most leaves skipped) and a scattered one (none)."""
+    w = scenarios[name].world
+    q = free_samples(w, 512, seed=3)
+    tight = q[np.argsort(np.linalg.norm(q - q[0], axis=1))[:64]]  # the 64 points nearest one point
+    for pts in (jnp.asarray(tight), jnp.asarray(q[:64])):
+        np.testing.assert_allclose(np.asarray(_purge_batch(w, pts)), np.asarray(_purge(w, pts)), rtol=0, atol=1e-12)
+        jac = np.moveaxis(np.asarray(_purge_batch_jac(w, pts)), 0, -1)  # (m, 2 outputs, 2 inputs)
+        np.testing.assert_allclose(jac, np.asarray(_purge_jac(w, pts)), rtol=1e-10, atol=1e-12)
+    # a tile none of whose points lies in a leaf's support: the batched purge is exactly the identity
+    from htjax.squircles import beta_rot
+
+    betas = np.asarray(jax.vmap(lambda p: jax.vmap(beta_rot, in_axes=(None, 0, 0, 0, 0))(p, w.centers, w.half, w.rot, w.kappa))(jnp.asarray(q)))
+    leaves = np.asarray(w.order)[np.asarray(w.order_mask)]
+    outside = q[np.all(betas[:, leaves] >= np.asarray(w.support)[leaves], axis=1)][:16]
+    assert len(outside) == 16
+    np.testing.assert_array_equal(np.asarray(_purge_batch(w, jnp.asarray(outside))), outside)
+
+
+@pytest.mark.parametrize("name", ["office", "hardware"])
+def test_stars_only_maps_equal_the_masked_maps(scenarios, name):
+    """star→sphere and sphere→point over the star slots only (loops with lax.cond, used by the grid kernels)
+    against the masked vector forms over every slot: values and Jacobians at free star-world points."""
+    from htjax.fields import goal_star
+    from htjax.transforms import sphere_to_point
+    from htjax.transforms.sphere_to_point import sphere_to_point_stars_only
+    from htjax.transforms.star_to_sphere import star_to_sphere_stars_only
+
+    sc = scenarios[name]
+    w = sc.world
+    g_star = goal_star(w, jnp.asarray(goal_of(sc)))
+    q = _purge(w, jnp.asarray(free_samples(w, 200, seed=4)))
+    for masked, sparse, args in ((star_to_sphere, star_to_sphere_stars_only, (g_star,)), (sphere_to_point, sphere_to_point_stars_only, ())):
+        both = [jax.jit(jax.vmap(lambda p, f=f: (f(w, p, *args), jax.jacfwd(f, argnums=1)(w, p, *args)))) for f in (masked, sparse)]
+        (v0, j0), (v1, j1) = (f(q) for f in both)
+        np.testing.assert_allclose(np.asarray(v1), np.asarray(v0), rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(np.asarray(j1), np.asarray(j0), rtol=1e-10, atol=1e-12)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import htjax
-from htjax.api import _potential_batch
+from htjax.api import TRACES
 from htjax.shapes import Squircle
 
 WS = Squircle((2.5, 2.5), (5.0, 5.0), 0.0, 0.99)
@@ -17,7 +17,6 @@ def test_add_obstacle_keeps_shapes_and_does_not_recompile():
     w = htjax.World.build(WS, OBS, robot_radius=0.1, capacity=6)
     pts = jnp.asarray(np.random.default_rng(0).uniform(0.3, 4.7, (64, 2)))
     goal = jnp.array([0.5, 0.5])
-    before = _potential_batch._cached._cache_size() if hasattr(_potential_batch, "_cached") else None
     traces = []
 
     @jax.jit
@@ -37,10 +36,14 @@ def test_add_obstacle_keeps_shapes_and_does_not_recompile():
     assert len(traces) == 1
     assert w4.n_obstacles == 5 and w2.n_trees == 3 and float(w2.K) == 4.0
     assert int(np.asarray(w4.parent)[4]) == -2 and int(np.asarray(w3.parent)[3]) >= 0
-    # the public API's jitted kernel is shared too
+    # the public API's jitted kernels are shared too
     htjax.potential(w, goal, pts)
-    htjax.potential(w4, goal, pts)
-    del before
+    htjax.potential_and_gradient(w, goal, pts)
+    counts = dict(TRACES)
+    for ww in (w2, w3, w4):
+        htjax.potential(ww, goal, pts)
+        htjax.potential_and_gradient(ww, goal, pts)
+    assert dict(TRACES) == counts and counts["potential"] >= 1
 
 
 def test_rotation_cache_matches_theta_after_build_and_add():

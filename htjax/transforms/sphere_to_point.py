@@ -7,6 +7,7 @@ Every disk collapses to its centre; the map is the identity beyond distance δ f
 Ψ sends the workspace disk's boundary to infinity.
 """
 
+import jax
 import jax.numpy as jnp
 
 from htjax.forest import ROOT
@@ -20,6 +21,22 @@ def sphere_to_point(world, q):
     b = safe_norm_xy(dx, dy) - world.sphere_radius
     w = jnp.where(stars, 1.0 - smooth_switch(b, world.delta), 0.0)
     return q + jnp.stack([jnp.sum(w * dx), jnp.sum(w * dy)])
+
+
+def sphere_to_point_stars_only(world, q):
+    """:func:`sphere_to_point` computed over the star slots only (a loop whose body runs for the stars: see
+    :func:`htjax.transforms.star_to_sphere.star_to_sphere_stars_only`); the same map to round-off."""
+    stars = world.active & (world.parent == ROOT)
+
+    def add(i, acc):
+        def on(a):
+            dx, dy = world.centers[i, 0] - q[0], world.centers[i, 1] - q[1]
+            w = 1.0 - smooth_switch(safe_norm_xy(dx, dy) - world.sphere_radius[i], world.delta)
+            return a + w * jnp.stack([dx, dy])
+
+        return jax.lax.cond(stars[i], on, lambda a: a, acc)
+
+    return q + jax.lax.fori_loop(0, world.capacity, add, jnp.zeros(2))
 
 
 def point_to_unbounded(world, x):
