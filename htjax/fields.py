@@ -117,7 +117,7 @@ def potential_and_gradient_point(world, q, q_goal):
     return phi, grad
 
 
-TILE = 128  # points per tile of the batched kernels (navigation_batch): see forest_to_star_batch
+TILE = 128  # points per tile of the batched kernels on a CPU (navigation_batch): see forest_to_star_batch
 
 
 def navigation_batch(world, qs, q_goal):
@@ -128,7 +128,8 @@ def navigation_batch(world, qs, q_goal):
     purge steps of leaves whose support no point of the tile meets are skipped (:func:`forest_to_star_batch`).
     """
     m = qs.shape[0]
-    tile = min(TILE, m)
+    # Tiles run one after the other: on a CPU that keeps them in cache; an accelerator wants the whole batch at once.
+    tile = min(TILE, m) if jax.default_backend() == "cpu" else m
     n_tiles = -(-m // tile)
     g_star = goal_star(world, q_goal)
 
