@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from htjax._config import cpu_workers, map_chunks
+from htjax.numerics import morton_order
 from htjax.fields import free_margin, model_map, navigation_batch, navigation_function, potential_and_gradient_batch
 from htjax.world import World
 
@@ -69,24 +70,10 @@ def _bucket(n: int) -> int:
     return min(CHUNK, max(64, 1 << max(n - 1, 0).bit_length()))
 
 
-def morton_order(pts: np.ndarray) -> np.ndarray:
-    """The permutation that sorts points (n, 2) along a Morton (Z-order) curve over their bounding box, so that
-    consecutive points are close in the plane (16 bits per axis)."""
-    lo, hi = pts.min(0), pts.max(0)
-    cells = ((pts - lo) / np.maximum(hi - lo, 1e-300) * 65535.0).astype(np.uint64)
-
-    def spread(x):  # 16 bits → the even bits of 32
-        for shift, mask in ((8, 0x00FF00FF), (4, 0x0F0F0F0F), (2, 0x33333333), (1, 0x55555555)):
-            x = (x | (x << np.uint64(shift))) & np.uint64(mask)
-        return x
-
-    return np.argsort(spread(cells[:, 0]) | (spread(cells[:, 1]) << np.uint64(1)), kind="stable")
-
-
 def run_batched(fn, world, g, pts, *extra, pad=None, spatial=False):
     """Run ``fn(world, g, chunk, *extra)`` on the batch in chunks of one bucketed size, padding with
     ``pad`` (default: the goal ``g``, a free point). ``spatial``: evaluate the points in Morton order
-    (:func:`morton_order`; results come back in the caller's order), for kernels that skip work per tile
+    (:func:`htjax.numerics.morton_order`; results come back in the caller's order), for kernels that skip work per tile
     (:func:`htjax.fields.navigation_batch`).
 
     Batches above :data:`CHUNK` points are split: the compiled kernel is reused for every chunk, and
@@ -95,7 +82,11 @@ def run_batched(fn, world, g, pts, *extra, pad=None, spatial=False):
     every core gets a chunk, and the chunks run on :func:`cpu_workers` threads.
     """
     n = pts.shape[0]
-    order = morton_order(np.asarray(pts)) if spatial and n > 1 else None
+    if spatial and n > 1:
+        host = np.asarray(pts)
+        order = morton_order(host, host.min(0), host.max(0), xp=np)
+    else:
+        order = None
     if order is not None:
         pts = jnp.asarray(np.asarray(pts)[order])
     m = _bucket(-(-n // cpu_workers()))

@@ -49,7 +49,7 @@ from jaxtyping import Array, Float, Int
 
 import htjax._config  # noqa: F401
 from htjax.numerics import safe_atan2, safe_div, safe_norm, wrap_angle
-from htjax.oriented import DEFAULT_ETA_S, oriented_directional, potential_and_gradient_point
+from htjax.oriented import DEFAULT_ETA_S, oriented_directional, oriented_directional_batch, potential_and_gradient_point
 
 
 class Robot(eqx.Module):
@@ -139,6 +139,20 @@ def track_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float
     q, theta = pose[:2], pose[2]
     heading = jnp.stack([jnp.cos(theta), jnp.sin(theta)])
     ups, j_theta = oriented_directional(world, goal_pose, q, heading, robot.eta_s)  # Υ, J_Υ Θ
+    return control_from_field(robot, goal_pose, pose, ups, j_theta)
+
+
+def track_control_batch(robot: Robot, world, goal_pose: Float[Array, "3"], poses: Float[Array, "B 3"]):
+    """:func:`track_control` for a batch of poses (B, 3) and one goal, with Υ and J_Υ Θ from the tiled batch
+    kernel (:func:`htjax.oriented.oriented_directional_batch`; give the poses in Morton order). (v, ω) (B,) each."""
+    heading = jnp.stack([jnp.cos(poses[:, 2]), jnp.sin(poses[:, 2])], -1)
+    ups, j_theta = oriented_directional_batch(world, goal_pose, poses[:, :2], heading, robot.eta_s)
+    return jax.vmap(control_from_field, in_axes=(None, None, 0, 0, 0))(robot, goal_pose, poses, ups, j_theta)
+
+
+def control_from_field(robot: Robot, goal_pose, pose, ups, j_theta):
+    """(v, ω) of eq. [24] given Υ(q) and J_Υ(q) Θ at the pose."""
+    q, theta = pose[:2], pose[2]
     theta_ups = safe_atan2(ups[1], ups[0])
     err = wrap_angle(theta - theta_ups)
     align = 1.0 - robot.alignment + robot.alignment * jnp.maximum(jnp.cos(err), 0.0)

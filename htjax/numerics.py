@@ -8,6 +8,7 @@ import jax
 
 import htjax._config  # noqa: F401  (float64 before any array)
 import jax.numpy as jnp
+import numpy as np
 
 TINY = 1e-300  # smallest positive value we let into a log (float64)
 
@@ -120,3 +121,19 @@ def safe_div(a, b, tiny: float = 1e-300):
     """a / b where |b| > tiny, else 0 (double-where: finite value and gradient at b = 0)."""
     ok = jnp.abs(b) > tiny
     return jnp.where(ok, a / jnp.where(ok, b, 1.0), 0.0)
+
+
+def morton_order(pts, lo, hi, xp=jnp):
+    """The permutation sorting points (n, 2) along a Morton (Z-order) curve over the box [lo, hi] (16 bits per
+    axis), so that consecutive points are close in the plane: what the tiled kernels need
+    (:func:`htjax.fields.navigation_batch`). ``xp``: ``jax.numpy`` (traced arrays) or ``numpy`` (on the host,
+    no compilation per batch size)."""
+    cells = (xp.clip((pts - lo) / xp.maximum(hi - lo, 1e-300), 0.0, 1.0) * 65535.0).astype(xp.uint32)
+
+    def spread(x):  # 16 bits → the even bits of 32
+        for shift, mask in ((8, 0x00FF00FF), (4, 0x0F0F0F0F), (2, 0x33333333), (1, 0x55555555)):
+            x = (x | (x << xp.uint32(shift))) & xp.uint32(mask)
+        return x
+
+    codes = spread(cells[:, 0]) | (spread(cells[:, 1]) << xp.uint32(1))
+    return xp.argsort(codes, kind="stable") if xp is np else xp.argsort(codes, stable=True)

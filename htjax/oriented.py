@@ -31,6 +31,7 @@ import htjax._config  # noqa: F401
 from htjax.api import check_world as check_world
 from htjax.api import points_array, run_batched
 from htjax.fields import navigation_function
+from htjax.fields import potential_and_gradient_batch
 from htjax.fields import potential_and_gradient_point as potential_and_gradient_point
 from htjax.numerics import exp_barrier, safe_atan2, sign_nonneg, wrap_angle
 from htjax.world import World
@@ -60,8 +61,13 @@ def field_parts(world: World, goal_pose: Float[Array, "3"], q: Float[Array, "2"]
     Returns:
         A dict of arrays (for tests and plots; :func:`oriented_point` is the lean version).
     """
+    phi, grad = potential_and_gradient_point(world, q, goal_pose[:2])
+    return parts_from_gradient(world, goal_pose, q, phi, grad, eta_s)
+
+
+def parts_from_gradient(world: World, goal_pose, q, phi, grad, eta_s=DEFAULT_ETA_S) -> dict:
+    """:func:`field_parts` given φ_T(q) and ∇φ_T(q) (eqs. [20]–[23])."""
     q_goal, theta_goal = goal_pose[:2], goal_pose[2]
-    phi, grad = potential_and_gradient_point(world, q, q_goal)
     s_d = goal_switch(phi, world.mu, eta_s)
     d = q - q_goal
     delta = wrap_angle(safe_atan2(-grad[1], -grad[0]) - safe_atan2(d[1], d[0]))
@@ -90,6 +96,20 @@ def oriented_directional(world, goal_pose, q, direction, eta_s=DEFAULT_ETA_S):
     """(Υ(q), J_Υ(q) · direction) in one forward-mode pass (a JVP): what the controller's feed-forward
     term of eq. [24b] needs, at ~half the cost of the full Jacobian."""
     return jax.jvp(lambda p: oriented_point(world, goal_pose, p, eta_s), (q,), (direction,))
+
+
+def oriented_directional_batch(world, goal_pose, qs, directions, eta_s=DEFAULT_ETA_S):
+    """:func:`oriented_directional` at a batch of points qs (m, 2) with one direction each (m, 2), through the
+    tiled batch kernel :func:`htjax.fields.potential_and_gradient_batch` (purge steps skipped per tile: give qs
+    in Morton order). The points are independent, so one JVP of the batch map along the directions gives every
+    point's J_Υ · direction. The same values as the point form to round-off."""
+
+    def ups(p):
+        phi, grad = potential_and_gradient_batch(world, p, goal_pose[:2])
+        parts = jax.vmap(lambda x, f, g: parts_from_gradient(world, goal_pose, x, f, g, eta_s)["upsilon"])
+        return parts(p, phi, grad)
+
+    return jax.jvp(ups, (qs,), (directions,))
 
 
 # ---------------------------------------------------------------------------------------------- public API

@@ -50,9 +50,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float
 
 from htjax._config import cpu_workers, map_chunks
-from htjax.controller import Robot, check_robot, make_robot, next_index, waypoint_control
+from htjax.controller import Robot, check_robot, make_robot, next_index, track_control_batch, waypoint_control
 from htjax.fields import free_margin
-from htjax.numerics import safe_norm, safe_norm_xy, wrap_angle
+from htjax.numerics import morton_order, safe_norm, safe_norm_xy, wrap_angle
 from htjax.oriented import check_world
 from htjax.shapes import beta_np
 from htjax.world import World
@@ -247,8 +247,9 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6):
     return jnp.where(robot.guard > 0.5, scale * v, v)
 
 
-def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active):
-    v, w = waypoint_control(robot, world, waypoints, st.index, st.pose)
+def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, control=None):
+    """One step of one robot; ``control``: its (v, ω) when the caller computed them for the whole batch."""
+    v, w = waypoint_control(robot, world, waypoints, st.index, st.pose) if control is None else control
     moving = active & ~st.reached & ~st.collided
     v, w = jnp.where(moving, v, 0.0), jnp.where(moving, w, 0.0)
     v = guarded_speed(robot, world, st.pose, v, w, cfg.dt)
@@ -282,8 +283,9 @@ def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active):
 
 
 @eqx.filter_jit
-def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: int, record: bool):
-    """n_steps steps of every robot of the batch; steps k ≥ n_left are no-ops (a fixed-shape chunk)."""
+def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: int, record: bool, tiled: bool = False):
+    """n_steps steps of every robot of the batch; steps k ≥ n_left are no-ops (a fixed-shape chunk).
+    ``tiled`` (static, one goal pose only): :func:`_advance_tiled`."""
 
     def one(st):
         def body(carry, k):
@@ -292,7 +294,29 @@ def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: 
 
         return jax.lax.scan(body, st, jnp.arange(n_steps))
 
+    if tiled and waypoints.shape[0] == 1:
+        return _advance_tiled(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record)
     return jax.vmap(one)(states)
+
+
+def _advance_tiled(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: int, record: bool):
+    """:func:`_advance` for one goal pose: every step sorts the robots along a Morton curve and evaluates the
+    controller for the whole batch at once (:func:`htjax.controller.track_control_batch`), so that tiles of
+    nearby robots skip the purge steps of leaves none of them is near; the rest of the step is per robot.
+    The same closed loop as the per-robot form to round-off."""
+    lo, hi = world.ws_center - world.ws_half, world.ws_center + world.ws_half
+
+    def body(sts, k):
+        order = morton_order(sts.pose[:, :2], lo, hi)
+        v_s, w_s = track_control_batch(robot, world, waypoints[0], sts.pose[order])
+        inverse = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0]))
+        controls = (v_s[inverse], w_s[inverse])
+        step = lambda st, c: _step(robot, world, bounds, waypoints, cfg, st, t0 + k * cfg.dt, k < n_left, c)  # noqa: E731
+        new, out = jax.vmap(step)(sts, controls)
+        return new, (out if record else None)
+
+    final, outs = jax.lax.scan(body, states, jnp.arange(n_steps))
+    return final, jax.tree_util.tree_map(lambda a: jnp.swapaxes(a, 0, 1), outs)
 
 
 def _split_parts(size: int, ndev: int) -> int:
@@ -306,16 +330,16 @@ def _split_parts(size: int, ndev: int) -> int:
     return parts
 
 
-def _advance_split(parts, robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record):
+def _advance_split(parts, robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record, tiled=False):
     """:func:`_advance` on ``parts`` equal slices of the batch, run by :func:`htjax._config.map_chunks`
     (one thread per slice once the kernel is compiled), concatenated."""
     if parts <= 1:
-        return _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record)
+        return _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record, tiled)
     m = states.pose.shape[0] // parts
     pieces = [jax.tree_util.tree_map(lambda a, k=k: a[k * m:(k + 1) * m], states) for k in range(parts)]
     shapes = tuple(np.shape(a) for a in jax.tree_util.tree_leaves((world, bounds, waypoints)))
-    outs = map_chunks(lambda st: _advance(robot, world, bounds, waypoints, cfg, st, t0, n_left, n_steps, record),
-                      pieces, key=("rollout", m, n_steps, record, shapes))
+    outs = map_chunks(lambda st: _advance(robot, world, bounds, waypoints, cfg, st, t0, n_left, n_steps, record, tiled),
+                      pieces, key=("rollout", m, n_steps, record, tiled, shapes))
     return jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
 
 
@@ -433,7 +457,7 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
             dt: float = 0.05, robot: Robot | None = None, *, pos_tol: float = 0.05, heading_tol: float = 0.1,
             osc_threshold: float = 0.2, stop_at_goal: bool = True, record: bool = True,
             chunk: int = DEFAULT_CHUNK, shard: bool = True, compact: bool = True,
-            progress: bool | None = None) -> RolloutResult:
+            progress: bool | None = None, tiled: bool = True) -> RolloutResult:
     """Simulate unicycles from many initial poses under the controller of SPEC §7.
 
     Args:
@@ -452,6 +476,9 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
         shard: shard the robots over all local devices (on one CPU device: slices run on all cores).
         compact: re-pack the robots still running into smaller batches between chunks.
         progress: show a tqdm bar (default: when B × steps > 2e5 and stderr is a terminal).
+        tiled: for one goal pose, evaluate the controller for the whole batch in Morton-sorted tiles of nearby
+            robots, which skip the purge steps of leaves none of them is near (:func:`_advance_tiled`); the
+            same closed loop to round-off. False: robot by robot.
 
     Returns:
         A :class:`RolloutResult`.
@@ -505,7 +532,7 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
         n_left = min(chunk, steps - done_steps)
         states, ys = _advance_split(_split_parts(states.pose.shape[0], ndev), robot_d, world_d, bounds, wps_d,
                                     cfg_d, states, jnp.asarray(done_steps * dt, jnp.float64),
-                                    jnp.asarray(n_left, jnp.int64), chunk, record)
+                                    jnp.asarray(n_left, jnp.int64), chunk, record, bool(tiled))
         host = jax.tree_util.tree_map(np.asarray, states)
         k = len(rows)
         for name in RobotState.__dataclass_fields__:

@@ -169,3 +169,19 @@ def test_boundary_distance_equals_the_distance_to_every_segment(scenarios, name)
     exact = np.asarray(jax.jit(jax.vmap(lambda q: boundary_distance_exact(b, q)))(jnp.asarray(pts)))
     assert np.all(fast <= exact + 1e-15)
     np.testing.assert_allclose(fast, exact, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_tiled_rollout_agrees_with_the_robot_by_robot_loop(scenarios, name):
+    """rollout(tiled=True) (the controller for the whole batch, Morton-sorted tiles that skip far leaves' purge
+    steps) against tiled=False (robot by robot): the same closed loop to round-off over 40 steps."""
+    sc = scenarios[name]
+    reg = next(iter(sc.regions.values()))
+    goal = np.array([*reg.center, reg.theta])
+    poses = random_free_poses(sc.world, 64, 7)
+    a = rollout(sc.world, goal, poses, steps=40, chunk=40, tiled=False)
+    b = rollout(sc.world, goal, poses, steps=40, chunk=40, tiled=True)
+    assert np.abs(a.controls[:, 0] - b.controls[:, 0]).max() < 1e-12
+    assert np.abs(a.poses[:, :21] - b.poses[:, :21]).max() < 1e-9
+    assert np.abs(a.poses - b.poses).max() < 1e-6
+    np.testing.assert_array_equal(a.metrics["collided"], b.metrics["collided"])
