@@ -98,37 +98,43 @@ def oriented_directional(world, goal_pose, q, direction, eta_s=DEFAULT_ETA_S):
     return jax.jvp(lambda p: oriented_point(world, goal_pose, p, eta_s), (q,), (direction,))
 
 
+def _parts_batch_fn(world, goal_pose, qs, eta_s):
+    """:func:`field_parts` at a batch qs (m, 2) through the tiled batch kernel
+    (:func:`htjax.fields.potential_and_gradient_batch`: give qs in Morton order); the same values as the point
+    form to round-off."""
+    phi, grad = potential_and_gradient_batch(world, qs, goal_pose[:2])
+    return jax.vmap(lambda x, f, g: parts_from_gradient(world, goal_pose, x, f, g, eta_s))(qs, phi, grad)
+
+
 def oriented_directional_batch(world, goal_pose, qs, directions, eta_s=DEFAULT_ETA_S):
     """:func:`oriented_directional` at a batch of points qs (m, 2) with one direction each (m, 2), through the
-    tiled batch kernel :func:`htjax.fields.potential_and_gradient_batch` (purge steps skipped per tile: give qs
-    in Morton order). The points are independent, so one JVP of the batch map along the directions gives every
-    point's J_Υ · direction. The same values as the point form to round-off."""
-
-    def ups(p):
-        phi, grad = potential_and_gradient_batch(world, p, goal_pose[:2])
-        parts = jax.vmap(lambda x, f, g: parts_from_gradient(world, goal_pose, x, f, g, eta_s)["upsilon"])
-        return parts(p, phi, grad)
-
-    return jax.jvp(ups, (qs,), (directions,))
+    tiled batch kernel (purge steps skipped per tile: give qs in Morton order). The points are independent, so
+    one JVP of the batch map along the directions gives every point's J_Υ · direction. The same values as the
+    point form to round-off."""
+    return jax.jvp(lambda p: _parts_batch_fn(world, goal_pose, p, eta_s)["upsilon"], (qs,), (directions,))
 
 
 # ---------------------------------------------------------------------------------------------- public API
+# The grid API runs the tiled batch kernel on Morton-sorted points (htjax.api.run_batched(spatial=True)).
 
 
 @eqx.filter_jit
 def _field_batch(world, goal_pose, qs, eta_s):
-    return jax.vmap(oriented_point, in_axes=(None, None, 0, None))(world, goal_pose, qs, eta_s)
+    return _parts_batch_fn(world, goal_pose, qs, eta_s)["upsilon"]
 
 
 @eqx.filter_jit
 def _jacobian_batch(world, goal_pose, qs, eta_s):
-    f = jax.vmap(lambda p: (oriented_point(world, goal_pose, p, eta_s), oriented_jacobian_point(world, goal_pose, p, eta_s)))
-    return f(qs)
+    """(Υ, J_Υ) with J[:, i, j] = ∂Υ_i/∂q_j: one JVP of the batch map per input axis."""
+    f = lambda p: _parts_batch_fn(world, goal_pose, p, eta_s)["upsilon"]  # noqa: E731
+    basis = jnp.broadcast_to(jnp.eye(2)[:, None, :], (2,) + qs.shape)
+    ups, cols = jax.vmap(lambda v: jax.jvp(f, (qs,), (v,)), out_axes=(None, 0))(basis)
+    return ups, jnp.moveaxis(cols, 0, -1)
 
 
 @eqx.filter_jit
 def _parts_batch(world, goal_pose, qs, eta_s):
-    return jax.vmap(field_parts, in_axes=(None, None, 0, None))(world, goal_pose, qs, eta_s)
+    return _parts_batch_fn(world, goal_pose, qs, eta_s)
 
 
 def check_goal_pose(world: World, goal_pose: npt.ArrayLike, name: str = "goal_pose") -> np.ndarray:
@@ -159,7 +165,7 @@ def check_eta_s(eta_s) -> float:
 def _run_oriented(fn, world, g, pts, eta_s):
     """Batched call with the goal pose and η_s as extra arguments, padded with the goal position."""
     g = jnp.asarray(g, jnp.float64)
-    return run_batched(fn, world, g, jnp.asarray(pts), jnp.asarray(eta_s, jnp.float64), pad=g[:2])
+    return run_batched(fn, world, g, jnp.asarray(pts), jnp.asarray(eta_s, jnp.float64), pad=g[:2], spatial=True)
 
 
 def oriented_field(world: World, goal_pose: npt.ArrayLike, q: npt.ArrayLike, eta_s: float = DEFAULT_ETA_S) -> jax.Array:

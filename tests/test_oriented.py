@@ -133,3 +133,29 @@ def test_invalid_inputs_are_rejected_before_tracing(hw, kwargs, match):
     args = dict(goal_pose=goal, q=[[0.5, 0.5]], eta_s=0.5) | kwargs
     with pytest.raises(ValueError, match=match):
         oriented_field(world, args["goal_pose"], args["q"], eta_s=args["eta_s"])
+
+
+@pytest.mark.parametrize("name", ["office"])
+def test_grid_api_equals_the_point_forms(scenarios, name):
+    """oriented_field / oriented_jacobian / oriented_field_parts (tiled batch kernel on Morton-sorted points)
+    against the point forms oriented_point / oriented_jacobian_point vmapped, at random free points."""
+    import jax
+    import jax.numpy as jnp
+    from conftest import free_samples
+
+    from htjax.oriented import oriented_field_parts, oriented_jacobian_point, oriented_point
+
+    sc = scenarios[name]
+    reg = next(iter(sc.regions.values()))
+    goal = np.array([*reg.center, reg.theta])
+    q = free_samples(sc.world, 300, seed=9)
+    g = jnp.asarray(goal)
+    ref_u = np.asarray(jax.jit(jax.vmap(lambda p: oriented_point(sc.world, g, p)))(jnp.asarray(q)))
+    ref_j = np.asarray(jax.jit(jax.vmap(lambda p: oriented_jacobian_point(sc.world, g, p)))(jnp.asarray(q)))
+    ups, jac = (np.asarray(a) for a in oriented_jacobian(sc.world, goal, q))
+    scale = np.linalg.norm(ref_u, axis=1, keepdims=True) + 1e-12
+    np.testing.assert_array_less(np.abs(ups - ref_u) / scale, 1e-9)
+    np.testing.assert_array_less(np.abs(jac - ref_j).max(axis=(1, 2)) / (np.abs(ref_j).max(axis=(1, 2)) + 1e-12), 1e-8)
+    np.testing.assert_allclose(np.asarray(oriented_field(sc.world, goal, q)), ups, rtol=0, atol=1e-12 * scale.max())
+    parts = oriented_field_parts(sc.world, goal, q)
+    np.testing.assert_allclose(np.asarray(parts["upsilon"]), ups, rtol=0, atol=1e-12 * scale.max())
