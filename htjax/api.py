@@ -82,13 +82,11 @@ def run_batched(fn, world, g, pts, *extra, pad=None, spatial=False):
     every core gets a chunk, and the chunks run on :func:`cpu_workers` threads.
     """
     n = pts.shape[0]
+    order = None
     if spatial and n > 1:
         host = np.asarray(pts)
         order = morton_order(host, host.min(0), host.max(0), xp=np)
-    else:
-        order = None
-    if order is not None:
-        pts = jnp.asarray(np.asarray(pts)[order])
+        pts = jnp.asarray(host[order])
     m = _bucket(-(-n // cpu_workers()))
     total = -(-n // m) * m
     fill = g if pad is None else pad

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 
 from htjax.forest import ROOT
 from htjax.numerics import safe_log
-from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point, star_to_sphere
+from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point
 from htjax.transforms.forest_to_star import forest_to_star_batch
 from htjax.transforms.sphere_to_point import sphere_to_point_stars_only
 from htjax.transforms.star_to_sphere import star_to_sphere_stars_only
@@ -81,6 +81,7 @@ def _navigation_from_star(world, q_star, q_goal, g_star):
     x = point_to_unbounded(world, sphere_to_point_stars_only(world, star_to_sphere_stars_only(world, q_star, g_star)))
     x_goal = goal_point(world, q_goal, g_star)
     p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
+
     def add(i, acc):
         d2 = (x[0] - p_obs[i, 0]) ** 2 + (x[1] - p_obs[i, 1]) ** 2
         return jax.lax.cond(stars[i], lambda a: a + safe_log(d2), lambda a: a, acc)

@@ -31,7 +31,7 @@ def obstacle_directions(world, q):
 
 
 def _switch_base(world, q, q_goal, beta0):
-    """ln(γ/λ) + ln β̂₀ with γ = ‖q − q_G‖² (the terms of every σ_i's logit shared by all i)."""
+    """(ln(γ/λ), ln β̂₀) with γ = ‖q − q_G‖²: the terms that every σ_i's logit shares."""
     return safe_log(jnp.sum((q - q_goal) ** 2)) - jnp.log(world.lam), log_rescaled(beta0)
 
 
@@ -95,20 +95,12 @@ def star_to_sphere(world, q, q_goal):
     betas = obstacle_betas(world, q)
     beta0 = workspace_beta(world, q)
     log_b = jnp.where(stars, log_rescaled(betas), 0.0)
-    log_b0 = log_rescaled(beta0)
+    base, log_b0 = _switch_base(world, q, q_goal, beta0)
     total = jnp.sum(log_b) + log_b0
-    base = safe_log(jnp.sum((q - q_goal) ** 2)) - jnp.log(world.lam)
     sigma = jnp.where(stars, sigmoid(base + total - 2.0 * log_b), 0.0)  # (C,)
     sigma0 = sigmoid(base + total - 2.0 * log_b0)
     # obstacle displacements T_i − q = r (ρ^M/ρ(n̂) − 1) g⁻⁴ n̂ (x and y apart: see htjax.squircles)
     r, nx, ny, rho_dir = obstacle_directions(world, q)
     g = jnp.maximum(r / rho_dir, 1e-3)
     scale = sigma * r * (world.sphere_radius / rho_dir - 1.0) * g**-4
-    # workspace displacement T₀ − q = r (ρ₀/ρ₀(n̂) − 1) g₀⁴ n̂
-    d0 = q - world.ws_center
-    r0 = safe_norm(d0)
-    n0 = safe_unit(d0)
-    rho0_dir = workspace_ray_length(world, n0)
-    g0 = r0 / rho0_dir
-    disp0 = r0 * (world.rho0 / rho0_dir - 1.0) * g0**4 * n0
-    return q + jnp.stack([jnp.sum(scale * nx), jnp.sum(scale * ny)]) + sigma0 * disp0
+    return q + jnp.stack([jnp.sum(scale * nx), jnp.sum(scale * ny)]) + sigma0 * _workspace_displacement(world, q)
