@@ -7,6 +7,11 @@ the model-space (preconditioned) flow — the two checks of a single minimum (SP
   J = ∂Φ_T/∂q (jax.jacfwd), normalised to step h in the workspace (halved only to stay in free space). It
   reaches the goal from every start exactly when Φ_T is a diffeomorphism along the way (the point world has
   one minimum).
+* ``point``: the descent *in* the model space, the first form of SPEC §5's topology check: map the start
+  through the chain, x₀ = Φ_T(q₀), follow the point world's potential there, x ← x − h r(x) ∇φ_P/‖∇φ_P‖
+  with r(x) the distance to the nearest singular point (P_G or a P_i), and map the end back to the
+  workspace by Newton's method on Φ_T from q_G. The pull-back ``model`` flow takes the same path in the
+  workspace, but as steps of the ill-conditioned J⁻¹ (office's deep wall trees, SPEC §2 walls).
 """
 
 import equinox as eqx
@@ -14,7 +19,9 @@ import jax
 import jax.numpy as jnp
 
 from htjax.fields import free_margin, goal_point, harmonic_log_potential, model_map, navigation_function
+from htjax.forest import ROOT
 from htjax.numerics import safe_norm
+from htjax.transforms import point_to_unbounded
 
 
 def _first_accepted(accept, q, dq, tries: int):
@@ -68,6 +75,44 @@ def _model_step(world, q_goal, q, h):
     return _first_accepted(lambda c: free_margin(world, c) > 0, q, step * dq, 30)
 
 
+def _point_charges(world, x_goal):
+    """The singular points of φ_P (P_G, then P_i for every star slot; other slots at +∞) (M + 1, 2)."""
+    stars = world.active & (world.parent == ROOT)
+    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
+    return jnp.concatenate([x_goal[None], jnp.where(stars[:, None], p_obs, jnp.inf)])
+
+
+def _point_world_descent(world, x_goal, x0, n_steps: int, h_rel: float):
+    """n_steps of x ← x − h_rel r(x) ∇φ_P/‖∇φ_P‖ in the unbounded point world, r(x) = the distance to the
+    nearest singular point of φ_P: the step follows the flow line's curvature (~r) and closes in on P_G
+    geometrically (by 1 − h_rel per step at the end), from images near the workspace boundary (‖x‖ ~ 1e6)
+    as well as from near the goal."""
+    charges = _point_charges(world, x_goal)
+
+    def step(_, x):
+        g = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal))(x)
+        r = jnp.min(safe_norm(x[None] - charges, axis=-1))
+        d = -g / jnp.maximum(safe_norm(g), 1e-300)
+        return jnp.where(jnp.all(jnp.isfinite(d)), x + h_rel * r * d, x)
+
+    return jax.lax.fori_loop(0, n_steps, step, x0)
+
+
+def _invert_near_goal(world, q_goal, x_target, iters: int = 12):
+    """q with Φ_T(q) = x_target by Newton's method from q_G (converges when x_target is near P_G, where
+    Φ_T is a local diffeomorphism); NaN where the residual stays above 1e-8 (1 + ‖x_target‖)."""
+
+    def newton(_, q):
+        J, x = jax.jacfwd(lambda p: (model_map(world, p, q_goal),) * 2, has_aux=True)(q)
+        det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+        dq = jnp.linalg.solve(jnp.where(jnp.abs(det) > 1e-300, J, jnp.eye(2)), x_target - x)
+        return jnp.where(jnp.all(jnp.isfinite(dq)), q + dq, q)
+
+    q = jax.lax.fori_loop(0, iters, newton, q_goal)
+    res = safe_norm(model_map(world, q, q_goal) - x_target)
+    return jnp.where((res <= 1e-8 * (1.0 + safe_norm(x_target))) & (free_margin(world, q) > 0), q, jnp.nan)
+
+
 @eqx.filter_jit
 def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: str = "plain"):
     """Run ``n_steps`` descent steps from every start (B, 2); returns final points (B, 2).
@@ -78,8 +123,18 @@ def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: st
         starts: free start points (B, 2).
         n_steps: number of steps (static).
         h: step length [m].
-        mode: ``"plain"`` or ``"model"`` (static).
+        mode: ``"plain"``, ``"model"`` or ``"point"`` (static; see the module docstring). ``"point"``
+            returns the workspace preimage of the point-world end (NaN where it does not map back near q_G)
+            and reads ``h`` as the step relative to the distance to the nearest singular point of φ_P.
     """
+    if mode == "point":
+        x_goal = goal_point(world, q_goal)
+
+        def one_point(q0):
+            x0 = model_map(world, q0, q_goal)
+            return _invert_near_goal(world, q_goal, _point_world_descent(world, x_goal, x0, n_steps, h))
+
+        return jax.vmap(one_point)(starts)
     step = {"plain": _plain_step, "model": _model_step}[mode]
 
     def one(q0):

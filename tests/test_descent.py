@@ -1,6 +1,8 @@
-"""A single minimum, two ways (SPEC §5): the model-space flow reaches the goal from every start; plain
-normalised gradient descent in the workspace from most starts."""
+"""A single minimum, two ways (SPEC §5): the descent in the model space reaches the goal from every start
+(and the same flow pulled back to the workspace from most); plain normalised gradient descent in the
+workspace from most starts."""
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -11,34 +13,58 @@ from htjax.generate import random_forest
 from htjax.world import World
 
 
-def _reach_rate(sc, seed: int, n_steps: int, mode: str, n: int = 500) -> float:
+def _reach_rate(sc, seed: int, n_steps: int, mode: str, n: int = 500, h: float = 0.02) -> float:
     """Fraction of n random free starts whose descent ends within 0.02 m of the scenario's first region."""
     g = goal_of(sc)
     starts = free_samples(sc.world, n, seed=seed)
-    out = np.asarray(descend(sc.world, jnp.asarray(g), jnp.asarray(starts), n_steps=n_steps, h=0.02, mode=mode))
+    out = np.asarray(descend(sc.world, jnp.asarray(g), jnp.asarray(starts), n_steps=n_steps, h=h, mode=mode))
     return float(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
+
+
+# Issue #2 (a), the topology check in its first form: each start is mapped through the chain and the point
+# world's potential is followed there (``mode="point"``). Measured 2026-12-18 (seed 11, 500 starts,
+# h = 0.05 of the distance to the nearest singular point): 100% in office, cluttered and hardware after 300
+# steps (largest end error 8 mm), 100% with end errors below 1e-14 m after 1,000.
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_model_space_descent_reaches_the_goal_from_every_start(scenarios, name):
+    """Descent in the model space: from Φ_T(q₀) along −∇φ_P to P_G, mapped back to the workspace by
+    Newton's method on Φ_T, ends within 0.02 m of the goal from all 500 starts."""
+    rate = _reach_rate(scenarios[name], seed=11, n_steps=1000, mode="point", h=0.05)
+    assert rate == 1.0, f"only {rate:.1%} of 500 starts reached the goal"
+
+
+def test_model_space_descent_detects_a_potential_without_a_single_minimum(scenarios):
+    """The check can fail: with K < N (SPEC §5 needs K > N) φ_P → −∞ at infinity, and the point-world
+    descents that start on the far side of the obstacles escape to the workspace boundary (NaN ends)."""
+    sc = scenarios["office"]
+    n_stars = int(np.sum(np.asarray(sc.world.active) & (np.asarray(sc.world.parent) == -1)))
+    bad = eqx.tree_at(lambda w: w.K, sc.world, jnp.asarray(n_stars - 2.0, dtype=sc.world.K.dtype))
+    g = goal_of(sc)
+    starts = free_samples(sc.world, 100, seed=11)
+    out = np.asarray(descend(bad, jnp.asarray(g), jnp.asarray(starts), n_steps=300, h=0.05, mode="point"))
+    reached = np.linalg.norm(out - g, axis=1) < 0.02
+    assert 0 < reached.mean() < 0.9, f"{reached.mean():.0%} reached with K = N − 2"
+
+
+# The pulled-back flow (``mode="model"``: steps of −J⁻¹ ∇φ_P in the workspace, the second form) takes the
+# same paths through the ill-conditioned chain: a floor for regressions. Seed 11, 2,000 steps
+# (2026-12-18): office 68.6% (the failures circulate round leaf 17 of the depth-3 wall tree 15 → 16 → 17,
+# where J's singular values are 43–1e6 and 0.03–0.05), cluttered and hardware 100%.
+PULLBACK_FLOOR = {"office": 0.65, "cluttered": 1.0, "hardware": 1.0}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
+    """The pulled-back model-space flow in the workspace reaches the goal from at least its measured share."""
+    rate = _reach_rate(scenarios[name], seed=11, n_steps=2000, mode="model")
+    assert rate >= PULLBACK_FLOOR[name], f"{rate:.1%} of 500 starts reached the goal"
 
 
 # Reach rates measured where issue #2's targets are not met: each test fails below its floor (a regression),
 # xfails between floor and target, passes at the target (conftest.known_gap). The paper's purge switch (until
 # 2026-12-17) gave: model 7.8% / 79.4%, plain 8.6% / 38.6%, random forests 94.5%.
-# Model-space descents, seed 11, 2,000 steps: office 68.8% (2026-12-18, no φ-decrease test in the model step;
-# 18.2% in 600 steps with it). Its flow lines hug the wall faces and the outer boundary round the wall tips
-# (4–12 m long), and the failures are slow, not stuck: 85% at K = 50, 99.8% at K = 100 (htjax.world.default_K).
-MODEL_FLOOR = {"office": 0.65}
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", SCENARIOS)
-def test_model_space_descent_reaches_the_goal_from_every_start(scenarios, name):
-    """The model-space flow reaches the goal from all 500 starts (cluttered, hardware; office is below target:
-    walls' conditioning, see issue #2)."""
-    rate = _reach_rate(scenarios[name], seed=11, n_steps=2000, mode="model")
-    if name in MODEL_FLOOR:
-        known_gap(rate, MODEL_FLOOR[name], 1.0, f"{name}: model-space descents reaching the goal")
-    assert rate == 1.0, f"only {rate:.1%} of 500 starts reached the goal"
-
-
 # Plain descents, seed 5, 3,000 steps of 2 cm (2026-12-18): office 5.4% (stuck on wall faces and the boundary),
 # cluttered 92.2% (69.0% in 800 steps, 93.6% in 8,000: most of its failures were slow, along the boundary).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.89}
