@@ -12,8 +12,10 @@ Derivation, for the chain as implemented (not the paper's literal formulas)
 
     σ_i = sigmoid(ln γ − ln λ + L − 2 ln β̂_i),     L = ln β̂₀ + Σ_{j ∈ stars} ln β̂_j,
 
-i.e. σ_i = X_i/(X_i + Y_i) with X_i = γ Π_{j≠i} β̂_j and Y_i = λ β̂_i (the same form for the workspace,
-i = 0). Adding an independent star k multiplies every X_i by β̂_k — equivalently scales Y_i by
+i.e. σ_i = X_i/(X_i + Y_i) with X_i = γ Π_{j≠i} β̂_j and Y_i = λ β̂_i; for the workspace, i = 0,
+X₀ = γ (Π_j β̂_j)², the logit ln γ − ln λ + 2L − 3 ln β̂₀
+(:func:`htjax.transforms.star_to_sphere.workspace_logit`).
+Adding an independent star k multiplies every X_i by β̂_k (X₀ by β̂_k²) — equivalently scales Y_i by
 α = 1/β̂_k, the paper's Ψ_α rule F_i^{k+1} = Ψ_α(F_i^k, r_i, r_i, α) with s′ = X/(X + αY) (SPEC §10).
 In log space this is one log-add, L ← L + ln β̂_k, and the new star's own switch is
 sigmoid(ln γ − ln λ + L′ − 2 ln β̂_k). The displacements r_i = T_i − q (localised scaling,
@@ -64,7 +66,7 @@ from htjax.shapes import Squircle
 from htjax.squircles import beta_rot, ray_length_rot
 from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point
 from htjax.transforms._betas import obstacle_betas, workspace_beta, workspace_ray_length
-from htjax.transforms.star_to_sphere import obstacle_directions
+from htjax.transforms.star_to_sphere import obstacle_directions, workspace_logit
 from htjax.world import World
 
 TRACES: Counter = Counter()  # kernel name -> number of traces (= compilations of a jitted kernel)
@@ -120,7 +122,7 @@ def _assemble_point(world, x_goal, p_obs, c: Cache) -> jax.Array:
     stars = world.active & (world.parent == ROOT)
     base = c.log_gamma - jnp.log(world.lam)
     sigma = jnp.where(stars, sigmoid(base + c.total - 2.0 * c.log_b), 0.0)
-    sigma0 = sigmoid(base + c.total - 2.0 * c.log_b0)
+    sigma0 = sigmoid(workspace_logit(base, c.total, c.log_b0))
     q_sphere = c.q_star + jnp.sum(sigma[:, None] * c.disp, axis=0) + sigma0 * c.disp0
     x = point_to_unbounded(world, sphere_to_point(world, q_sphere))
     d2 = jnp.sum((x[None, :] - p_obs) ** 2, axis=-1)

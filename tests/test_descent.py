@@ -49,9 +49,10 @@ def test_model_space_descent_detects_a_potential_without_a_single_minimum(scenar
 
 # The pulled-back flow (``mode="model"``: steps of −J⁻¹ ∇φ_P in the workspace, the second form) takes the
 # same paths through the ill-conditioned chain: a floor for regressions. Seed 11, 2,000 steps
-# (2026-12-18): office 68.6% (the failures circulate round leaf 17 of the depth-3 wall tree 15 → 16 → 17,
-# where J's singular values are 43–1e6 and 0.03–0.05), cluttered and hardware 100%.
-PULLBACK_FLOOR = {"office": 0.65, "cluttered": 1.0, "hardware": 1.0}
+# (2026-12-18): office 69.4% (the failures circulate round leaf 17 of the depth-3 wall tree 15 → 16 → 17,
+# where J's singular values are 43–1e6 and 0.03–0.05), cluttered 99.8% (100% before the workspace switch's
+# star product was squared; the one start left 2-cycles 1.5 cm off the depth-2 leaf 2), hardware 100%.
+PULLBACK_FLOOR = {"office": 0.65, "cluttered": 0.99, "hardware": 1.0}
 
 
 @pytest.mark.slow
@@ -66,7 +67,8 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # xfails between floor and target, passes at the target (conftest.known_gap). The paper's purge switch (until
 # 2026-12-17) gave: model 7.8% / 79.4%, plain 8.6% / 38.6%, random forests 94.5%.
 # Plain descents, seed 5, 3,000 steps of 2 cm (2026-12-18): office 5.4% (stuck on wall faces and the boundary),
-# cluttered 92.2% (69.0% in 800 steps, 93.6% in 8,000: most of its failures were slow, along the boundary).
+# cluttered 91.6% (92.2% before the workspace switch's star product was squared; 69.0% in 800 steps, 93.6% in
+# 8,000: most of its failures were slow, along the boundary).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.89}
 
 
@@ -83,8 +85,9 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 @pytest.mark.slow
 def test_plain_descent_in_random_forests():
     """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls), 100 starts each (issue #2
-    asks ≥ 500 and ≥ 99%). Measured 2026-12-18: 91.3% on average (50–100% per forest; 94.5% with the paper's
-    purge switch, 94.4% with the compact support but σ = A). The failures are not minima: in forest 14 they
+    asks ≥ 500 and ≥ 99%). Measured 2026-12-18: 91.5% on average (91.3% before the workspace switch's
+    squared star product; 50–100% per forest; 94.5% with the paper's purge switch, 94.4% with the compact
+    support but σ = A). The failures are not minima: in forest 14 they
     alternate between two points 2 cm apart across a valley under 1 mm wide (det J ≈ 400–740 there, the
     valley floor keeps descending), which a fixed 2 cm normalised step cannot follow; a step that halves
     until φ decreases ends in the same valleys (88% after 800 steps, 92% after 3,000). Over all 20 forests the

@@ -85,9 +85,10 @@ def _near_faces(w, per: int = 100, offsets=(1e-3, 3e-3, 1e-2)) -> np.ndarray:
     return pts[np.asarray(w.is_free_np(pts))]
 
 
-FOLDS = {"cluttered": "issue #2 open: the star→sphere map folds in a ~5 cm × mm layer under obstacle 18 (1.08–1.10, "
-                      "4.24), where its purged child 15 joins, for goal d3 (λ = 10; λ = 40 removes it but drops d3's "
-                      "plain descents from 61% to 25%)"}
+# No known folds: the one in cluttered (a band along obstacle 18's boundary for goal d3, det J down to −3.6)
+# went with the squared star product in the workspace switch
+# (htjax.transforms.star_to_sphere.workspace_logit).
+FOLDS: dict[str, str] = {}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=FOLDS[n], strict=True)) if n in FOLDS
@@ -201,3 +202,26 @@ def test_stars_only_maps_equal_the_masked_maps(scenarios, name):
         (v0, j0), (v1, j1) = (f(q) for f in both)
         np.testing.assert_allclose(np.asarray(v1), np.asarray(v0), rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(np.asarray(j1), np.asarray(j0), rtol=1e-10, atol=1e-12)
+
+
+def test_no_fold_between_a_star_and_the_outer_boundary(scenarios):
+    """Star→sphere in cluttered's star world, in the 0.25 m between obstacle 18 and the outer boundary, for
+    goal d3: det J > 0 on a 5 mm grid (3,153 free points). With the workspace switch of the other stars' form
+    (the star product not squared) 159 of them folded, det J down to −3.6: σ₀'s slope at the star's
+    boundary times the workspace displacement (htjax.transforms.star_to_sphere.workspace_logit)."""
+    from htjax.fields import goal_star
+
+    sc = scenarios["cluttered"]
+    w = sc.world
+    X, Y = np.meshgrid(np.linspace(1.0, 1.5, 101), np.linspace(4.2, 4.6, 81))
+    pts = np.stack([X.ravel(), Y.ravel()], 1)
+    obs, parent = w.obstacles(), np.asarray(w.parent)
+    free = np.ones(len(pts), bool)
+    for i, o in enumerate(obs):
+        if parent[i] == ROOT:
+            free &= beta_np(pts, o) > 0
+    g_star = goal_star(w, jnp.asarray(sc.regions["d3"].center))
+    J = jax.vmap(jax.jacfwd(lambda q: star_to_sphere(w, q, g_star)))(jnp.asarray(pts[free]))
+    det = np.linalg.det(np.asarray(J))
+    assert free.sum() > 3000
+    assert np.all(det > 0), f"{np.sum(det <= 0)} of {free.sum()} folded, min det {det.min():.3g}"

@@ -10,7 +10,17 @@ corrections of SPEC §3:
 * localised scaling with the paper's boundary values: with r = ‖q − c_i‖, n̂ = (q − c_i)/r and the
   gauge g_i = r/ρ_i(n̂),
   T_i = c_i + r [1 + (ρ_i^M/ρ_i(n̂) − 1) g_i⁻⁴] n̂,   T₀ = c₀ + r [1 + (ρ₀/ρ₀(n̂) − 1) g₀⁴] n̂,
-  so ∂O_i goes onto the disk (c_i, ρ_i^M) and ∂W onto the circle (c₀, ρ₀).
+  so ∂O_i goes onto the disk (c_i, ρ_i^M) and ∂W onto the circle (c₀, ρ₀);
+* the workspace switch with the stars' product squared (:func:`workspace_logit`):
+  σ₀ = sigmoid(ln γ − ln λ + 2 Σ_j ln β̂_j − ln β̂₀), i.e. γ β̄₀²/(γ β̄₀² + λ β̂₀). Still 1 on ∂W and 0 on
+  every star's boundary, but with a zero gradient there: near a star, σ₀ ≈ e^C β̂_j has the slope
+  e^C ‖∇β̂_j‖ (~70 m⁻¹ under ``cluttered``'s obstacle 18, 0.25 m below the outer boundary, for goal d3),
+  and the rank-one term (T₀ − q) ∇σ₀ᵀ, with the workspace displacement T₀ − q of ~5 cm there, folded the
+  map (det J down to −3.6 in a band along the star's boundary). With σ₀ ∝ β̂_j² the term vanishes at the
+  boundary. Measured (2026-12-18): no fold in ``office``, ``cluttered`` or ``hardware`` for any region as
+  the goal (chain Jacobians at 1,000 random and 1 mm–1 cm boundary points; a 351 × 351 star-world grid);
+  plain descents cluttered 92.2% → 91.6%, 20 random forests 91.3% → 91.5%; a workspace-only λ₀ = 4λ also
+  removed the fold but cost cluttered's plain descents 92.2% → 89.4%, and g₀⁸ in T₀ 92.2% → 88.8%.
 """
 
 import jax
@@ -33,6 +43,12 @@ def obstacle_directions(world, q):
 def _switch_base(world, q, q_goal, beta0):
     """(ln(γ/λ), ln β̂₀) with γ = ‖q − q_G‖²: the terms that every σ_i's logit shares."""
     return safe_log(jnp.sum((q - q_goal) ** 2)) - jnp.log(world.lam), log_rescaled(beta0)
+
+
+def workspace_logit(base, total, log_b0):
+    """The logit of the workspace switch σ₀: ln(γ/λ) + 2 Σ_j ln β̂_j − ln β̂₀ (module docstring), from
+    ``base`` = ln(γ/λ), ``total`` = ln β̂₀ + Σ_j ln β̂_j and ``log_b0`` = ln β̂₀."""
+    return base + 2.0 * total - 3.0 * log_b0
 
 
 def _workspace_displacement(world, q):
@@ -85,7 +101,7 @@ def star_to_sphere_stars_only(world, q, q_goal):
         return jax.lax.cond(stars[i], on, lambda a: a, acc)
 
     disp = jax.lax.fori_loop(0, world.capacity, add_disp, jnp.zeros(2))
-    sigma0 = sigmoid(base + total - 2.0 * log_b0)
+    sigma0 = sigmoid(workspace_logit(base, total, log_b0))
     return q + disp + sigma0 * _workspace_displacement(world, q)
 
 
@@ -98,7 +114,7 @@ def star_to_sphere(world, q, q_goal):
     base, log_b0 = _switch_base(world, q, q_goal, beta0)
     total = jnp.sum(log_b) + log_b0
     sigma = jnp.where(stars, sigmoid(base + total - 2.0 * log_b), 0.0)  # (C,)
-    sigma0 = sigmoid(base + total - 2.0 * log_b0)
+    sigma0 = sigmoid(workspace_logit(base, total, log_b0))
     # obstacle displacements T_i − q = r (ρ^M/ρ(n̂) − 1) g⁻⁴ n̂ (x and y apart: see htjax.squircles)
     r, nx, ny, rho_dir = obstacle_directions(world, q)
     g = jnp.maximum(r / rho_dir, 1e-3)
