@@ -2,6 +2,8 @@
 (and the same flow pulled back to the workspace from most); plain normalised gradient descent in the
 workspace from most starts."""
 
+import functools
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -82,6 +84,34 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
     assert rate >= 0.95, f"{rate:.1%} reached"
 
 
+@functools.lru_cache(maxsize=1)
+def _forests():
+    """The 20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls): (world, goal, 100 starts)."""
+    out = []
+    for seed in range(20):
+        ws, obs = random_forest(100 + seed, 8, 2, (4.0, 4.0), gap=0.3)
+        w = World.build(ws, obs)
+        out.append((w, free_samples(w, 1, seed=seed)[0], free_samples(w, 100, seed=seed + 1)))
+    return tuple(out)
+
+
+def _forest_rates(n_steps: int, h: float, mode: str) -> np.ndarray:
+    """Per forest, the fraction of its 100 starts whose descent ends within 0.02 m of its goal."""
+    rates = []
+    for w, g, starts in _forests():
+        out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=n_steps, h=h, mode=mode))
+        rates.append(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
+    return np.asarray(rates)
+
+
+@pytest.mark.slow
+def test_model_space_descent_in_random_forests():
+    """The topology check of the built-in scenarios in the 20 random forests: from every one of the 2,000
+    starts the point-world descent reaches the goal (measured 2026-12-18: 100% in every forest)."""
+    rates = _forest_rates(n_steps=1000, h=0.05, mode="point")
+    assert np.all(rates == 1.0), np.round(rates, 3).tolist()
+
+
 @pytest.mark.slow
 def test_plain_descent_in_random_forests():
     """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls), 100 starts each (issue #2
@@ -92,15 +122,10 @@ def test_plain_descent_in_random_forests():
     valley floor keeps descending), which a fixed 2 cm normalised step cannot follow; a step that halves
     until φ decreases ends in the same valleys (88% after 800 steps, 92% after 3,000). Over all 20 forests the
     failures are stuck, not slow: 91.9% after 3,000 fixed steps; a step halved whenever the direction reverses
-    (and grown by 1.2 while it does not) reaches 90.0% after 800."""
-    rates = []
-    for seed in range(20):
-        ws, obs = random_forest(100 + seed, 8, 2, (4.0, 4.0), gap=0.3)
-        w = World.build(ws, obs)
-        g = free_samples(w, 1, seed=seed)[0]
-        starts = free_samples(w, 100, seed=seed + 1)
-        out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=800, h=0.02, mode="plain"))
-        rates.append(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
-    rates = np.asarray(rates)
+    (and grown by 1.2 while it does not) reaches 90.0% after 800. In forest 19 (53%) they 2-cycle across the
+    outer fringe of leaf 1's purge support (β₁ = 0.78 and 1.13, δ₁ = 1), where σ₁ rises while T₁ − q is
+    large: supports capped lower (E = 0.25 / 0.1 / 0.05) give 94.1% / 94.6% / 94.8% here, but cluttered's
+    plain descents fall from 91.6% to 49.4% (E ≤ 0.25)."""
+    rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.89, 0.99, "random forests: plain descents reaching the goal")
