@@ -117,7 +117,7 @@ def _goal(world: World, goal_xy: npt.ArrayLike) -> jnp.ndarray:
     if g.shape != (2,) or not np.all(np.isfinite(g)):
         raise ValueError(f"goal_xy must be a finite (x, y), got goal_xy={goal_xy!r}")
     if not bool(world.is_free_np(g)):
-        raise ValueError(f"goal_xy={tuple(g)} is not in free space (inside an inflated obstacle or outside the workspace)")
+        raise ValueError(f"goal_xy={tuple(g.tolist())} is not in free space (inside an inflated obstacle or outside the workspace)")
     return jnp.asarray(g)
 
 

@@ -54,7 +54,7 @@ def run_sense(args) -> int:
     inside = [i for i, o in enumerate(truth) if o.beta(pose[:2]) <= 0]
     if inside or world.raw_workspace().beta(pose[:2]) >= 0:
         raise ValueError(
-            f"--pose {tuple(pose[:2])} is not in free space "
+            f"--pose {tuple(pose[:2].tolist())} is not in free space "
             f"({'inside obstacle ' + str(inside[0]) if inside else 'outside the workspace'})"
         )
     if args.noise < 0:

@@ -159,4 +159,4 @@ def test_sense_cli(tmp_path, capsys):
     assert summary["obstacles_hit"] and len(summary["known"]) == len(summary["obstacles_hit"])
     capsys.readouterr()
     assert main(["sense", "cluttered", "--pose", "1.4511", "1.6134", "0.0", "--out", str(out)]) == 2
-    assert "not in free space" in capsys.readouterr().err
+    assert "--pose (1.4511, 1.6134) is not in free space" in capsys.readouterr().err

@@ -93,7 +93,7 @@ def test_bad_api_input(scenarios):
     w = scenarios["hardware"].world
     with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., 2\)"):
         htjax.potential(w, (0.6, 4.6), np.zeros((3, 3)))
-    with pytest.raises(ValueError, match="goal_xy"):
+    with pytest.raises(ValueError, match=r"goal_xy=\(2\.6, 2\.6\) is not in free space"):  # plain floats
         htjax.potential(w, (2.6, 2.6), np.zeros((3, 2)))  # inside an obstacle
     with pytest.raises(ValueError, match=r"q must be finite; q\[1\]"):
         htjax.gradient(w, (0.6, 4.6), [[1.0, 1.0], [np.nan, 1.0]])
