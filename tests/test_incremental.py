@@ -73,7 +73,7 @@ def test_validation():
     field = IncrementalField.build(w, (1.0, 1.0), grid(ws))
     with pytest.raises(ValueError, match="exactly one obstacle"):
         field.with_world(World.build(ws, obs, capacity=CAP).add_obstacle(Squircle((6.0, 6.0), (0.2, 0.2))))
-    with pytest.raises(ValueError, match="covers the goal"):
+    with pytest.raises(ValueError, match=r"covers the goal \(1\.0, 1\.0\)"):
         field.add_obstacle(Squircle((1.0, 1.0), (0.3, 0.3)))
     with pytest.raises(ValueError, match="points"):
         IncrementalField.build(w, (1.0, 1.0), np.zeros((3, 3)))
