@@ -54,7 +54,12 @@ from htjax.numerics import safe_norm, safe_unit
 from htjax.shapes import Squircle, as_squircle, beta_np, interior_samples_np, ray_length_np
 from htjax.squircles import ray_length
 
-N_ITER = 60  # Levenberg–Marquardt steps per fit (at most)
+# Levenberg–Marquardt steps per fit. Every lane runs to it: replayed on 60 recorded office kernel calls
+# (2026-12-19), 67% of the lanes still move their centre > 1 mm between 60 and 200 steps, with or without
+# the size term, and with a prior ε(u − u₀), ε = 1e-3–1e-2; 30 steps changes the estimates that
+# fit_squircles keeps (IoU with the 60-step ones: median 0.95, 5th percentile 0.28, over 324 fits of an
+# office run), so the missions would change: left at 60.
+N_ITER = 60
 
 
 @dataclasses.dataclass(frozen=True)

@@ -70,7 +70,11 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # 2026-12-17) gave: model 7.8% / 79.4%, plain 8.6% / 38.6%, random forests 94.5%.
 # Plain descents, seed 5, 3,000 steps of 2 cm (2026-12-18): office 5.4% (stuck on wall faces and the boundary),
 # cluttered 91.6% (92.2% before the workspace switch's star product was squared; 69.0% in 800 steps, 93.6% in
-# 8,000: most of its failures were slow, along the boundary).
+# 8,000: most of its failures were slow, along the boundary). Tried 2026-12-19 for cluttered, same starts:
+# K = 7.5 / 7.75 / 8 (default) / 8.5 / 8.75 / 9 / 9.5 / 10 / 12 / 16 / 24:
+# 80.4 / 88.8 / 91.6 / 93.8 / 93.0 / 92.8 / 94.4 / 75.8 / 56.8 / 43.6 / 49.6% (no K reaches 95%);
+# Ψ with the radial profile (ρ₀/(ρ₀ − ρ))^p, p = 0.5 / 0.8 / 1.25 / 2 / 3: 87.2 / 91.8 / 89.6 / 26.6 / 20.6%
+# (office 5.4% at p = 2 and 3).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.89}
 
 

@@ -16,7 +16,14 @@ fixes in the planning layer, tested cheaply elsewhere: vertices in passages narr
 region vertex) and a halved safety buffer when the 0.15 m buffer shuts every door that the fitted estimates
 (grown by 3 cm) leave (TreeNavigator.relax; seeds 0 and 1). office seeds 0–4 satisfy the task too, u1 served
 first (seed 0 on 2026-12-16: 281 s simulated; seeds 1–4 on 2026-12-17: 266.6/307.7/227.0/246.7 s simulated,
-0 collisions, clearance 2.5–3.0 cm, ~9 min wall each)."""
+0 collisions, clearance 2.5–3.0 cm, ~9 min wall each).
+
+Re-run 2026-12-19 (ab59875, after the engine changes of 2026-12-18: compact purge switch, ray_root, squared
+workspace switch): cluttered seeds 0–4 pass (343–465 s wall each, two processes at a time); office seed 0
+satisfies the task in 347.2 s simulated, but seeds 1 and 2 FAIL here (not finished within 400 s,
+0 collisions): seed 1 stalls and recovers near the walls on its way to p2 and d1 and completes in 531.9 s
+simulated with `htjax run`'s 900-s default (9 re-plans, clearance 3.2 cm); seeds 3–4 were not re-run.
+A regression of issue 8, open; the limit stays 400 s."""
 
 import os
 
