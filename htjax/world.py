@@ -25,7 +25,7 @@ from htjax.forest import ROOT, WORKSPACE, attach, build_forest, purge_order
 from htjax.shapes import Squircle, as_squircle, beta_np, boundary_points_np, inradius_np, max_ray_np
 
 DEFAULT_LAMBDA = 10.0  # SPEC §3, validated
-DEFAULT_E = 0.5  # SPEC §2: geometric margin E_i; a leaf's purge support is at most 2E_i (β units)
+DEFAULT_E = 0.5  # SPEC §2: geometric margin E_i (a floor: forest_to_star.purge_margin raises it to cover the support)
 DEFAULT_XI = 0.1  # compact purge switch, every depth level (see default_xi)
 DEFAULT_DEPTH_CAPACITY = 6
 DEFAULT_HEADROOM = 8
@@ -99,7 +99,7 @@ class World(eqx.Module):
     tree: Int[Array, " C"]
     p: Float[Array, "C 2"]  # common centre p_i with the parent
     E: Float[Array, " C"]
-    support: Float[Array, " C"]  # δ_i: leaf i's purge acts where 0 < β_i < δ_i (see purge_supports)
+    support: Float[Array, " C"]  # D_i [m]: leaf i's purge acts within D_i of O_i (see purge_supports)
     order: Int[Array, " C"]  # purge order (slots), deepest leaves first, padded with 0
     order_mask: Bool[Array, " C"]
     rank: Int[Array, " C"]  # position of each slot in the purge order; C for roots and padding
@@ -341,7 +341,7 @@ def _add_fast(world: "World", new: Squircle) -> "World | None":
         kappa=row(world.kappa, new.s), active=active, parent=parent, depth=depth, tree=tree, p=p,
         order=order, order_mask=np.arange(world.capacity) < len(order_n), rank=rank, sphere_radius=radius,
     )
-    changes["support"] = _supports_after_add(world, ws, old + [new], parent, rank)
+    changes["support"] = _supports_after_add(world, ws, old + [new], parent, rank, p)
     changes = jax.device_put(dict(changes, delta=np.float64(delta), K=np.float64(K)))  # one batched transfer
     return dataclasses.replace(world, **changes)
 
@@ -380,49 +380,95 @@ def sphere_geometry(ws: Squircle, roots: list[Squircle], rho0_factor: float = DE
     return rho, rho0, 0.5 * gap
 
 
-def purge_supports(ws: Squircle, obs: list[Squircle], parent, rank, E, capacity: int) -> np.ndarray:
-    """δ_i per slot: the purge of leaf i moves only points with 0 < β_i < δ_i (SPEC §2, compact switch).
+def purge_supports(ws: Squircle, obs: list[Squircle], parent, rank, p, capacity: int) -> np.ndarray:
+    """D_i per slot [m]: the purge of leaf i moves only points outside O_i but inside O_i grown by D_i on every
+    side (SPEC §2, compact switch; :func:`htjax.transforms.forest_to_star.purge_switch`).
 
-    δ_i = min(2E_i, ½ min β_i) over the boundaries the purge must leave in place: every obstacle not yet
-    purged when i is (its parent excepted) and, unless i is a wall, the workspace boundary (512 samples per
-    obstacle, 2,048 on the workspace). δ_i ≤ 2E_i keeps κ̃_i = 0, so T_i = q, on the parent's boundary
-    inside the support. Roots and padded slots get 1 (unused). Measured (plain descents, 200 starts): a
-    support capped at β = 1 lifts ``cluttered`` from 40% to 72%; a cap of 0.1 changed nothing.
+    D_i = min(SUPPORT_MAX, SUPPORT_FRACTION × the largest growth that leaves outside every boundary the purge
+    must keep in place): every obstacle not yet purged when i is (its parent excepted) and the workspace boundary,
+    of which a wall's support may reach only the part that rays from p_i enter at an angle (see :func:`_wall_keep`)
+    (512 samples per obstacle, 2,048 on the workspace). Roots and padded slots get 1
+    (unused). Measured 2026-12-21 (plain descents, 3,000 steps of 2 cm, 500 starts): ``cluttered`` 91.6% with
+    the previous support {β_i < δ_i}, δ_i = min(2E, ½ min β_i over the kept boundaries), 93.4 / 95.6 / 95.8%
+    with the fractions 0.5 / 0.8 / 0.9; 20 random forests (800 steps) 91.5% → 94.8% at 0.8; ``office``
+    unchanged.
     """
     out = np.ones(capacity)
     bnd = [boundary_points_np(o, N_SUPPORT_SAMPLES) for o in obs]
     ws_b = boundary_points_np(ws, 4 * N_SUPPORT_SAMPLES)
     for i in range(len(obs)):
         if parent[i] != ROOT:
-            out[i] = _leaf_support(i, obs, bnd, ws_b, parent, np.asarray(rank), _slot_value(E, i))
+            out[i] = _leaf_support(i, obs, bnd, ws_b, parent, np.asarray(rank), p[i])
     return out
 
 
 N_SUPPORT_SAMPLES = 512  # boundary samples per obstacle for the supports (4x on the workspace)
+SUPPORT_FRACTION = 0.8  # of the growth at which a leaf's support would touch a boundary to keep
+SUPPORT_MAX = 1.0  # [m]
+SUPPORT_MIN = 1e-6  # [m]
 
 
-def _slot_value(E, i: int) -> float:
-    return float(np.asarray(E, np.float64).reshape(-1)[min(i, np.size(E) - 1)])
+def touch_growth(sq: Squircle, pts: np.ndarray) -> float:
+    """The largest d ≥ 0 such that every point of pts (k, 2) lies outside sq grown by d on every side (inf for no
+    points, 0 when a point lies inside sq), by bisection to 1e-14 relative.
+
+    Bracket: grown by d, sq lies inside the rectangle of half-widths a + d and contains the disc of radius
+    min(a) + d about its centre, so a point at rectangle distance r (in sq's frame) and centre distance ρ is
+    touched at some d in [r, ρ − min(a)]; only points whose r is below the smallest upper bound take part.
+    """
+    pts = np.asarray(pts, np.float64).reshape(-1, 2)
+    if len(pts) == 0:
+        return np.inf
+    if beta_np(pts, sq).min() <= 0:
+        return 0.0
+    c, s = math.cos(sq.theta), math.sin(sq.theta)
+    d = pts - np.asarray(sq.center)
+    z = np.abs(np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=-1))
+    half = np.asarray(sq.half)
+    lower = np.max(z - half, axis=-1)
+    upper = np.hypot(*z.T) - half.min()
+    hi = float(upper.min())
+    pts = pts[lower <= hi]
+    lo = max(float(lower.min()), 0.0)
+    while hi - lo > 1e-14 * max(hi, 1.0):
+        mid = 0.5 * (lo + hi)
+        grown = dataclasses.replace(sq, size=(sq.size[0] + 2 * mid, sq.size[1] + 2 * mid))
+        lo, hi = (mid, hi) if beta_np(pts, grown).min() > 0 else (lo, mid)
+    return lo
 
 
-def _leaf_support(i, obs, bnd, ws_b, parent, rank, e_i) -> float:
-    """δ_i of one leaf i (see :func:`purge_supports`); bnd[j]: boundary samples of obs[j]."""
-    lo = [np.inf]
-    for j in range(len(obs)):
-        if j != i and j != parent[i] and rank[j] >= rank[i]:
-            lo.append(beta_np(bnd[j], obs[i]).min())
-    if parent[i] != WORKSPACE:
-        lo.append(beta_np(ws_b, obs[i]).min())
-    return max(min(2.0 * e_i, 0.5 * min(lo)), 1e-6)
+def _support_from_touch(d_touch: float) -> float:
+    return float(np.clip(SUPPORT_FRACTION * d_touch, SUPPORT_MIN, SUPPORT_MAX))
 
 
-def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], parent, rank) -> np.ndarray:
+def _wall_keep(ws_b: np.ndarray, p_i) -> np.ndarray:
+    """The workspace boundary samples (counter-clockwise) that a wall's purge must leave alone: where the ray from
+    p_i (outside the workspace) does not enter the workspace at an angle, cos(ray, inward normal) < 0.2. A wall
+    purges into the boundary along rays from p_i, mapping each onto its entry point; a boundary point the ray
+    reaches after crossing the workspace (an exit) would be moved inside, and near-grazing rays make the entry
+    distance ill-conditioned."""
+    tangent = np.roll(ws_b, -1, axis=0) - np.roll(ws_b, 1, axis=0)
+    inward = np.stack([-tangent[:, 1], tangent[:, 0]], axis=-1)
+    ray = ws_b - np.asarray(p_i, np.float64)
+    cos = np.sum(ray * inward, axis=-1) / np.maximum(np.hypot(*ray.T) * np.hypot(*inward.T), 1e-300)
+    return ws_b[cos < 0.2]
+
+
+def _leaf_support(i, obs, bnd, ws_b, parent, rank, p_i) -> float:
+    """D_i of one leaf i (see :func:`purge_supports`); bnd[j]: boundary samples of obs[j]."""
+    keep = [bnd[j] for j in range(len(obs)) if j != i and j != parent[i] and rank[j] >= rank[i]]
+    keep.append(_wall_keep(ws_b, p_i) if parent[i] == WORKSPACE else ws_b)
+    pts = np.concatenate(keep) if keep else np.zeros((0, 2))
+    return _support_from_touch(touch_growth(obs[i], pts))
+
+
+def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], parent, rank, p) -> np.ndarray:
     """:func:`purge_supports` after obstacle ``new`` = obs[-1] joined in slot n = len(obs) − 1 of ``world``, updated
     rather than recomputed.
 
     The purge order is stable in slot order, so the existing obstacles keep their relative order: an existing
     leaf i gains one boundary to keep, new's, exactly when new is purged after it (rank_n > rank_i), and
-    δ_i ← max(min(δ_i, ½ min_∂new β_i), 1e-6); new's own support (if it is a leaf) is computed in full.
+    D_i ← min(D_i, the support of ∂new alone); new's own support (if it is a leaf) is computed in full.
     Equal to the full recomputation (tested); costs O(n) boundary evaluations instead of O(n²).
     """
     out = np.asarray(world.support).copy()
@@ -430,11 +476,11 @@ def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], paren
     bnd_new = boundary_points_np(obs[n], N_SUPPORT_SAMPLES)
     for i in range(n):
         if parent[i] != ROOT and rank[n] > rank[i]:
-            out[i] = max(min(out[i], 0.5 * beta_np(bnd_new, obs[i]).min()), 1e-6)
+            out[i] = min(out[i], _support_from_touch(touch_growth(obs[i], bnd_new)))
     if parent[n] != ROOT:
         bnd = [boundary_points_np(o, N_SUPPORT_SAMPLES) for o in obs[:n]] + [bnd_new]
-        ws_b = boundary_points_np(ws, 4 * N_SUPPORT_SAMPLES) if parent[n] != WORKSPACE else None
-        out[n] = _leaf_support(n, obs, bnd, ws_b, parent, rank, _slot_value(world.E, n))
+        ws_b = boundary_points_np(ws, 4 * N_SUPPORT_SAMPLES)
+        out[n] = _leaf_support(n, obs, bnd, ws_b, parent, rank, p[n])
     return out
 
 
@@ -486,7 +532,7 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor) -> Wo
         tree=i64(forest.tree),
         p=f64(padded(forest.center_common, c0, (2,))),
         E=f64(np.full(capacity, E)),
-        support=f64(purge_supports(ws, obs, forest.parent, rank, E, capacity)),
+        support=f64(purge_supports(ws, obs, forest.parent, rank, forest.center_common, capacity)),
         order=jnp.asarray(order),
         order_mask=jnp.asarray(order_mask),
         rank=jnp.asarray(rank),

@@ -175,11 +175,11 @@ def test_batched_purge_equals_the_pointwise_purge(scenarios, name):
         jac = np.moveaxis(np.asarray(_purge_batch_jac(w, pts)), 0, -1)  # (m, 2 outputs, 2 inputs)
         np.testing.assert_allclose(jac, np.asarray(_purge_jac(w, pts)), rtol=1e-10, atol=1e-12)
     # a tile none of whose points lies in a leaf's support: the batched purge is exactly the identity
-    from htjax.squircles import beta_rot
+    from htjax.transforms.forest_to_star import support_beta
 
-    betas = np.asarray(jax.vmap(lambda p: jax.vmap(beta_rot, in_axes=(None, 0, 0, 0, 0))(p, w.centers, w.half, w.rot, w.kappa))(jnp.asarray(q)))
     leaves = np.asarray(w.order)[np.asarray(w.order_mask)]
-    outside = q[np.all(betas[:, leaves] >= np.asarray(w.support)[leaves], axis=1)][:16]
+    betas = np.asarray(jax.vmap(lambda p: jax.vmap(lambda i: support_beta(w, p, i))(jnp.asarray(leaves)))(jnp.asarray(q)))
+    outside = q[np.all(betas >= 0, axis=1)][:16]
     assert len(outside) == 16
     np.testing.assert_array_equal(np.asarray(_purge_batch(w, jnp.asarray(outside))), outside)
 

@@ -65,8 +65,8 @@ def _poses_near(world, goal, n, seed, radius):
 
 
 def _pose_in_a_leaf_support(world, goal):
-    """A free pose inside the purge support of the depth-1 leaf nearest the goal (β_i = 0.3 δ_i along the
-    leaf's centre ray), heading for the goal: the compact purge switch, and so ξ, acts only there."""
+    """A free pose inside the purge support of the depth-1 leaf nearest the goal (0.3 D_i past the leaf's
+    boundary along its centre ray), heading for the goal: the compact purge switch, and so ξ, acts only there."""
     from htjax.forest import ROOT, WORKSPACE
     from htjax.shapes import ray_length_np
 
@@ -78,7 +78,7 @@ def _pose_in_a_leaf_support(world, goal):
             continue
         ang = np.linspace(0, 2 * np.pi, 256, endpoint=False)
         n = np.stack([np.cos(ang), np.sin(ang)], -1)
-        pts = np.asarray(obs[i].center) + (ray_length_np(n, obs[i]) * np.sqrt(1 + 0.3 * sup[i]))[:, None] * n
+        pts = np.asarray(obs[i].center) + (ray_length_np(n, obs[i]) + 0.3 * sup[i])[:, None] * n
         ok = world.is_free_np(pts)
         for p in pts[ok]:
             d = np.hypot(*(p - goal[:2]))

@@ -128,30 +128,36 @@ def test_threaded_chunks_equal_one_thread(scenarios, monkeypatch):
 
 
 def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
-    """δ_i (World.support) of each leaf stays below ½ min β_i on every boundary its purge must keep, and below
-    2E_i; a new star next to a leaf shrinks that leaf's support, the fast path agreeing with a rebuild."""
+    """D_i (World.support) of each leaf is SUPPORT_FRACTION of the growth at which O_i would touch a boundary its
+    purge must keep (bisection, checked here by β of the grown squircles on those boundaries); a new star next
+    to a leaf shrinks that leaf's support, the fast path agreeing with a rebuild."""
     from htjax.forest import ROOT, WORKSPACE
     from htjax.shapes import beta_np
+    from htjax.world import SUPPORT_FRACTION, SUPPORT_MAX, _wall_keep
 
     ws = Squircle((2.5, 2.5), (5.0, 5.0), 0.0, 0.99)
     obs = [Squircle((2.0, 2.0), (1.2, 0.4), 0.0, 0.9), Squircle((2.5, 2.4), (0.3, 0.8), 0.0, 0.9),
            Squircle((4.8, 4.0), (0.8, 0.3), 0.0, 0.9)]  # a tree of two and a wall
     w = htjax.World.build(ws, obs, capacity=6)
-    parent, sup, E = np.asarray(w.parent), np.asarray(w.support), np.asarray(w.E)
+    parent, sup = np.asarray(w.parent), np.asarray(w.support)
     leaves = [i for i in range(w.n_obstacles) if parent[i] != ROOT]
     assert len(leaves) == 2 and WORKSPACE in parent[leaves]
     o = w.obstacles()
     for i in leaves:
-        assert 0 < sup[i] <= 2 * E[i]
-        keep = [j for j in range(w.n_obstacles) if j not in (i, parent[i])]
-        for j in keep:
-            assert sup[i] <= 0.5 * beta_np(o[j].boundary(512), o[i]).min() + 1e-12
+        assert 0 < sup[i] <= SUPPORT_MAX
+        keep = [o[j].boundary(512) for j in range(w.n_obstacles) if j not in (i, parent[i])]
+        wsb = w.workspace().boundary(2048)
+        keep.append(_wall_keep(wsb, np.asarray(w.p)[i]) if parent[i] == WORKSPACE else wsb)
+        keep = np.concatenate(keep)
+        assert beta_np(keep, o[i].inflated(sup[i])).min() > 0  # the support reaches none of them
+        if sup[i] < SUPPORT_MAX:  # ... and grown by D_i / SUPPORT_FRACTION it touches one
+            assert abs(beta_np(keep, o[i].inflated(sup[i] / SUPPORT_FRACTION)).min()) < 1e-6
     leaf = next(i for i in leaves if parent[i] >= 0)
     near = Squircle((2.5, 3.0), (0.3, 0.2), 0.0, 0.9)  # 0.1 m above the leaf's top: a new independent star
     w2 = w.add_obstacle(near)
     assert int(np.asarray(w2.parent)[3]) == ROOT
     assert float(w2.support[leaf]) < float(w.support[leaf])
-    assert float(w2.support[leaf]) <= 0.5 * beta_np(w2.obstacles()[3].boundary(512), o[leaf]).min() + 1e-12
+    assert beta_np(w2.obstacles()[3].boundary(512), o[leaf].inflated(float(w2.support[leaf]) / SUPPORT_FRACTION)).min() > -1e-6
     rebuilt = htjax.World.build(ws, obs + [near], capacity=6)
     np.testing.assert_allclose(np.asarray(w2.support)[:4], np.asarray(rebuilt.support)[:4], rtol=1e-12)
     # the fast path updates the supports incrementally: a deeper leaf (the purge order shifts), then a wall

@@ -6,15 +6,16 @@ leaf-by-leaf method does). One purge step for leaf i with parent i* and common c
 
     f_i(q) = (1 − σ_i(q)) q + σ_i(q) T_i(q),                 T_i(q) = ν_i(q)(q − p_i) + p_i   [18]
     ν_i(q) = ρ_{i*}(q) (1 + β_i κ̃_i/(1 + κ̃_i)) / ‖q − p_i‖     (corrected [17], SPEC §2)
-    σ_i(q) = A/(A + ξ_{d_i} β̂_i),  A = 1 − s(β_i/δ_i)         (compact switch, replaces [19])
+    σ_i(q) = A/(A + ξ_{d_i} β̂_i),  A = 1 − s(t_i),  t_i = β_i/(β_i − β_i^D)   (compact switch, replaces [19])
 
 The paper's switch [19], σ_i = γ β̄_i/(γ β̄_i + ξ β_i) with the product β̄_i over all other obstacles,
 is 0 on the other boundaries only because β̄_i vanishes there, so it needs ξ ≈ 1e4–1e8 to stay local,
 and then the whole purge happens within ~0.1 µm of the leaf (measured in ``office``: descents pinned
-there, φ dipping to 0.51 at 1 nm from a wall). The compact switch is exactly 0 outside the leaf's support
-{β_i < δ_i}, which by construction reaches no other boundary, so ξ can be O(0.1) and the purge is spread
-over centimetres to decimetres. Walls (children of the workspace) use β_{i*} := β₀ and the entry distance
-into the workspace as ρ_{i*}.
+there, φ dipping to 0.51 at 1 nm from a wall). The compact switch is exactly 0 outside the leaf's support,
+the squircle O_i grown by D_i metres on every side (β_i^D: its β), which by construction reaches no other
+boundary, so ξ can be O(0.1) and the purge is spread over centimetres to decimetres. t_i runs from 0 on ∂O_i
+to 1 on the support's edge. Walls (children of the workspace) use β_{i*} := β₀ and the entry distance into
+the workspace as ρ_{i*}.
 """
 
 import jax
@@ -105,19 +106,38 @@ def kappa_tilde(beta_parent, beta_i, E):
     return beta_parent + b + safe_sqrt(beta_parent**2 + b**2)
 
 
-def purge_switch(world, beta_i, i):
-    """σ_i of the compact purge switch (SPEC §2, corrected [19]): a function of β_i alone.
+def support_beta(world, q, i):
+    """β_i^D(q): β of leaf i's purge support, the squircle O_i with half-widths a_i + D_i (D_i = world.support[i]
+    [m], :func:`htjax.world.purge_supports`); < 0 inside the support."""
+    return beta_rot(q, world.centers[i], world.half[i] + world.support[i], world.rot[i], world.kappa[i])
 
-        σ_i = A/(A + ξ_{d_i} β̂_i),   A = 1 − s(β_i/δ_i),   β̂ = β/(1 + β),
 
-    with s the C^∞ switch of eq. [1] (s(0) = 0, s(x ≥ 1) = 1). σ_i = 1 on ∂O_i and exactly 0 where
-    β_i ≥ δ_i, the leaf's support (:func:`htjax.world.purge_supports`: it never reaches another obstacle
-    still to be purged, nor the workspace boundary unless i is a wall). σ_i decreases along every ray
-    from p_i, which keeps the purge fold-free.
+def purge_margin(world, i):
+    """E_i as κ̃_i uses it: the larger of world.E[i] and ½((1 + D_i/a₁)² + (1 + D_i/a₂)² − 1), an upper bound of
+    ½ β_i on the support (β_sc(z) ≤ ‖z‖² − 1, and the support lies in the rectangle of half-widths a + D_i), so
+    that b = β_i − 2E_i ≤ 0 and κ̃_i = 0 on the parent's boundary wherever the purge acts."""
+    z = 1.0 + world.support[i] / world.half[i]
+    return jnp.maximum(world.E[i], 0.5 * (jnp.sum(z**2) - 1.0))
+
+
+def purge_switch(world, beta_i, beta_sup, i):
+    """σ_i of the compact purge switch (SPEC §2, corrected [19]):
+
+        σ_i = A/(A + ξ_{d_i} β̂_i),   A = 1 − s(t_i),   t_i = β_i/(β_i − β_i^D),   β̂ = β/(1 + β),
+
+    with s the C^∞ switch of eq. [1] (s(0) = 0, s(x ≥ 1) = 1) and β_i^D the support's β (:func:`support_beta`).
+    t_i = 0 on ∂O_i, rises along every ray from a point inside O_i (both β's rise there) and reaches 1 on the
+    support's edge, so σ_i = 1 on ∂O_i, decreases outwards (which keeps the purge fold-free) and is exactly 0
+    outside the support, which never reaches another obstacle still to be purged, nor the workspace boundary
+    unless i is a wall. The support is a layer of uniform width D_i in metres: a support {β_i < δ} of β itself
+    (until 2026-12-21) was ~10× thinner along the long faces of an elongated leaf than beyond its tips, and
+    descents 2-cycled across its fringe.
     """
-    delta = world.support[i]
     b = jnp.maximum(beta_i, 0.0)
-    A = 1.0 - smooth_switch(jnp.minimum(b / delta, 1.0), 1.0)
+    gap = b - beta_sup
+    inside = (beta_sup < 0) & (gap > 0)
+    t = jnp.where(inside, b / jnp.where(inside, gap, 1.0), 1.0)
+    A = 1.0 - smooth_switch(jnp.clip(t, 0.0, 1.0), 1.0)
     den = A + world.xi[world.depth[i]] * rescaled(b)
     return jnp.where(den > 0, A / jnp.where(den > 0, den, 1.0), 0.0)
 
@@ -127,8 +147,8 @@ def purge_step(world, q, t):
 
     f_i(q) = q + σ_i(q) (T_i(q) − q) moves q along the ray from p_i only, so its Jacobian in polar
     coordinates about p_i is triangular: det J = (f_r/r) ∂f_r/∂r > 0 wherever σ_i decreases outwards and T_i
-    lies between p_i and q, which the support's bound δ_i ≤ 2E_i ensures (κ̃_i = 0 on the parent's boundary
-    there, so the parent's boundary stays in place).
+    lies between p_i and q, which :func:`purge_margin` ensures (κ̃_i = 0 on the parent's boundary inside the
+    support, so the parent's boundary stays in place).
     """
     i = world.order[t]
     valid = world.order_mask[t]
@@ -141,8 +161,8 @@ def purge_step(world, q, t):
         workspace_beta(world, q),
         beta_rot(q, world.centers[par_slot], world.half[par_slot], world.rot[par_slot], world.kappa[par_slot]),
     )
-    k_tilde = kappa_tilde(beta_par, beta_i, world.E[i])
-    sigma = purge_switch(world, beta_i, i)
+    k_tilde = kappa_tilde(beta_par, beta_i, purge_margin(world, i))
+    sigma = purge_switch(world, beta_i, support_beta(world, q, i), i)
     # T_i(q) = p_i + ρ_{i*}(n̂) (1 + β_i κ̃/(1 + κ̃)) n̂, n̂ = (q − p_i)/‖q − p_i‖
     p = world.p[i]
     n_hat = safe_unit(q - p)
@@ -170,7 +190,7 @@ def forest_to_star_batch(world, qs):
     """:func:`forest_to_star` of a batch of points qs (m, 2), skipping each leaf's step for the whole batch when
     no point lies in that leaf's support.
 
-    Outside the support {β_i < δ_i} the compact switch σ_i is exactly 0 with all its derivatives, so the step
+    Outside the support {β_i^D < 0} the compact switch σ_i is exactly 0 with all its derivatives, so the step
     is exactly the identity there; the result is that of ``vmap(forest_to_star)`` (to round-off: XLA fuses the two forms
     differently; measured on office, φ and ∇φ within 1e-13 and 4e-12 relative), also under jvp, jacfwd and grad:
     the skip test reads only the primal points. The saving needs spatially coherent batches:
@@ -182,8 +202,8 @@ def forest_to_star_batch(world, qs):
     def body(t, qs):
         i = world.order[t]
         probe = jax.lax.stop_gradient(qs)
-        beta_i = jax.vmap(lambda q: beta_rot(q, world.centers[i], world.half[i], world.rot[i], world.kappa[i]))(probe)
-        needed = world.order_mask[t] & jnp.any(beta_i < world.support[i])
+        beta_sup = jax.vmap(lambda q: support_beta(world, q, i))(probe)
+        needed = world.order_mask[t] & jnp.any(beta_sup < 0)
         step = jax.vmap(purge_step, in_axes=(None, 0, None))
         return jax.lax.cond(needed, lambda qs: step(world, qs, t), lambda qs: qs, qs)
 
