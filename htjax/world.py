@@ -386,7 +386,7 @@ def purge_supports(ws: Squircle, obs: list[Squircle], parent, rank, p, capacity:
 
     D_i = min(SUPPORT_MAX, SUPPORT_FRACTION × the largest growth that leaves outside every boundary the purge
     must keep in place): every obstacle not yet purged when i is (its parent excepted) and the workspace boundary,
-    of which a wall's support may reach only the part that rays from p_i enter at an angle (see :func:`_wall_keep`)
+    of which a wall's support may reach only the part that rays from p_i enter through (see :func:`_wall_keep`)
     (512 samples per obstacle, 2,048 on the workspace). Roots and padded slots get 1
     (unused). Measured 2026-12-21 (plain descents, 3,000 steps of 2 cm, 500 starts): ``cluttered`` 91.6% with
     the previous support {β_i < δ_i}, δ_i = min(2E, ½ min β_i over the kept boundaries), 93.4 / 95.6 / 95.8%
@@ -441,23 +441,23 @@ def _support_from_touch(d_touch: float) -> float:
     return float(np.clip(SUPPORT_FRACTION * d_touch, SUPPORT_MIN, SUPPORT_MAX))
 
 
-def _wall_keep(ws_b: np.ndarray, p_i) -> np.ndarray:
-    """The workspace boundary samples (counter-clockwise) that a wall's purge must leave alone: where the ray from
-    p_i (outside the workspace) does not enter the workspace at an angle, cos(ray, inward normal) < 0.2. A wall
-    purges into the boundary along rays from p_i, mapping each onto its entry point; a boundary point the ray
-    reaches after crossing the workspace (an exit) would be moved inside, and near-grazing rays make the entry
-    distance ill-conditioned."""
+def _wall_keep(ws_b: np.ndarray, wall: Squircle, p_i) -> np.ndarray:
+    """The workspace boundary samples (counter-clockwise) outside the wall that its purge must leave alone: those
+    the ray from p_i (outside the workspace) does not enter the workspace through, cos(ray, inward normal) < 0.05.
+    A wall purges into the boundary along rays from p_i, mapping each onto its entry point; a boundary point the
+    ray reaches after crossing the workspace (an exit) would be moved inside (measured in ``office`` before this
+    rule: by 65 nm, 0.5 m below the wall at (6.77, 1.1))."""
     tangent = np.roll(ws_b, -1, axis=0) - np.roll(ws_b, 1, axis=0)
     inward = np.stack([-tangent[:, 1], tangent[:, 0]], axis=-1)
     ray = ws_b - np.asarray(p_i, np.float64)
     cos = np.sum(ray * inward, axis=-1) / np.maximum(np.hypot(*ray.T) * np.hypot(*inward.T), 1e-300)
-    return ws_b[cos < 0.2]
+    return ws_b[(cos < 0.05) & (beta_np(ws_b, wall) > 0)]
 
 
 def _leaf_support(i, obs, bnd, ws_b, parent, rank, p_i) -> float:
     """D_i of one leaf i (see :func:`purge_supports`); bnd[j]: boundary samples of obs[j]."""
     keep = [bnd[j] for j in range(len(obs)) if j != i and j != parent[i] and rank[j] >= rank[i]]
-    keep.append(_wall_keep(ws_b, p_i) if parent[i] == WORKSPACE else ws_b)
+    keep.append(_wall_keep(ws_b, obs[i], p_i) if parent[i] == WORKSPACE else ws_b)
     pts = np.concatenate(keep) if keep else np.zeros((0, 2))
     return _support_from_touch(touch_growth(obs[i], pts))
 

@@ -147,7 +147,7 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
         assert 0 < sup[i] <= SUPPORT_MAX
         keep = [o[j].boundary(512) for j in range(w.n_obstacles) if j not in (i, parent[i])]
         wsb = w.workspace().boundary(2048)
-        keep.append(_wall_keep(wsb, np.asarray(w.p)[i]) if parent[i] == WORKSPACE else wsb)
+        keep.append(_wall_keep(wsb, o[i], np.asarray(w.p)[i]) if parent[i] == WORKSPACE else wsb)
         keep = np.concatenate(keep)
         assert beta_np(keep, o[i].inflated(sup[i])).min() > 0  # the support reaches none of them
         if sup[i] < SUPPORT_MAX:  # ... and grown by D_i / SUPPORT_FRACTION it touches one
