@@ -54,7 +54,8 @@ def test_model_space_descent_detects_a_potential_without_a_single_minimum(scenar
 # (2026-12-18): office 69.4% (the failures circulate round leaf 17 of the depth-3 wall tree 15 → 16 → 17,
 # where J's singular values are 43–1e6 and 0.03–0.05), cluttered 99.8% (100% before the workspace switch's
 # star product was squared; the one start left 2-cycles 1.5 cm off the depth-2 leaf 2), hardware 100%.
-PULLBACK_FLOOR = {"office": 0.65, "cluttered": 0.99, "hardware": 1.0}
+# 2026-12-21, with purge supports of uniform width (htjax.world.purge_supports): office 98.8%, cluttered 100%.
+PULLBACK_FLOOR = {"office": 0.96, "cluttered": 0.99, "hardware": 1.0}
 
 
 @pytest.mark.slow
@@ -75,7 +76,9 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # 80.4 / 88.8 / 91.6 / 93.8 / 93.0 / 92.8 / 94.4 / 75.8 / 56.8 / 43.6 / 49.6% (no K reaches 95%);
 # Ψ with the radial profile (ρ₀/(ρ₀ − ρ))^p, p = 0.5 / 0.8 / 1.25 / 2 / 3: 87.2 / 91.8 / 89.6 / 26.6 / 20.6%
 # (office 5.4% at p = 2 and 3).
-PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.89}
+# 2026-12-21, purge supports of uniform width D_i (htjax.world.purge_supports) instead of {β_i < δ_i}:
+# cluttered 91.6% → 96.0% (the target met; the floor guards it), office 5.4% (unchanged), hardware 100%.
+PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
 @pytest.mark.slow
@@ -119,9 +122,12 @@ def test_model_space_descent_in_random_forests():
 @pytest.mark.slow
 def test_plain_descent_in_random_forests():
     """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls), 100 starts each (issue #2
-    asks ≥ 500 and ≥ 99%). Measured 2026-12-18: 91.5% on average (91.3% before the workspace switch's
+    asks ≥ 500 and ≥ 99%). Measured 2026-12-21: 94.8% on average (77–100% per forest) with purge supports of
+    uniform width; 2026-12-18, with the supports {β_i < δ_i}: 91.5% (91.3% before the workspace switch's
     squared star product; 50–100% per forest; 94.5% with the paper's purge switch, 94.4% with the compact
-    support but σ = A). The failures are not minima: in forest 14 they
+    support but σ = A). What follows was measured with the supports {β_i < δ_i}; forests 11, 14, 16 and
+    18 (77–87%) kept their rates within 3 points under the new supports, forests 4, 6 and 19 rose to
+    96–100%. The failures are not minima: in forest 14 they
     alternate between two points 2 cm apart across a valley under 1 mm wide (det J ≈ 400–740 there, the
     valley floor keeps descending), which a fixed 2 cm normalised step cannot follow; a step that halves
     until φ decreases ends in the same valleys (88% after 800 steps, 92% after 3,000). Over all 20 forests the
@@ -132,4 +138,4 @@ def test_plain_descent_in_random_forests():
     plain descents fall from 91.6% to 49.4% (E ≤ 0.25)."""
     rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
-    known_gap(float(rates.mean()), 0.89, 0.99, "random forests: plain descents reaching the goal")
+    known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")

@@ -15,8 +15,9 @@ from htjax.rollouts import rollout
 
 # office's reach is below issue #3's 97% (engine limitation, issue #2: its wall faces map near infinity in the
 # point world, and robots crawl along them). Measured 2026-12-18, 0 collisions each: 29/256 (11.3%) at the
-# default K = N + 1 = 7, 191/256 (74.6%) at K = 50 (htjax.world.default_K says why 50 is not the default).
-REACH_FLOOR = {"office": 0.09, "office-K50": 0.70}
+# default K = N + 1 = 7, 191/256 (74.6%) at K = 50 (htjax.world.default_K says why 50 is not the default);
+# 2026-12-21, with purge supports of uniform width (htjax.world.purge_supports): 32/256 (12.5%) and 243/256 (94.9%).
+REACH_FLOOR = {"office": 0.10, "office-K50": 0.90}
 
 
 @pytest.fixture(scope="module")
