@@ -57,7 +57,8 @@ def default_K(n_trees: int) -> float:
     37–53 s, with 2–4× the turn reversals (r = 1 m: 23.5 s), and at K = 50 the tuning test's cost no
     longer falls; φ's monotone rise at the boundary probes holds at K ≤ 50 only (99.5% at 100, 92% at
     1000). So the default stays N + 1; pass ``K=50`` to :meth:`World.build` for long single-potential
-    runs in a walled world. (2026-12-21, with purge supports of uniform width: 12.5% at K = 7, 94.9% at K = 50.)
+    runs in a walled world. (2026-12-21, with purge supports of uniform width: 12.5% at K = 7, 94.9% at K = 50;
+    the tree path p2 → d2 from 4 starts: 22.7–24.0 s, 2.1–2.7 reversals/m at K = 7, 32.3–32.8 s, 3.9/m at K = 50.)
     """
     return n_trees + 1.0
 
