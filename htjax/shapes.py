@@ -87,12 +87,17 @@ def _pair(name, v) -> tuple[float, float]:
 
 
 
+def local_np(q: np.ndarray, sq: Squircle) -> tuple[np.ndarray, np.ndarray]:
+    """Points q (..., 2) in the squircle's frame, R(−ϑ)(q − c), as separate x and y arrays [m]."""
+    c, s = math.cos(sq.theta), math.sin(sq.theta)
+    d = np.asarray(q, np.float64) - np.asarray(sq.center)
+    return c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
+
+
 def beta_np(q: np.ndarray, sq: Squircle) -> np.ndarray:
     """β of one squircle at many points q (..., 2), in NumPy (for geometry set-up)."""
-    c, s = math.cos(sq.theta), math.sin(sq.theta)
-    d = q - np.asarray(sq.center)
-    z1 = (c * d[..., 0] + s * d[..., 1]) / sq.half[0]
-    z2 = (-s * d[..., 0] + c * d[..., 1]) / sq.half[1]
+    x, y = local_np(q, sq)
+    z1, z2 = x / sq.half[0], y / sq.half[1]
     r2 = z1**2 + z2**2
     disc = np.maximum(r2**2 - 4 * sq.s**2 * z1**2 * z2**2, 0.0)
     return 0.5 * (r2 + np.sqrt(disc)) - 1.0

@@ -22,7 +22,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from htjax.forest import ROOT, WORKSPACE, attach, build_forest, purge_order
-from htjax.shapes import Squircle, as_squircle, beta_np, boundary_points_np, inradius_np, max_ray_np
+from htjax.shapes import Squircle, as_squircle, beta_np, boundary_points_np, inradius_np, local_np, max_ray_np
 
 DEFAULT_LAMBDA = 10.0  # SPEC §3, validated
 DEFAULT_E = 0.5  # SPEC §2: geometric margin E_i (a floor: forest_to_star.purge_margin raises it to cover the support)
@@ -422,9 +422,7 @@ def touch_growth(sq: Squircle, pts: np.ndarray) -> float:
         return np.inf
     if beta_np(pts, sq).min() <= 0:
         return 0.0
-    c, s = math.cos(sq.theta), math.sin(sq.theta)
-    d = pts - np.asarray(sq.center)
-    z = np.abs(np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=-1))
+    z = np.abs(np.stack(local_np(pts, sq), axis=-1))
     half = np.asarray(sq.half)
     lower = np.max(z - half, axis=-1)
     upper = np.hypot(*z.T) - half.min()
@@ -433,8 +431,7 @@ def touch_growth(sq: Squircle, pts: np.ndarray) -> float:
     lo = max(float(lower.min()), 0.0)
     while hi - lo > 1e-14 * max(hi, 1.0):
         mid = 0.5 * (lo + hi)
-        grown = dataclasses.replace(sq, size=(sq.size[0] + 2 * mid, sq.size[1] + 2 * mid))
-        lo, hi = (mid, hi) if beta_np(pts, grown).min() > 0 else (lo, mid)
+        lo, hi = (mid, hi) if beta_np(pts, sq.inflated(mid)).min() > 0 else (lo, mid)
     return lo
 
 
