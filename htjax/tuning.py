@@ -230,10 +230,6 @@ def make_cost_weights(length: float = 0.5, time: float = 0.2, effort: float = 0.
     return CostWeights(**{k: jnp.asarray(v, jnp.float64) for k, v in out.items()})
 
 
-import os
-_maybe_checkpoint = jax.checkpoint if os.environ.get("HTJAX_NOCKPT") != "1" else (lambda f: f)
-
-
 class _Carry(eqx.Module):
     pose: Float[Array, "3"]
     w_prev: Float[Array, ""]
@@ -260,7 +256,7 @@ def scenario_world(scenario, capacity: int = TUNING_CAPACITY) -> World:
 def _rollout_one(robot, world, bounds, cw, goal, pose0, dt, steps: int):
     """Fixed-horizon differentiable rollout of one robot: per-step (pose, v, ω, gate, clearance)."""
 
-    @_maybe_checkpoint
+    @jax.checkpoint  # rematerialise each step in the reverse pass: memory O(T) in carries only
     def body(c: _Carry, _):
         v, w = track_control(robot, world, goal, c.pose)
         gate = 1.0 - arrival(cw, goal, c.pose)
@@ -332,8 +328,21 @@ def _loss(z, world, robot, bounds, cw, goal, poses0, dt, steps: int):
 
 # One compiled kernel per (world capacity, depth levels, batch size, horizon): every parameter is always
 # differentiated (reverse mode gives all gradients in one pass), whatever subset is tuned, so choosing
-# another subset or evaluating held-out poses (in batches of the same size) never recompiles.
+# another subset never recompiles.
 _value_and_grad = eqx.filter_jit(jax.value_and_grad(_loss, has_aux=True))
+
+VALUE_TRACES = [0]  # how often the forward-only kernel was traced
+
+
+def _value(z, world, robot, bounds, cw, goal, poses0, dt, steps: int):
+    VALUE_TRACES[0] += 1
+    out = rollout_costs(from_unconstrained(z), world, robot, bounds, cw, goal, poses0, dt, steps)
+    return jnp.mean(out["total"]), out
+
+
+# The same costs without the reverse pass, for evaluations (held-out poses, finite differences): measured
+# on cluttered (B = 4, T = 60), it compiles in ~17 s against ~140 s and runs in ~25 ms against ~1 s.
+_value_only = eqx.filter_jit(_value)
 
 
 @dataclasses.dataclass
@@ -349,20 +358,25 @@ class Problem:
     horizon: int
     batch: int  # robots per kernel call
 
-    def costs(self, z: dict, poses: np.ndarray) -> tuple[float, dict, dict]:
+    def costs(self, z: dict, poses: np.ndarray, grad: bool = True) -> tuple[float, dict, dict | None]:
         """(mean total, per-robot outputs (NumPy), gradient dict) for poses (n, 3), run in batches of
-        ``batch`` robots (the last one padded with copies of the first pose and then dropped)."""
+        ``batch`` robots (the last one padded with copies of the first pose and then dropped).
+        ``grad=False``: the forward-only kernel, and None for the gradient."""
         n = len(poses)
         outs, grads, total = [], None, 0.0
         for k in range(0, n, self.batch):
             chunk = poses[k:k + self.batch]
             m = len(chunk)
             pad = np.concatenate([chunk, np.broadcast_to(chunk[:1], (self.batch - m, 3))]) if m < self.batch else chunk
-            (_, out), g = _value_and_grad(z, self.world, self.robot, self.bounds, self.weights, self.goal,
-                                          jnp.asarray(pad), self.dt, self.horizon)
+            args = (z, self.world, self.robot, self.bounds, self.weights, self.goal, jnp.asarray(pad), self.dt,
+                    self.horizon)
+            if grad:
+                (_, out), g = _value_and_grad(*args)
+            else:
+                (_, out), g = _value_only(*args), None
             out = {key: np.asarray(v)[:m] for key, v in out.items()}
             outs.append(out)
-            if m == self.batch:  # the mean over a full batch: its gradient is exact
+            if g is not None and m == self.batch:  # the mean over a full batch: its gradient is exact
                 grads = g if grads is None else jax.tree_util.tree_map(jnp.add, grads, g)
             total += float(out["total"].sum())
         out = {key: np.concatenate([o[key] for o in outs]) for key in outs[0]}
@@ -423,7 +437,7 @@ def evaluate(problem: Problem, params: Params, poses: npt.ArrayLike) -> dict:
     mean total) of the differentiable rollout from ``poses`` under ``params``."""
     poses = check_poses(problem.world, poses)
     check_params(params, len(problem.world.xi))
-    cost, out, _ = problem.costs(to_unconstrained(params), poses)
+    cost, out, _ = problem.costs(to_unconstrained(params), poses, grad=False)
     return dict(out, cost=cost)
 
 

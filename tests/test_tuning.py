@@ -95,7 +95,8 @@ def _pose_in_a_leaf_support(world, goal):
 def test_gradients_agree_with_central_differences(worlds):
     """Every coordinate the optimiser sees: ln λ, ln ξ_d (the depth levels with leaves), logit η_s, ln k_v,
     ln k_ω with the default weights (edge-model term off), and w with the edge-model term on (its γ* is a
-    measurement, under stop_gradient, so the term's gradient reaches w only)."""
+    measurement, under stop_gradient, so the term's gradient reaches w only). The differences use the
+    forward-only kernel, compiled separately from the reverse-mode one."""
     world, goal = worlds["cluttered"]
     s1, s4 = (_poses_near(world, goal, B, seed=s, radius=1.2) for s in (1, 4))
     # no collision (a frozen robot's collision step would jump); the last pose starts in a leaf's purge support
@@ -121,7 +122,7 @@ def test_gradients_agree_with_central_differences(worlds):
                     e = np.arange(size) == i
                     zz = dict(z, **{name: jnp.asarray(np.atleast_1d(np.asarray(z[name])) + delta * e
                                                       ).reshape(np.shape(z[name]))})
-                    return problem.costs(zz, poses)[0]
+                    return problem.costs(zz, poses, grad=False)[0]  # the forward-only kernel
 
                 fd = (at(h) - at(-h)) / (2 * h)
                 print(f"d cost / d {name}[{i}]: autodiff {g[i]:+.10e}  central FD {fd:+.10e}")
@@ -137,7 +138,7 @@ def test_gradients_agree_with_central_differences(worlds):
 @pytest.mark.parametrize("name", ["office"])  # cluttered: the notebook runs this very tuning (test_notebook_executes)
 def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
     world, goal = worlds[name]
-    traces = tuning.KERNEL_TRACES[0]
+    traces, vtraces = tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]
     # 16 training and 32 held-out poses: with 8 and 8 the held-out mean was decided by one or two 3-s rollouts, and
     # it flipped (5.21 -> 5.75) when the purge's second derivatives became exact; with these sets, measured
     # 2026-12-18: train 9.29 -> 7.78, held-out 7.13 -> 6.83, 0 collisions
@@ -154,6 +155,7 @@ def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
     assert not np.any(after["collided"] & ~before["collided"])  # no collision introduced
     check_params(res.params_after)  # inside BOUNDS
     assert tuning.KERNEL_TRACES[0] - traces <= 1  # office and cluttered share one kernel (0 for the second)
+    assert tuning.VALUE_TRACES[0] - vtraces <= 1  # and one forward-only kernel (held-out evaluations)
 
 
 @pytest.mark.slow
@@ -161,7 +163,7 @@ def test_cli_tune_writes_json_and_figure(worlds, tmp_path):
     from htjax.cli import main
 
     js, png = tmp_path / "t.json", tmp_path / "t.png"
-    traces = tuning.KERNEL_TRACES[0]
+    traces, vtraces = tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]
     rc = main(["tune", "cluttered", "--params", "kw", "--steps", "1", "--n", str(B), "--heldout", str(B),
                "--horizon", str(T), "--json", str(js), "--out", str(png)])
     assert rc == 0 and png.stat().st_size > 10_000
@@ -170,6 +172,7 @@ def test_cli_tune_writes_json_and_figure(worlds, tmp_path):
         assert key in out
     assert out["params_before"]["lambda"] == out["params_after"]["lambda"]  # only k_ω was tuned
     assert tuning.KERNEL_TRACES[0] == traces  # the CLI reuses the kernel (same capacity, B, T)
+    assert tuning.VALUE_TRACES[0] - vtraces <= 1  # its held-out evaluation: the forward kernel (0 after the above)
 
 
 def test_cli_tune_rejects_bad_parameter_names(capsys):
