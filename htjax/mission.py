@@ -326,7 +326,9 @@ class TreeNavigator:
     def path(self, pose, target):
         here = self._region_at(pose)
         to = self._region_at(target)
-        if to is None:
+        if to is None or to == here:
+            # already at the target region (a re-plan as the robot arrives): its tree path from itself would be
+            # a loop out and back (measured: office, estimate mode, seed 1 circled through u1 six times)
             return np.asarray(target, np.float64)[None, :]
         src = here if here is not None else self.last
         theta_a = pose[2] if here is not None else self.regions[src][2]
@@ -344,6 +346,17 @@ class TreeNavigator:
             seg = np.linspace(0.0, 1.0, 50)[:, None] * (wps[k, :2] - np.asarray(pose[:2]))[None] + np.asarray(pose[:2])
             if bool(np.all(world.is_free_np(seg))):
                 return wps[k:]
+        # none of them is in sight (the robot was carried off the path, e.g. into a wall's pocket): a fresh
+        # path from the robot's position through a vertex it sees (measured: office, estimate mode, seed 1
+        # orbited for 190 s under a wall's arm, chasing a waypoint behind it)
+        pts = self.vg.points
+        seg = np.linspace(0.0, 1.0, 50)[None, :, None] * (pts - np.asarray(pose[:2]))[:, None, :] + np.asarray(pose[:2])
+        visible = world.is_free_np(seg.reshape(-1, 2)).reshape(len(pts), -1).all(axis=1)
+        fresh = self.trees.path_from_point(pose[:2], visible, to, self.og.theta_index(target[2]))
+        if fresh is not None:
+            out = np.asarray(fresh.poses, np.float64)
+            out[-1] = np.asarray(target, np.float64)
+            return out
         return wps[1:]
 
 

@@ -146,6 +146,29 @@ def test_an_unreachable_region_at_the_start_is_a_clear_error(tmp_path):
         M.run_mission(_write(tmp_path, text, "corner"), config=M.MissionConfig(max_time=10.0))
 
 
+def test_tree_paths_from_anywhere_start_in_sight_and_never_loop_back():
+    """TreeNavigator.path from poses off the tree (after a stall or a discovery): the first waypoint is in
+    sight along a free segment of the known world (with the old fallback, 670 of 1,200 office queries from
+    random poses were not), and a robot already at the target region goes straight for its pose (its tree
+    path from itself is a loop)."""
+    from htjax.cli_rollout import random_free_poses
+
+    sc = load_scenario("office")
+    nav = M.TreeNavigator(sc, M.MissionConfig(), sc.start)
+    nav.reset(sc.world)
+    targets = [(r.center[0], r.center[1], r.theta) for r in sc.regions.values()]
+    for p in random_free_poses(sc.world, 40, seed=3):
+        for t in targets:
+            wps = nav.path(tuple(p), t)
+            assert wps is not None
+            seg = np.linspace(0, 1, 50)[:, None] * (wps[0, :2] - p[:2]) + p[:2]
+            assert sc.world.is_free_np(seg).all(), (p, t, wps[0])
+            np.testing.assert_allclose(wps[-1], t)
+    for t in targets:
+        here = (t[0] + 0.06, t[1] - 0.05, t[2] + 1.0)  # within 0.1 m of the region's centre
+        np.testing.assert_array_equal(nav.path(here, t), np.asarray(t)[None, :])
+
+
 def test_one_compilation_for_every_scenario_and_update(hardware_run):
     before = M.CONTROL_TRACES[0]
     M.run_mission("cluttered", config=M.MissionConfig(max_time=5.0))  # a new world, new obstacles, new plan

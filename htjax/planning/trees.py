@@ -816,6 +816,35 @@ class RegionTrees:
         dist, pred = self._solved()
         return self.og.path_of(pred[s], t, float(dist[s, t]))
 
+    def path_from_point(self, q: npt.ArrayLike, visible: npt.ArrayLike, b: str, kb: int) -> TreePath | None:
+        """The cheapest way from a point q off the graph into arrival (b, θ_kb): a straight segment from q to
+        a corner node whose vertex is marked in ``visible`` ((V,) bool over the visibility graph's vertices,
+        judged by the caller), then the tree path. Minimises ‖q − q_u‖ + the node's cost-to-go (one Dijkstra
+        on the transposed graph from the target). None if no visible corner reaches the target. The path's
+        first pose is the entry node (q itself is not in it). Regions' departure nodes are no entries: a
+        path out of b's own departure is a loop back into b (measured: office, estimate mode, seed 1, it
+        then circled through u1 six times)."""
+        from scipy.sparse.csgraph import dijkstra
+
+        og = self.og
+        visible = np.asarray(visible, bool).reshape(-1)
+        if visible.shape != (len(og.vg.points),):
+            raise ValueError(f"visible must have one flag per vertex ({len(og.vg.points)}), got {visible.shape}")
+        t = og.node_id(og.arrival(b, kb))
+        dist, succ = dijkstra(og.matrix.T.tocsr(), directed=True, indices=[t], return_predecessors=True)
+        dist, succ = dist[0], succ[0]  # the transposed search's predecessor is the forward successor
+        ids, verts = np.arange(og._base_via, og.n_nodes), og._via_uw[:, 0]
+        q = np.asarray(q, np.float64).reshape(2)
+        total = np.linalg.norm(og._poses[ids, :2] - q, axis=1) + dist[ids]
+        total = np.where(visible[verts], total, np.inf)
+        j = int(np.argmin(total))
+        if not math.isfinite(total[j]):
+            return None
+        chain = [int(ids[j])]
+        while chain[-1] != t:
+            chain.append(int(succ[chain[-1]]))
+        return TreePath([og.node(i) for i in chain], og._poses[chain].copy(), float(total[j]))
+
     def cost_matrix(self) -> np.ndarray:
         """(r, n, r, n) costs from (a, θ_ka) to (b, θ_kb), regions in the graph's order; ∞: infeasible
         (the diagonal a = b too: region vertices are never passed through)."""

@@ -343,3 +343,27 @@ def test_core_disc_rejection_gives_shapely_s_answers(graphs, name):
     cored = T._enters_a_core(fs, a, b)
     assert len(fs.core_radii) == len(obs) and np.all(fs.core_radii > 0)
     assert 0.2 < cored.mean() and not np.any(cored & ref) and ref.sum() > 200
+
+
+def test_path_from_a_point_off_the_graph_is_the_cheapest_visible_entry(graphs):
+    """RegionTrees.path_from_point (the mission's re-entry when no waypoint of the path is in sight) against a
+    forward multi-source Dijkstra from every candidate entry node: min ‖q − q_u‖ + cost-to-go."""
+    *_, vg, og = graphs["office"]
+    trees = T.RegionTrees(og)
+    rng = np.random.default_rng(3)
+    q = np.array([4.3, 0.7])
+    b, kb = "d1", 0
+    target = og.node_id(og.arrival(b, kb))
+    for _ in range(3):
+        visible = rng.random(len(vg.points)) < 0.05
+        p = trees.path_from_point(q, visible, b, kb)
+        cand = [i for i in range(og.n_nodes) if og.node(i)[0] == "via" and visible[og.vertex(og.node(i))]]
+        dist, _ = og.shortest(cand)
+        ref = np.linalg.norm(og._poses[cand, :2] - q, axis=1) + dist[:, target]
+        assert p is not None and p.cost == pytest.approx(ref.min(), rel=1e-12)
+        assert p.nodes[0][0] == "via" and visible[og.vertex(p.nodes[0])] and p.nodes[-1] == og.node(target)
+        along = sum(og.graph[u][v]["weight"] for u, v in zip(p.nodes[:-1], p.nodes[1:], strict=True))
+        assert p.cost == pytest.approx(np.linalg.norm(p.poses[0, :2] - q) + along, rel=1e-12)
+    assert trees.path_from_point(q, np.zeros(len(vg.points), bool), b, kb) is None
+    with pytest.raises(ValueError, match="one flag per vertex"):
+        trees.path_from_point(q, np.ones(3, bool), b, kb)
