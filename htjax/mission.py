@@ -81,9 +81,11 @@ class MissionConfig:
             the map's costs and the plan are revised for them at most this often (those within one period
             together; 0: at every tick).
         stall_window: the robot is stalled when it moved less than ``stall_distance`` and turned less than
-            0.05 rad over this long; it then backs off to the freest nearby point and re-paths from there
-            (a recovery waypoint); after ``max_stalls`` stalls on one segment its map edge is marked
-            infeasible and the task re-planned.
+            0.05 rad over this long, or when it circled: stayed within ``stall_radius`` of where it was
+            and got no closer than ``stall_distance`` to the goal (outside 2 ``pos_tol`` of it); it then
+            backs off to the freest nearby point and re-paths from there (a recovery waypoint); after
+            ``max_stalls`` stalls on one segment its map edge is marked infeasible and the task re-planned.
+        stall_radius: see ``stall_window`` [m].
         pos_tol, heading_tol: a planned node (region, θ) is reached within these tolerances.
         waypoint_capacity: the padded length of a waypoint path (static).
         capacity: obstacle capacity of the known world and of the padded true world used for collision
@@ -109,6 +111,7 @@ class MissionConfig:
     revise_period: float = 0.5
     stall_window: float = 5.0
     stall_distance: float = 0.03
+    stall_radius: float = 0.1
     max_stalls: int = 3
     pos_tol: float = 0.05
     heading_tol: float = 0.15
@@ -125,7 +128,7 @@ class MissionConfig:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got method={self.method!r}")
         for name in ("dt", "tick", "lidar_range", "lidar_resolution_deg", "max_time", "segment_timeout",
-                     "pos_tol", "heading_tol", "stall_window", "stall_distance"):
+                     "pos_tol", "heading_tol", "stall_window", "stall_distance", "stall_radius"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {name}={v!r}")
@@ -453,6 +456,25 @@ def _letters(regions: Sequence[str]) -> list[frozenset]:
 # ---------------------------------------------------------------------------------------------- mission
 
 
+def stalled(history: Sequence[tuple[float, np.ndarray]], goal: Sequence[float], cfg: MissionConfig) -> bool:
+    """Whether the robot is stalled, from its (time, pose) samples over the last ``cfg.stall_window`` s
+    (oldest first; the last is now): it moved less than ``stall_distance`` and turned less than 0.05 rad,
+    or it circled: it kept within ``stall_radius`` of where it was and got no closer than ``stall_distance``
+    to ``goal`` (while outside 2 ``pos_tol`` of it). Measured: office, estimate mode, seed 2 spun for 290 s
+    on a 6 cm loop round a saddle of the field 0.45 m from d1, turning all the while, which the first test
+    alone never caught."""
+    (t_old, p_old), (t_now, pose) = history[0], history[-1]
+    if t_now - t_old < cfg.stall_window - 1e-9:
+        return False
+    if (math.hypot(*(pose[:2] - p_old[:2])) < cfg.stall_distance
+            and abs(float(wrap_angle(pose[2] - p_old[2]))) < 0.05):
+        return True
+    to_goal = lambda p: math.hypot(p[0] - goal[0], p[1] - goal[1])  # noqa: E731
+    spread = max(math.hypot(*(p[:2] - p_old[:2])) for _, p in history)
+    no_closer = to_goal(pose) > max(2 * cfg.pos_tol, to_goal(p_old) - cfg.stall_distance)
+    return spread < cfg.stall_radius and no_closer
+
+
 class _Mission:
     def __init__(self, sc: Scenario, task: str, cfg: MissionConfig, navigator: Navigator,
                  perception: Perception, progress):
@@ -703,10 +725,7 @@ class _Mission:
         self._history.append((self.t, self.pose.copy()))
         while self._history and self._history[0][0] < self.t - self.cfg.stall_window - 1e-9:
             self._history.pop(0)
-        t_old, p_old = self._history[0]
-        still = (self.t - t_old >= self.cfg.stall_window - 1e-9
-                 and math.hypot(*(self.pose[:2] - p_old[:2])) < self.cfg.stall_distance
-                 and abs(float(wrap_angle(self.pose[2] - p_old[2]))) < 0.05)
+        still = stalled(self._history, goal, self.cfg)
         if still or self.t - self.segment_t0 > self.cfg.segment_timeout:
             self.segment_retries += 1
             self._history = []

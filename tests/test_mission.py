@@ -259,3 +259,30 @@ def test_cli_run_writes_metrics_figure_and_animation(tmp_path, capsys, hardware_
     assert f"metrics: {js}" in out and f"figure: {png}" in out
     assert main(["run", "hardware", "--quiet", "--task", "F (d1"]) == 2
     assert "htjax run: error:" in capsys.readouterr().err
+
+
+def test_stall_detection_catches_a_robot_still_or_circling_and_nothing_else():
+    """mission.stalled on synthetic 5-s histories (0.1 s ticks): a robot that stands, or spins on a 3 cm
+    loop 0.45 m from the goal (office estimate seed 2's failure), is stalled; one driving on, turning in
+    place at the goal, or circling in towards the goal is not."""
+    cfg = M.MissionConfig()
+    goal = (6.3, 0.5, 0.0)
+    t = np.arange(51) * 0.1
+
+    def hist(xy, th):
+        return [(float(a), np.array([x, y, h])) for a, (x, y), h in zip(t, xy, th, strict=True)]
+
+    spin = 2.0 * t
+    c = np.array([6.0, 0.86])
+    loop = c + 0.03 * np.stack([np.cos(spin), np.sin(spin)], 1)
+    assert M.stalled(hist(np.broadcast_to(c, (51, 2)), np.zeros(51)), goal, cfg)  # standing still
+    assert M.stalled(hist(loop, spin), goal, cfg)  # circling on the spot
+    assert not M.stalled(hist(loop, spin)[:40], goal, cfg)  # not for a full window yet
+    drive = c + np.outer(t, [0.1, 0.0])
+    assert not M.stalled(hist(drive, np.zeros(51)), goal, cfg)  # moving on (0.5 m in 5 s)
+    at_goal = np.broadcast_to(np.array(goal[:2]) + 0.03, (51, 2))
+    assert not M.stalled(hist(at_goal, spin), goal, cfg)  # turning in place within 2 pos_tol of the goal
+    unit = (np.array(goal[:2]) - c) / np.linalg.norm(np.array(goal[:2]) - c)
+    inward = c + np.outer(0.01 * t, unit) + 0.015 * np.stack([np.cos(spin), np.sin(spin)], 1)  # 5 cm closer
+    assert max(np.linalg.norm(inward - inward[0], axis=1)) < cfg.stall_radius
+    assert not M.stalled(hist(inward, spin), goal, cfg)  # circling but closing in on the goal
