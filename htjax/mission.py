@@ -371,18 +371,20 @@ CONTROL_TRACES = [0]
 
 
 @eqx.filter_jit
-def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoints, index, pose, dt,
-                   n_steps: int, oriented: bool = True):
+def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoints, index, pose, dt, hits,
+                   hit_clearance, n_steps: int, oriented: bool = True):
     """``n_steps`` controller steps along ``waypoints`` (padded) in the known world; collisions and
     clearance against the true world. Returns the final (pose, index) and per-step (pose, v, ω, collided,
-    clearance). ``oriented`` (static) picks the oriented-field law or the NF baseline's −∇φ law."""
+    clearance). ``oriented`` (static) picks the oriented-field law or the NF baseline's −∇φ law. ``hits``
+    (n_rays, 2): the last scan's hit points, which the step guard also keeps ``hit_clearance`` clear of
+    (:func:`htjax.rollouts.guarded_speed`)."""
     CONTROL_TRACES[0] += 1
     law = track_control if oriented else gradient_control
 
     def body(carry, _):
         pose, index = carry
         v, w = waypoint_control(robot, known, waypoints, index, pose, law)
-        v = guarded_speed(robot, known, pose, v, w, dt)
+        v = guarded_speed(robot, known, pose, v, w, dt, points=hits, clearance=hit_clearance)
         new = unicycle_step(pose, v, w, dt)
         q = new[:2]
         free = free_margin(true_world, q) > 0
@@ -630,6 +632,9 @@ class _Mission:
         self.failure = None
         self.synthesise()
         n_sub = int(round(cfg.tick / cfg.dt))
+        self.hits = jnp.full((int(round(360.0 / cfg.lidar_resolution_deg)), 2), 1e6)  # no scan yet
+        clear = self.sc.robot_radius + getattr(self.perc, "margin", 0.0)
+        self.hit_clearance = jnp.asarray(clear, jnp.float64)
         pending = list(self.sc.events)
         times, poses, controls = [0.0], [self.pose.copy()], [np.zeros(2)]
         collided_prev, collisions, min_clear = False, 0, math.inf
@@ -638,8 +643,15 @@ class _Mission:
         while self.t < cfg.max_time - 1e-9:
             # sense and update
             t0 = time.perf_counter()
-            new, _scan = self.perc.sense(self.pose, self.t)
+            new, seen = self.perc.sense(self.pose, self.t)
             sense_s = time.perf_counter() - t0
+            if cfg.mode == "estimate" and "scan" in seen:
+                # the step guard keeps the robot radius plus the estimates' margin clear of the last scan's
+                # hits (guarded_speed): what the fits miss; the margin also covers most of the excess of an
+                # inflated squircle's corner over the true one grown by the radius (in oracle mode the known
+                # world is the truth, and the guard has nothing to add)
+                sc = seen["scan"]
+                self.hits = jnp.asarray(np.where(np.asarray(sc.hit)[:, None], np.asarray(sc.points), 1e6))
             if new:
                 self._integrate(new, sense_s)
             if self._pending_counts != [0, 0] and self.t - self._last_revision >= cfg.revise_period - 1e-9:
@@ -659,8 +671,8 @@ class _Mission:
                 break
             # control
             pose, index, out = _control_steps(self.robot, self.known, self.true_world, self.bounds, self.wps,
-                                              self.index, jnp.asarray(self.pose), cfg.dt, n_sub,
-                                              cfg.method != "nf")
+                                              self.index, jnp.asarray(self.pose), cfg.dt, self.hits,
+                                              self.hit_clearance, n_sub, cfg.method != "nf")
             self.index = index
             out = jax.device_get(out)
             self.pose = np.asarray(pose)
@@ -739,8 +751,12 @@ class _Mission:
                 self._replan(f"stalled on the way to {target.region}")
 
     def _recover(self, goal):
-        """Back off to the freest point 0.25 m around the robot (known world), then re-path from there."""
+        """Back off to the freest point 0.25 m around the robot (known world), then re-path from there. The
+        way there keeps the step guard's clearance from the last scan's hits (in estimate mode the known world
+        can miss part of an obstacle, and its freest point can lie inside that part)."""
         q = self.pose[:2]
+        hits = np.asarray(self.hits)
+        clear = float(self.hit_clearance)
         ang = np.linspace(-math.pi, math.pi, 36, endpoint=False)
         cand = q[None, :] + 0.25 * np.stack([np.cos(ang), np.sin(ang)], axis=1)
         ws, obs = self.known.workspace(), self.known.obstacles()
@@ -752,7 +768,9 @@ class _Mission:
 
         seg_ok = np.ones(len(cand), bool)
         for f in np.linspace(0.1, 1.0, 6):
-            seg_ok &= margin(q[None, :] + f * (cand - q[None, :])) > 0
+            p = q[None, :] + f * (cand - q[None, :])
+            seg_ok &= margin(p) > 0
+            seg_ok &= np.min(np.linalg.norm(p[:, None, :] - hits[None, :, :], axis=-1), axis=1) > clear
         score = np.where(seg_ok, margin(cand), -np.inf)
         k = int(np.argmax(score))
         if not np.isfinite(score[k]):

@@ -237,12 +237,22 @@ def unicycle_step(pose: Float[Array, "3"], v, w, dt) -> Float[Array, "3"]:
     return jnp.stack([pose[0] + s * jnp.cos(mid), pose[1] + s * jnp.sin(mid), wrap_angle(pose[2] + w * dt)])
 
 
-def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6):
+def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, clearance=None):
     """The step guard (see :mod:`htjax.controller`): v·2^{−k} for the smallest k ≤ ``halvings`` whose step
-    ends in free space, else 0; v itself where ``robot.guard`` = 0."""
+    ends in free space, else 0; v itself where ``robot.guard`` = 0.
+
+    ``points`` (P, 2): measured obstacle points (the mission's last lidar hits in estimate mode; far away
+    where a ray missed). A step must then also end farther than ``clearance`` (default the robot radius)
+    from every one of them: the known world holds fitted squircles, which can miss part of what the lidar
+    saw (an estimate cut back so that the obstacles stay a forest), and the field alone would drive into it
+    (measured: office, estimate mode, seed 0 crossed the tip of the wall at (1.2, 2.9), 11 cm deep)."""
     scales = jnp.concatenate([0.5 ** jnp.arange(halvings + 1.0), jnp.zeros(1)])
     ends = jax.vmap(lambda s: unicycle_step(pose, s * v, w, dt)[:2])(scales)
-    ok = jax.vmap(lambda q: free_margin(world, q) > 0)(ends).at[-1].set(True)
+    ok = jax.vmap(lambda q: free_margin(world, q) > 0)(ends)
+    if points is not None:
+        r2 = (world.robot_radius if clearance is None else clearance) ** 2
+        ok = ok & jax.vmap(lambda q: jnp.min(jnp.sum((points - q) ** 2, axis=-1)) > r2)(ends)
+    ok = ok.at[-1].set(True)
     scale = scales[jnp.argmax(ok)]
     return jnp.where(robot.guard > 0.5, scale * v, v)
 

@@ -186,3 +186,29 @@ def test_tiled_rollout_agrees_with_the_robot_by_robot_loop(scenarios, name):
     assert np.abs(a.poses[:, :21] - b.poses[:, :21]).max() < 1e-9
     assert np.abs(a.poses - b.poses).max() < 1e-6
     np.testing.assert_array_equal(a.metrics["collided"], b.metrics["collided"])
+
+
+def test_step_guard_keeps_clear_of_measured_points(scenarios):
+    """guarded_speed with lidar hit points: a step that would end within the robot radius of a measured point
+    is halved until it does not (the mission's guard against obstacle parts its estimates miss); far-away
+    points change nothing."""
+    import jax.numpy as jnp
+
+    from htjax.controller import make_robot
+    from htjax.rollouts import guarded_speed
+
+    world = scenarios["hardware"].world  # robot radius 0.2 m
+    robot, dt, v = make_robot(), 0.05, 1.0  # a 5 cm step along +x
+    pose = jnp.array([0.6, 0.6, 0.0])
+    far = jnp.full((8, 2), 1e6)
+    assert float(guarded_speed(robot, world, pose, v, 0.0, dt, points=far)) == v
+    assert float(guarded_speed(robot, world, pose, v, 0.0, dt)) == v
+    wall = far.at[3].set(jnp.array([0.6 + 0.23, 0.6]))  # 23 cm ahead: only a step < 3 cm keeps 20 cm clear
+    scale = float(guarded_speed(robot, world, pose, v, 0.0, dt, points=wall)) / v
+    assert scale == 0.5**1  # 2.5 cm: ends 20.5 cm from the point (5 cm would end 18 cm from it)
+    touching = far.at[0].set(jnp.array([0.6 + 0.2, 0.6]))  # already at the radius: no step forward at all
+    assert float(guarded_speed(robot, world, pose, v, 0.0, dt, points=touching)) == 0.0
+    # with the mission's estimate-mode clearance (radius + 3 cm) the point 28 cm ahead allows 2.5 cm, not 5
+    ahead = far.at[5].set(jnp.array([0.6 + 0.28, 0.6]))
+    assert float(guarded_speed(robot, world, pose, v, 0.0, dt, points=ahead)) == v
+    assert float(guarded_speed(robot, world, pose, v, 0.0, dt, points=ahead, clearance=0.23)) == 0.5 * v
