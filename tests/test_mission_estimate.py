@@ -23,7 +23,15 @@ workspace switch): cluttered seeds 0–4 pass (343–465 s wall each, two proces
 satisfies the task in 347.2 s simulated, but seeds 1 and 2 FAIL here (not finished within 400 s,
 0 collisions): seed 1 stalls and recovers near the walls on its way to p2 and d1 and completes in 531.9 s
 simulated with `htjax run`'s 900-s default (9 re-plans, clearance 3.2 cm); seeds 3–4 were not re-run.
-A regression of issue 8, open; the limit stays 400 s."""
+A regression of issue 8, open; the limit stays 400 s.
+
+Re-run 2026-12-21 (2 cores, two runs at a time) after three fixes in the mission layer (no loop back into the
+target region, re-entry through a corner in sight, circling counts as a stall): cluttered seeds 0-3 and office
+seed 1 pass; office seed 0 and cluttered seed 4 collided where a fitted squircle missed part of a wall the
+lidar had seen. With the estimate-mode step guard (clear of the last scan's hits by the robot radius plus the
+3 cm margin, htjax.rollouts.guarded_speed) cluttered seed 4 passes (142.9 s simulated) and office seed 0 has no
+collision but does not finish in 400 s (it waits at the tip of the wall at (1.2, 2.9) that its estimates miss).
+The README has the rest of the figures."""
 
 import os
 
