@@ -29,9 +29,9 @@ Re-run 2026-12-21 (2 cores, two runs at a time) after three fixes in the mission
 target region, re-entry through a corner in sight, circling counts as a stall): cluttered seeds 0-3 and office
 seed 1 pass; office seed 0 and cluttered seed 4 collided where a fitted squircle missed part of a wall the
 lidar had seen. With the estimate-mode step guard (clear of the last scan's hits by the robot radius plus the
-3 cm margin, htjax.rollouts.guarded_speed) cluttered seed 4 passes (142.9 s simulated) and office seed 0 has no
-collision but does not finish in 400 s (it waits at the tip of the wall at (1.2, 2.9) that its estimates miss).
-The README has the rest of the figures."""
+3 cm margin, htjax.rollouts.guarded_speed) 9 of the 10 pass (cluttered 0-4, office 1-4; cluttered seed 4 in
+142.9 s simulated); office seed 0 has no collision but does not finish in 400 s (it waits at the tip of the
+wall at (1.2, 2.9) that its estimates miss)."""
 
 import os
 
