@@ -36,7 +36,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import htjax._config  # noqa: F401
-from htjax.controller import Robot, gradient_control, make_robot, next_index, track_control, waypoint_control
+from htjax.controller import (Robot, gradient_control, line_control, make_robot, next_index, track_control,
+                              waypoint_control)
 from htjax.fields import free_margin
 from htjax.numerics import wrap_angle
 from htjax.planning.ltl_eval import satisfies
@@ -83,8 +84,11 @@ class MissionConfig:
         stall_window: the robot is stalled when it moved less than ``stall_distance`` and turned less than
             0.05 rad over this long, or when it circled: stayed within ``stall_radius`` of where it was
             and got no closer than ``stall_distance`` to the goal (outside 2 ``pos_tol`` of it); it then
-            backs off to the freest nearby point and re-paths from there (a recovery waypoint); after
-            ``max_stalls`` stalls on one segment its map edge is marked infeasible and the task re-planned.
+            backs off to the freest nearby point and re-paths from there (a recovery waypoint); at the
+            second stall on a segment it instead drives the straight segment to its current waypoint when
+            that segment is clear (a "straight segment" event: the field can be untrackable in the thin
+            valleys along walls, SPEC §2), then follows the field again; after ``max_stalls`` stalls on one
+            segment its map edge is marked infeasible and the task re-planned.
         stall_radius: see ``stall_window`` [m].
         pos_tol, heading_tol: a planned node (region, θ) is reached within these tolerances.
         waypoint_capacity: the padded length of a waypoint path (static).
@@ -372,18 +376,22 @@ CONTROL_TRACES = [0]
 
 @eqx.filter_jit
 def _control_steps(robot: Robot, known: World, true_world: World, bounds, waypoints, index, pose, dt, hits,
-                   hit_clearance, n_steps: int, oriented: bool = True):
+                   hit_clearance, line, n_steps: int, oriented: bool = True):
     """``n_steps`` controller steps along ``waypoints`` (padded) in the known world; collisions and
     clearance against the true world. Returns the final (pose, index) and per-step (pose, v, ω, collided,
     clearance). ``oriented`` (static) picks the oriented-field law or the NF baseline's −∇φ law. ``hits``
     (n_rays, 2): the last scan's hit points, which the step guard also keeps ``hit_clearance`` clear of
-    (:func:`htjax.rollouts.guarded_speed`)."""
+    (:func:`htjax.rollouts.guarded_speed`). ``line`` (a traced bool, so no second compilation): drive the
+    straight segment to the current waypoint instead (:func:`htjax.controller.line_control`, the stall
+    fallback)."""
     CONTROL_TRACES[0] += 1
     law = track_control if oriented else gradient_control
 
     def body(carry, _):
         pose, index = carry
         v, w = waypoint_control(robot, known, waypoints, index, pose, law)
+        v_l, w_l = line_control(robot, waypoints[index, :2], pose)
+        v, w = jnp.where(line, v_l, v), jnp.where(line, w_l, w)
         v = guarded_speed(robot, known, pose, v, w, dt, points=hits, clearance=hit_clearance)
         new = unicycle_step(pose, v, w, dt)
         q = new[:2]
@@ -499,6 +507,7 @@ class _Mission:
         self.events: list[dict] = []
         self.visits: list[tuple[float, str]] = []
         self.t = 0.0
+        self.line = False  # driving a straight segment to ``self.path[0]`` (the stall fallback, _check_target)
         self.planning_s = 0.0
         self.tasks = [task]
         self.phase = "prefix"
@@ -588,6 +597,7 @@ class _Mission:
             self.blocked = True
             return
         self.blocked = False
+        self.line = False
         self.path = np.asarray(path, np.float64)
         self.wps = jnp.asarray(_pad_waypoints(self.path, self.cfg.waypoint_capacity))
         self.index = jnp.zeros((), jnp.int64)
@@ -672,7 +682,8 @@ class _Mission:
             # control
             pose, index, out = _control_steps(self.robot, self.known, self.true_world, self.bounds, self.wps,
                                               self.index, jnp.asarray(self.pose), cfg.dt, self.hits,
-                                              self.hit_clearance, n_sub, cfg.method != "nf")
+                                              self.hit_clearance, jnp.asarray(self.line), n_sub,
+                                              cfg.method != "nf")
             self.index = index
             out = jax.device_get(out)
             self.pose = np.asarray(pose)
@@ -693,6 +704,8 @@ class _Mission:
                     inside[n] = now
             if bar is not None:
                 bar.update(1)
+            if self.line and math.dist(self.pose[:2], self.path[0][:2]) < cfg.pos_tol:
+                self._set_path()  # at the segment's end: back to the field, re-pathed from here
             self._check_target()
         if bar is not None:
             bar.close()
@@ -745,10 +758,38 @@ class _Mission:
                                     retries=self.segment_retries))
             if self.segment_retries < self.cfg.max_stalls or self.cfg.method == "nf":
                 self.segment_t0 = self.t
-                self._recover(goal)
+                if not (self.segment_retries >= 2 and self._drive_line()):
+                    self._recover(goal)
             else:
                 self.planner.remove_edge(self.state[0], target.region)
                 self._replan(f"stalled on the way to {target.region}")
+
+    def _segment_clear(self, a, b, step: float = 0.02) -> bool:
+        """Is the straight segment a → b free in the known world, and farther than the step guard's clearance
+        from the last scan's hits?"""
+        n = max(2, int(math.ceil(math.dist(a, b) / step)) + 1)
+        seg = np.linspace(0.0, 1.0, n)[:, None] * (np.asarray(b) - np.asarray(a)) + np.asarray(a)
+        if not self.known.is_free_np(seg).all():
+            return False
+        d = np.linalg.norm(seg[:, None, :] - np.asarray(self.hits)[None, :, :], axis=-1)
+        return bool(d.min() > float(self.hit_clearance))
+
+    def _drive_line(self) -> bool:
+        """The fallback after a second stall on one segment: when the straight segment to the current
+        waypoint is clear (:meth:`_segment_clear`), drive it (:func:`htjax.controller.line_control`), then
+        follow the field again from there. The field can be untrackable near walls (SPEC §2: valleys a few
+        cm wide hugging wall faces, where a goal near a wall puts a low-φ moat round the other walls; office,
+        estimate mode, seed 0 circled at the corner of one 5 cm from its face). False (nothing done) when the
+        segment is not clear."""
+        wp = self.path[min(int(self.index), len(self.path) - 1)]
+        if math.dist(self.pose[:2], wp[:2]) < self.cfg.pos_tol or not self._segment_clear(self.pose[:2], wp[:2]):
+            return False
+        self.path = np.asarray(wp, np.float64)[None, :]
+        self.wps = jnp.asarray(_pad_waypoints(self.path, self.cfg.waypoint_capacity))
+        self.index = jnp.zeros((), jnp.int64)
+        self.line = True
+        self.events.append(dict(time=self.t, kind="straight segment", to=[float(x) for x in wp]))
+        return True
 
     def _recover(self, goal):
         """Back off to the freest point 0.25 m around the robot (known world), then re-path from there. The

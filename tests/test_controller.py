@@ -111,3 +111,30 @@ def test_waypoints_are_followed_in_order(hw):
     assert np.all(d < 0.1 + 0.05)
     assert m["reached"].mean() >= 0.9, m["reached"]
     del via
+
+
+def test_line_law_turns_on_the_spot_then_drives_the_segment():
+    """The stall fallback (line_control): no motion while the heading is off the goal's bearing by more than
+    the cone; from facing away it turns first, then reaches the goal with its path within 1 cm of the
+    straight segment (unicycle integrated at dt = 0.05 s)."""
+    from htjax.controller import line_control
+    from htjax.numerics import wrap_angle
+
+    robot = make_robot()
+    goal = jnp.array([1.3, 0.0])
+    v, w = line_control(robot, goal, jnp.array([0.0, 0.0, 3.0]))
+    assert float(v) == 0.0 and float(w) < 0  # facing away: turn (towards 0) on the spot
+    v, _ = line_control(robot, goal, jnp.array([0.0, 0.0, 0.0]))
+    assert float(v) == pytest.approx(1.0)  # aligned, 1.3 m away: v_max
+
+    def step(pose, _):
+        v, w = line_control(robot, goal, pose)
+        pose = pose + 0.05 * jnp.array([v * jnp.cos(pose[2]), v * jnp.sin(pose[2]), w])
+        return pose.at[2].set(wrap_angle(pose[2])), pose
+
+    for theta in (3.0, -2.0, 0.5, 0.19):
+        _, poses = jax.lax.scan(step, jnp.array([0.0, 0.0, theta]), None, length=400)
+        poses = np.asarray(poses)
+        assert np.linalg.norm(poses[-1, :2] - np.asarray(goal)) < 1e-3, (theta, poses[-1])
+        assert np.abs(poses[:, 1]).max() < 0.01, (theta, np.abs(poses[:, 1]).max())
+        assert poses[:, 0].min() > -1e-9 and poses[:, 0].max() < 1.3 + 1e-3

@@ -285,3 +285,39 @@ def test_stall_detection_catches_a_robot_still_or_circling_and_nothing_else():
     inward = c + np.outer(0.01 * t, unit) + 0.015 * np.stack([np.cos(spin), np.sin(spin)], 1)  # 5 cm closer
     assert max(np.linalg.norm(inward - inward[0], axis=1)) < cfg.stall_radius
     assert not M.stalled(hist(inward, spin), goal, cfg)  # circling but closing in on the goal
+
+
+def test_straight_segment_fallback_drives_only_a_clear_segment(hardware_run):
+    """The fallback after a second stall on a segment (_Mission._drive_line): it is taken only when the
+    straight segment to the current waypoint is free in the known world and clear of the last scan's hits,
+    and the controller then drives that segment (within 1 cm of it) to the waypoint."""
+    import jax.numpy as jnp
+
+    sc = load_scenario("hardware")
+    cfg = M.MissionConfig().check()
+    m = M._Mission(sc, sc.task, cfg, M.default_navigator(sc, cfg), M.default_perception(sc, cfg), None)
+    m.pose = M.start_pose(sc, cfg)
+    m.hits = jnp.full((int(round(360.0 / cfg.lidar_resolution_deg)), 2), 1e6)
+    m.hit_clearance = jnp.asarray(sc.robot_radius, jnp.float64)
+    m.synthesise()  # the known world holds no obstacle yet: every segment inside the workspace is free
+    a, wp = m.pose.copy(), m.path[0].copy()
+    assert m._segment_clear(a[:2], wp[:2])
+    mid = 0.5 * (a[:2] + wp[:2])
+    assert not m._segment_clear(a[:2], wp[:2] + 20.0 * (wp[:2] - a[:2]))  # leaves the workspace
+    m.hits = m.hits.at[0].set(jnp.asarray(mid + [0.0, 0.05]))  # a measured point 5 cm off the segment
+    assert not m._segment_clear(a[:2], wp[:2]) and not m._drive_line() and not m.line
+    m.hits = m.hits.at[0].set(1e6)
+    c = np.asarray(sc.obstacles[0].center)
+    across = (c - [0.4, 0.0], c + [0.4, 0.0])  # through the first obstacle's centre
+    assert m._segment_clear(*across)  # not known yet
+    known, m.known = m.known, m.true_world
+    assert not m._segment_clear(*across)
+    m.known = known
+    assert m._drive_line() and m.line and m.events[-1]["kind"] == "straight segment"
+    np.testing.assert_array_equal(m.path, wp[None, :])
+    pose, _, out = M._control_steps(m.robot, m.known, m.true_world, m.bounds, m.wps, m.index, jnp.asarray(a),
+                                    cfg.dt, m.hits, m.hit_clearance, jnp.asarray(True), 400)
+    q = np.asarray(out[0])[:, :2]
+    u = (wp[:2] - a[:2]) / np.linalg.norm(wp[:2] - a[:2])
+    off = np.abs((q - a[:2]) @ np.array([-u[1], u[0]]))
+    assert off.max() < 0.01 and np.linalg.norm(np.asarray(pose)[:2] - wp[:2]) < 0.01, (off.max(), pose, wp)
