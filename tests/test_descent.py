@@ -78,6 +78,10 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # (office 5.4% at p = 2 and 3).
 # 2026-12-21, purge supports of uniform width D_i (htjax.world.purge_supports) instead of {β_i < δ_i}:
 # cluttered 91.6% → 96.0% (the target met; the floor guards it), office 5.4% (unchanged), hardware 100%.
+# Tried 2026-12-21, same starts, not kept: office at K = 50 and 200: 5.4% and 5.4% (K does not help here);
+# a Möbius automorphism of the bounded point world's disk, w ↦ (w − t a)/(1 − t ā w) with a the goal's image
+# (t = 1 puts P_G at the centre, so the goal no longer sits near infinity), before Ψ: office / cluttered /
+# hardware at t = 1: 21.6 / 41.2 / 97.4%; t = 0.85: 18.0 / 67.0%; t = 0.3 and 0.6: 5.4 / 92.4–92.6%.
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 

@@ -8,7 +8,7 @@ estimate (no overlap cycle: estimates that would close one are cut back, fit_int
 is a box claiming the inside of an L corner, and the known obstacles are estimates, not the true ones.
 
 Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied) is kept here, opt-in
-(HTJAX_ESTIMATE_MATRIX=1): each run takes 6–20 min of wall time on 2 cores, over the CI budget. Measured
+(HTJAX_ESTIMATE_MATRIX=1): it takes 30 min of wall time on 2 cores (2026-12-21), over the CI budget. Measured
 2026-12-17 (2 cores, two runs at a time): cluttered seeds 0–4 all satisfy the task with 0 collisions
 (103.6/112.8/177.2/125.8/188.7 s simulated, clearance 1.6–3.1 cm against the true obstacles). They needed two
 fixes in the planning layer, tested cheaply elsewhere: vertices in passages narrower than the vertex offset
@@ -31,7 +31,13 @@ seed 1 pass; office seed 0 and cluttered seed 4 collided where a fitted squircle
 lidar had seen. With the estimate-mode step guard (clear of the last scan's hits by the robot radius plus the
 3 cm margin, htjax.rollouts.guarded_speed) 9 of the 10 pass (cluttered 0-4, office 1-4; cluttered seed 4 in
 142.9 s simulated); office seed 0 has no collision but does not finish in 400 s (it waits at the tip of the
-wall at (1.2, 2.9) that its estimates miss)."""
+wall at (1.2, 2.9) that its estimates miss, then circles at the corner of the T wall near (4.5, 1.4)).
+
+Re-run 2026-12-21 (ba89602) with the straight-segment fallback at a segment's second stall (_Mission._drive_line):
+all 10 pass, 0 collisions (132-239 s of wall time each, two at a time: 30.4 min in all). Office seed 0 had
+circled in a low-phi moat 4 cm wide round the T wall's bar, whose field a unicycle cannot track (the goal, a
+tree waypoint next to another wall, maps near infinity, as do the faces of every wall); it now satisfies the
+task in 158.5 s simulated (two straight segments, clearance 3.9 cm)."""
 
 import os
 
@@ -81,7 +87,7 @@ MATRIX = [(name, seed) for name in ("office", "cluttered") for seed in range(5)]
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("HTJAX_ESTIMATE_MATRIX"), reason="opt-in: 6-20 min per run (issue 8)")
+@pytest.mark.skipif(not os.environ.get("HTJAX_ESTIMATE_MATRIX"), reason="opt-in: 30 min on 2 cores (issue 8)")
 @pytest.mark.parametrize("name, seed", MATRIX)
 def test_estimate_mission_matrix(name, seed):
     sc = load_scenario(name)
