@@ -507,7 +507,7 @@ class _Mission:
         self.events: list[dict] = []
         self.visits: list[tuple[float, str]] = []
         self.t = 0.0
-        self.line = False  # driving a straight segment to ``self.path[0]`` (the stall fallback, _check_target)
+        self.line = False  # driving the straight segment to ``self.path[0]`` (stall fallback)
         self.planning_s = 0.0
         self.tasks = [task]
         self.phase = "prefix"
@@ -782,7 +782,8 @@ class _Mission:
         estimate mode, seed 0 circled at the corner of one 5 cm from its face). False (nothing done) when the
         segment is not clear."""
         wp = self.path[min(int(self.index), len(self.path) - 1)]
-        if math.dist(self.pose[:2], wp[:2]) < self.cfg.pos_tol or not self._segment_clear(self.pose[:2], wp[:2]):
+        here = self.pose[:2]
+        if math.dist(here, wp[:2]) < self.cfg.pos_tol or not self._segment_clear(here, wp[:2]):
             return False
         self.path = np.asarray(wp, np.float64)[None, :]
         self.wps = jnp.asarray(_pad_waypoints(self.path, self.cfg.waypoint_capacity))

@@ -33,11 +33,11 @@ lidar had seen. With the estimate-mode step guard (clear of the last scan's hits
 142.9 s simulated); office seed 0 has no collision but does not finish in 400 s (it waits at the tip of the
 wall at (1.2, 2.9) that its estimates miss, then circles at the corner of the T wall near (4.5, 1.4)).
 
-Re-run 2026-12-21 (ba89602) with the straight-segment fallback at a segment's second stall (_Mission._drive_line):
-all 10 pass, 0 collisions (132-239 s of wall time each, two at a time: 30.4 min in all). Office seed 0 had
-circled in a low-phi moat 4 cm wide round the T wall's bar, whose field a unicycle cannot track (the goal, a
-tree waypoint next to another wall, maps near infinity, as do the faces of every wall); it now satisfies the
-task in 158.5 s simulated (two straight segments, clearance 3.9 cm)."""
+Re-run 2026-12-21 (ba89602) with the straight-segment fallback at a segment's second stall
+(_Mission._drive_line): all 10 pass, 0 collisions (132-239 s of wall time each, two at a time: 30.4 min in
+all). Office seed 0 had circled in a low-phi moat 4 cm wide round the T wall's bar, whose field a unicycle
+cannot track (the goal, a tree waypoint next to another wall, maps near infinity, as do the faces of every
+wall); it now satisfies the task in 158.5 s simulated (two straight segments, clearance 3.9 cm)."""
 
 import os
 
