@@ -950,6 +950,8 @@ class _Mission:
             collisions=int(self.collisions),
             min_clearance_m=float(self.min_clear),
             oscillation=reversals / max(distance, 1e-9),
+            stalls=sum(e["kind"] == "stall" for e in self.events),
+            straight_segments=sum(e["kind"] == "straight segment" for e in self.events),
             known_obstacles=len(self.known_raw),
             true_obstacles=len(self.sc.obstacles),
             updates=len(self.updates),
@@ -976,7 +978,9 @@ def run_mission(scenario: str | Scenario, task: str | None = None, config: Missi
         A :class:`MissionResult`; its ``metrics`` has ``task_satisfied`` (the trace checked by the LTL
         evaluator), ``trace``, ``distance_m``, ``execution_s`` (simulated), ``planning_s`` (initial synthesis
         and every adaptation, wall clock), ``replans``, ``collisions``, ``min_clearance_m``, ``oscillation``
-        (sign changes of ω above 0.2 rad/s per metre, as in :func:`htjax.rollout`).
+        (sign changes of ω above 0.2 rad/s per metre, as in :func:`htjax.rollout`), ``stalls`` and
+        ``straight_segments`` (how often the robot stalled, and how often it fell back on driving a clear
+        straight segment, :class:`MissionConfig` ``stall_window``).
 
     Raises:
         ValueError: for a bad task (naming it), a bad config field, a scenario without regions or task, or

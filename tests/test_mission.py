@@ -38,6 +38,9 @@ def test_hardware_mission_completes_safely(hardware_run):
     # obstacles near the path were discovered, and every discovery is logged with its cost
     assert 0 < m["known_obstacles"] <= m["true_obstacles"]
     assert all(u["world_s"] >= 0 and u["plan_s"] >= 0 for u in hardware_run.updates)
+    kinds = [e["kind"] for e in hardware_run.events]
+    assert (m["stalls"], m["straight_segments"]) == (kinds.count("stall"), kinds.count("straight segment"))
+    assert m["straight_segments"] <= m["stalls"] // 2  # the fallback comes at a segment's second stall
     json.dumps(m)  # JSON-ready
 
 
