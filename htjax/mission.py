@@ -90,6 +90,8 @@ class MissionConfig:
             valleys along walls, SPEC §2), then follows the field again; after ``max_stalls`` stalls on one
             segment its map edge is marked infeasible and the task re-planned.
         stall_radius: see ``stall_window`` [m].
+        straight_fallback: take the straight-segment fallback at a segment's second stall (``stall_window``);
+            False keeps to the field and the back-off recovery (the mission as it ran before 2026-12-21).
         pos_tol, heading_tol: a planned node (region, θ) is reached within these tolerances.
         waypoint_capacity: the padded length of a waypoint path (static).
         capacity: obstacle capacity of the known world and of the padded true world used for collision
@@ -117,6 +119,7 @@ class MissionConfig:
     stall_distance: float = 0.03
     stall_radius: float = 0.1
     max_stalls: int = 3
+    straight_fallback: bool = True
     pos_tol: float = 0.05
     heading_tol: float = 0.15
     waypoint_capacity: int = 32
@@ -154,6 +157,9 @@ class MissionConfig:
             lo = 0 if name == "cycles" else 1
             if not isinstance(v, int) or v < lo:
                 raise ValueError(f"{name} must be an integer ≥ {lo}, got {name}={v!r}")
+        if not isinstance(self.straight_fallback, bool):
+            v = self.straight_fallback
+            raise ValueError(f"straight_fallback must be True or False, got straight_fallback={v!r}")
         if self.waypoint_capacity < 2:
             raise ValueError(f"waypoint_capacity must be ≥ 2, got {self.waypoint_capacity}")
         return self
@@ -758,7 +764,7 @@ class _Mission:
                                     retries=self.segment_retries))
             if self.segment_retries < self.cfg.max_stalls or self.cfg.method == "nf":
                 self.segment_t0 = self.t
-                if not (self.segment_retries >= 2 and self._drive_line()):
+                if not (self.cfg.straight_fallback and self.segment_retries >= 2 and self._drive_line()):
                     self._recover(goal)
             else:
                 self.planner.remove_edge(self.state[0], target.region)
