@@ -82,6 +82,11 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # a Möbius automorphism of the bounded point world's disk, w ↦ (w − t a)/(1 − t ā w) with a the goal's image
 # (t = 1 puts P_G at the centre, so the goal no longer sits near infinity), before Ψ: office / cluttered /
 # hardware at t = 1: 21.6 / 41.2 / 97.4%; t = 0.85: 18.0 / 67.0%; t = 0.3 and 0.6: 5.4 / 92.4–92.6%.
+# Walls lengthened outwards by 0.5 or 1.5 m (p_i deeper outside, so the purge squeezes a wall's faces into its
+# base arc more evenly; free space unchanged): office 5.4% and 5.4%. The 473 failures end all over the office
+# (φ 0.09–0.998), stuck: 100 more steps move them a median 3 µm. From 100 of those ends, 3,000 steps of 2 mm or
+# of 0.2 mm move them a median 0.19–0.20 m with φ falling ~0.009, and none arrives: sub-mm valleys that descend
+# slowly, not minima.
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
