@@ -1,7 +1,8 @@
 """The paper's Table 1 (§5.2): HT against the OHPF, NF and non-holonomic RRT* baselines, side by side.
 
 Usage: python benchmarks/table1.py [--quick] [--scenarios cluttered office] [--methods ht ohpf nf rrtstar]
-       [--seeds 0 1 2] [--mode oracle] [--max-time S] [--jobs N] [--json FILE] [--md FILE] [--fig PNG]
+       [--seeds 0 1 2] [--mode oracle] [--max-time S] [--no-straight-fallback] [--jobs N] [--json FILE]
+       [--md FILE] [--fig PNG]
 
 Every method runs the same online mission (:func:`htjax.run_mission`): it starts knowing only the workspace
 boundary and the regions, discovers obstacles with the same lidar perception, and is tracked by the same
@@ -216,6 +217,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", default="oracle", choices=("oracle", "estimate"))
     ap.add_argument("--max-time", type=float, default=None,
                     help=f"simulated time limit per mission [s] (default {FULL_MAX_TIME:g}, --quick {QUICK_MAX_TIME:g})")
+    ap.add_argument("--no-straight-fallback", action="store_true",
+                    help="turn off the mission's straight-segment fallback at a second stall (MissionConfig)")
     ap.add_argument("--jobs", type=int, default=2, help="missions run in parallel processes (default 2)")
     ap.add_argument("--json", default=None, help="rows JSON (default benchmarks/results/table1[_quick].json)")
     ap.add_argument("--md", default=None, help="Markdown table (default next to the JSON)")
@@ -250,7 +253,8 @@ def main(argv=None) -> int:
     commit = _commit()
     print(f"device: {dev.platform} {dev.device_kind}; commit {commit}", file=sys.stderr)
     rows, results = [], {}
-    jobs = [(s, m, k, args.mode, args.max_time) for s in args.scenarios for k in args.seeds for m in args.methods]
+    fb = not args.no_straight_fallback
+    jobs = [(s, m, k, args.mode, args.max_time, fb) for s in args.scenarios for k in args.seeds for m in args.methods]
     if args.jobs > 1:  # missions in parallel processes (each compiles once; the persistent cache helps)
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
@@ -274,7 +278,8 @@ def main(argv=None) -> int:
                   f"{r['execution_s']:.1f} s planning {r['planning_s']:.2f} s collisions {r['collisions']} "
                   f"(wall {r['wall_s']:.0f} s)", file=sys.stderr)
     text = report(rows, f"Table 1 as measured: mode {args.mode}, seeds {args.seeds}, max_time {args.max_time:g} s, "
-                        f"{dev.platform} {dev.device_kind}, commit {commit}")
+                        f"straight-segment fallback {'on' if fb else 'off'}, {dev.platform} {dev.device_kind}, "
+                        f"commit {commit}")
     print(text)
     md_path.write_text(text + "\n")
     json_path.write_text(json.dumps(rows, indent=2, default=float) + "\n")
@@ -306,10 +311,11 @@ def run_one(job) -> tuple[dict, Run | None]:
     """One mission: its row, and its :class:`Run` (None when the mission raised)."""
     from htjax.mission import MissionConfig, run_mission
 
-    name, method, seed, mode, max_time = job
+    name, method, seed, mode, max_time, fallback = job
     t0 = time.perf_counter()
     try:
-        res = run_mission(name, config=MissionConfig(method=method, mode=mode, seed=seed, max_time=max_time))
+        cfg = MissionConfig(method=method, mode=mode, seed=seed, max_time=max_time, straight_fallback=fallback)
+        res = run_mission(name, config=cfg)
     except ValueError as err:  # no plan, OMPL missing, ...: the method reports failure
         return row_from_metrics(method, name, seed, None, time.perf_counter() - t0, failure=str(err)), None
     wall = time.perf_counter() - t0
