@@ -775,10 +775,12 @@ class _Mission:
         from the last scan's hits?"""
         n = max(2, int(math.ceil(math.dist(a, b) / step)) + 1)
         seg = np.linspace(0.0, 1.0, n)[:, None] * (np.asarray(b) - np.asarray(a)) + np.asarray(a)
-        if not self.known.is_free_np(seg).all():
-            return False
-        d = np.linalg.norm(seg[:, None, :] - np.asarray(self.hits)[None, :, :], axis=-1)
-        return bool(d.min() > float(self.hit_clearance))
+        return bool(self.known.is_free_np(seg).all() and self._clear_of_hits(seg).all())
+
+    def _clear_of_hits(self, points) -> np.ndarray:
+        """Per point (n, 2): farther than the step guard's clearance from every hit of the last scan?"""
+        d = np.linalg.norm(np.asarray(points)[:, None, :] - np.asarray(self.hits)[None, :, :], axis=-1)
+        return d.min(axis=1) > float(self.hit_clearance)
 
     def _drive_line(self) -> bool:
         """The fallback after a second stall on one segment: when the straight segment to the current
@@ -803,8 +805,6 @@ class _Mission:
         way there keeps the step guard's clearance from the last scan's hits (in estimate mode the known world
         can miss part of an obstacle, and its freest point can lie inside that part)."""
         q = self.pose[:2]
-        hits = np.asarray(self.hits)
-        clear = float(self.hit_clearance)
         ang = np.linspace(-math.pi, math.pi, 36, endpoint=False)
         cand = q[None, :] + 0.25 * np.stack([np.cos(ang), np.sin(ang)], axis=1)
         ws, obs = self.known.workspace(), self.known.obstacles()
@@ -818,7 +818,7 @@ class _Mission:
         for f in np.linspace(0.1, 1.0, 6):
             p = q[None, :] + f * (cand - q[None, :])
             seg_ok &= margin(p) > 0
-            seg_ok &= np.min(np.linalg.norm(p[:, None, :] - hits[None, :, :], axis=-1), axis=1) > clear
+            seg_ok &= self._clear_of_hits(p)
         score = np.where(seg_ok, margin(cand), -np.inf)
         k = int(np.argmax(score))
         if not np.isfinite(score[k]):
