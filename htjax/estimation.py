@@ -50,9 +50,9 @@ import optimistix as optx
 
 import htjax._config  # noqa: F401
 from htjax.forest import overlaps
-from htjax.numerics import safe_norm, safe_unit
+from htjax.numerics import safe_norm_xy, safe_unit_xy
 from htjax.shapes import Squircle, as_squircle, beta_np, interior_samples_np, ray_length_np
-from htjax.squircles import ray_length
+from htjax.squircles import ray_length_rot, rotation
 
 # Levenberg–Marquardt steps per fit. Every lane runs to it: replayed on 60 recorded office kernel calls
 # (2026-12-19), 67% of the lanes still move their centre > 1 mm between 60 and 200 steps, with or without
@@ -222,17 +222,22 @@ def _unpack(u, a_min, a_max):
 
 
 def _radial(q, c, a, th, k):
-    d = q - c
-    return safe_norm(d) - ray_length(safe_unit(d), a, th, k)
+    """‖q − c‖ − ρ(n̂) at points q given as two coordinate rows (2, P) (signed radial distance to the boundary).
+
+    The points come as rows x and y, not as (P, 2): XLA:CPU vectorises the contiguous rows, where a minor axis
+    of 2 under vmap is strided (measured 2026-12-21 on an office run's fits: the LM kernel 1.6-1.8x faster)."""
+    dx, dy = q[0] - c[0], q[1] - c[1]
+    return safe_norm_xy(dx, dy) - ray_length_rot(safe_unit_xy(dx, dy), a, rotation(th), k)
 
 
 def _residuals(u, data):
-    """Residual vector of one fit: point residuals, free-space violations, the small area term."""
+    """Residual vector of one fit: point residuals, free-space violations, the small area term.
+    Points and free samples are coordinate rows (2, P) and (2, F) (:func:`_radial`)."""
     pts, pmask, free, fmask, a_max, a_min, w_free, w_size = data
     c, a, th, k = _unpack(u, a_min, a_max)
     scale = 1.0 / jnp.sqrt(jnp.maximum(jnp.sum(pmask), 1.0))
-    res = jax.vmap(_radial, in_axes=(0, None, None, None, None))(pts, c, a, th, k)
-    inside = jax.nn.relu(-jax.vmap(_radial, in_axes=(0, None, None, None, None))(free, c, a, th, k))
+    res = _radial(pts, c, a, th, k)
+    inside = jax.nn.relu(-_radial(free, c, a, th, k))
     return jnp.concatenate(
         [pmask * res * scale, jnp.sqrt(w_free) * fmask * inside * scale, jnp.sqrt(w_size * a[0] * a[1])[None]]
     )
@@ -240,8 +245,9 @@ def _residuals(u, data):
 
 @eqx.filter_jit
 def _fit_batch(u0, pts, pmask, free, fmask, a_max, a_min, w_free, w_size):
-    """Levenberg–Marquardt (optimistix) from every start u0 (B, 6) on its padded data, half-widths in
-    [a_min, a_max (B,)], at most ``N_ITER`` steps; returns (u, rms, largest free-space violation)."""
+    """Levenberg–Marquardt (optimistix) from every start u0 (B, 6) on its padded data (points (B, 2, P) and
+    free samples (B, 2, F) as coordinate rows, masks (B, P) and (B, F)), half-widths in [a_min, a_max (B,)],
+    at most ``N_ITER`` steps; returns (u, rms, largest free-space violation)."""
     solver = optx.LevenbergMarquardt(rtol=1e-9, atol=1e-12)
 
     def one(u0, pts, pmask, free, fmask, a_max):
@@ -249,9 +255,9 @@ def _fit_batch(u0, pts, pmask, free, fmask, a_max, a_min, w_free, w_size):
         sol = optx.least_squares(_residuals, solver, u0, args=data, max_steps=N_ITER, throw=False)
         u = jnp.where(jnp.all(jnp.isfinite(sol.value)), sol.value, u0)
         c, a, th, k = _unpack(u, a_min, a_max)
-        res = jax.vmap(_radial, in_axes=(0, None, None, None, None))(pts, c, a, th, k)
+        res = _radial(pts, c, a, th, k)
         rms = jnp.sqrt(jnp.sum(pmask * res**2) / jnp.maximum(jnp.sum(pmask), 1.0))
-        ins = jax.nn.relu(-jax.vmap(_radial, in_axes=(0, None, None, None, None))(free, c, a, th, k))
+        ins = jax.nn.relu(-_radial(free, c, a, th, k))
         return u, rms, jnp.max(fmask * ins)
 
     return jax.vmap(one)(u0, pts, pmask, free, fmask, a_max)
@@ -376,7 +382,7 @@ def fit_squircles(
             out[i, : len(a)] = a
             out[i, len(a) :] = a[0] if len(a) else 0.0
             mask[i, : len(a)] = 1.0
-        return out, mask
+        return np.swapaxes(out, 1, 2), mask  # coordinate rows (n, 2, size): see _radial
 
     pts, pmask = pad(clusters, P)
     fr, fmask = pad([f if len(f) else np.zeros((1, 2)) for f in free], F)
