@@ -58,7 +58,10 @@ from htjax.squircles import ray_length_rot, rotation
 # (2026-12-19), 67% of the lanes still move their centre > 1 mm between 60 and 200 steps, with or without
 # the size term, and with a prior ε(u − u₀), ε = 1e-3–1e-2; 30 steps changes the estimates that
 # fit_squircles keeps (IoU with the 60-step ones: median 0.95, 5th percentile 0.28, over 324 fits of an
-# office run), so the missions would change: left at 60.
+# office run), so the missions would change: left at 60. Nor does a looser tolerance stop them earlier
+# (2026-12-21, 120 recorded calls: 99.1% of the lanes take all 60 steps at rtol 1e-5, atol 1e-8), and
+# the damped step's solver is not the cost (QR against Cholesky on the normal equations: the same time
+# within noise): the Jacobian of the residuals is, ~7x the residuals themselves (jax.jacfwd, 6 tangents).
 N_ITER = 60
 
 
@@ -267,7 +270,8 @@ MAX_POINTS = 128  # points per fit (larger clusters are thinned evenly)
 MAX_FREE = 256  # free-space samples per fit (the nearest to the cluster)
 MAX_CLUSTERS = 8  # recent clusters a track keeps for decomposition
 #: LM starts per kernel call: batches run in chunks of this size, so the kernel compiles once (each
-#: batch size compiled ~10 s on 2 cores; a chunk of 16 runs in ~0.1 s). The chunks run one after the other:
+#: batch size compiled ~10 s on 2 cores; a chunk of 16 runs in ~0.07-0.15 s; cost grows with the lanes:
+#: a chunk of 8 costs ~0.65x one of 16). The chunks run one after the other:
 #: two concurrent executions of this LM kernel (htjax._config.map_chunks) deadlock XLA:CPU in
 #: block_until_ready (reproduced 2026-12-18 with the kernel alone from two threads; the Eigen intra-op
 #: pool's re-entry deadlock, avoided only by the process-wide --xla_cpu_multi_thread_eigen=false)
@@ -291,7 +295,12 @@ def _nearest(free: np.ndarray, points: np.ndarray, m: int) -> np.ndarray:
 
 
 def _starts(points: np.ndarray, origin: np.ndarray, a_min: float) -> np.ndarray:
-    """Starting guesses (S, 6) for one cluster: PCA axes, behind the points as seen from ``origin``."""
+    """Starting guesses (S, 6) for one cluster: PCA axes, behind the points as seen from ``origin``.
+
+    12 starts: the principal angle and the angle + π/4, each with a slab behind the points, a square and a
+    face, at two curvatures. Of the 278 fits of new clusters in an office estimate run (seed 1, 2026-12-21),
+    the kept fit came from a start at the principal angle in 230 and from one at + π/4 in 48: the six extra
+    starts change a sixth of the estimates, so they stay (they are a fifth of a run's LM lanes)."""
     m = points.mean(axis=0)
     cov = np.cov((points - m).T) if len(points) > 2 else np.eye(2)
     w, v = np.linalg.eigh(cov + 1e-12 * np.eye(2))

@@ -17,6 +17,10 @@ from htjax.rollouts import rollout
 # point world, and robots crawl along them). Measured 2026-12-18, 0 collisions each: 29/256 (11.3%) at the
 # default K = N + 1 = 7, 191/256 (74.6%) at K = 50 (htjax.world.default_K says why 50 is not the default);
 # 2026-12-21, with purge supports of uniform width (htjax.world.purge_supports): 32/256 (12.5%) and 243/256 (94.9%).
+# Tried 2026-12-21, not kept: Υ built from the chain-metric gradient instead of ∇φ (the direction of
+# J⁻¹ ∇φ_P, J = ∂Φ_T/∂q, scaled to ‖∇φ‖: the pulled-back model flow that reaches the goal from 98.8% of the
+# descents, htjax.descent mode="model"): 4/64 (6.3%) at K = 7 and 7/64 (10.9%) at K = 50, 0 collisions. The
+# unicycle cannot track that flow through the valleys along the walls, where J's singular values differ ~1e4x.
 REACH_FLOOR = {"office": 0.10, "office-K50": 0.90}
 
 
