@@ -37,7 +37,12 @@ Re-run 2026-12-21 (ba89602) with the straight-segment fallback at a segment's se
 (_Mission._drive_line): all 10 pass, 0 collisions (132-239 s of wall time each, two at a time: 30.4 min in
 all). Office seed 0 had circled in a low-phi moat 4 cm wide round the T wall's bar, whose field a unicycle
 cannot track (the goal, a tree waypoint next to another wall, maps near infinity, as do the faces of every
-wall); it now satisfies the task in 158.5 s simulated (two straight segments, clearance 3.9 cm)."""
+wall); it now satisfies the task in 158.5 s simulated (two straight segments, clearance 3.9 cm).
+
+Re-run 2026-12-22 (e463e7a: the LM kernel on coordinate rows, 1.5-1.7x faster per chunk; its fits differ at
+round-off, so every run takes another path): all 10 pass, 31.1 min of wall time for the 10 (two at a time;
+office 208-450 s, cluttered 382-451 s each) on a slower day: in the same hour the previous kernel took
+188-218 ms per 16-lane chunk of recorded office fits, the new one 114-127 ms."""
 
 import os
 
