@@ -225,10 +225,11 @@ def _unpack(u, a_min, a_max):
 
 
 def _radial(q, c, a, th, k):
-    """‖q − c‖ − ρ(n̂) at points q given as two coordinate rows (2, P) (signed radial distance to the boundary).
+    """‖q − c‖ − ρ(n̂) (the signed radial distance to the boundary) at points q given as coordinate rows (2, P).
 
-    The points come as rows x and y, not as (P, 2): XLA:CPU vectorises the contiguous rows, where a minor axis
-    of 2 under vmap is strided (measured 2026-12-21 on an office run's fits: the LM kernel 1.5-1.7x faster)."""
+    The points come as rows x and y, not as (P, 2): XLA:CPU vectorises the contiguous rows, where a minor
+    axis of 2 under vmap is strided (measured 2026-12-21 on an office run's fits: the LM kernel 1.5-1.7x
+    faster)."""
     dx, dy = q[0] - c[0], q[1] - c[1]
     return safe_norm_xy(dx, dy) - ray_length_rot(safe_unit_xy(dx, dy), a, rotation(th), k)
 
