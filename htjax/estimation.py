@@ -225,7 +225,7 @@ def _unpack(u, a_min, a_max):
 
 
 def _radial(q, c, a, th, k):
-    """‖q − c‖ − ρ(n̂) (the signed radial distance to the boundary) at points q given as coordinate rows (2, P).
+    """‖q − c‖ − ρ(n̂), the signed radial distance to the boundary, at points q as coordinate rows (2, P).
 
     The points come as rows x and y, not as (P, 2): XLA:CPU vectorises the contiguous rows, where a minor
     axis of 2 under vmap is strided (measured 2026-12-21 on an office run's fits: the LM kernel 1.5-1.7x
