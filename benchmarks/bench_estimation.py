@@ -4,7 +4,8 @@ Three measurements, each on two cores by default:
 
 * ``kernel``: one call of the batched LM kernel (``htjax.estimation._fit_batch``, one chunk of
   :data:`htjax.estimation.CHUNK` starts, :data:`htjax.estimation.N_ITER` steps each) on a cluster of a wall
-  seen from 0.6 m: milliseconds per chunk and LM starts per second, the compile time apart;
+  seen from 0.6 m: milliseconds per chunk and LM starts per second, the compile time apart (its free
+  samples all sit at the sensor, so the free-space term is inactive: the kernel's cost is the same);
 * ``fit``: :func:`htjax.estimation.fit_squircles` of the clusters of one lidar scan (12 starts each), per
   scan;
 * ``mapper``: :meth:`htjax.estimation.Mapper.update` along a drive through ``office`` (scans every 0.25 m
