@@ -637,8 +637,7 @@ class Mapper:
             t.free = _dedup(np.concatenate([t.free, near]))
         fresh = []
         joined: dict[int, list[np.ndarray]] = {}
-        for c in cluster_scan(scan, self.workspace, cfg):
-            t = self._associate(c)
+        for c, t in self._assign(cluster_scan(scan, self.workspace, cfg)):
             if t is None:
                 fresh.append(c)
             elif (np.max(np.abs(_distance_np(c, t.squircle))) > cfg.explained
@@ -767,6 +766,27 @@ class Mapper:
         for t in others:
             self.tracks.remove(t)
 
+    def _assign(self, clusters: list[np.ndarray]) -> list[tuple[np.ndarray, Track | None]]:
+        """(points, track or None) for the clusters of a scan. A cluster joins the track it lies on
+        (:meth:`_associate`); one that lies on none as a whole is cut into its runs of consecutive points
+        on one track each (or on none: new), runs shorter than ``min_points`` joining the longer neighbour.
+        One cluster often spans two obstacles (the two arms of an L corner, a wall and a box against it):
+        as a whole it matches neither estimate, and it was fitted afresh at every scan (office, seed 1: 194
+        of 239 new clusters repeated an earlier one, each fitted and split again into the same pieces)."""
+        out = []
+        for c in clusters:
+            t = self._associate(c)
+            if t is not None or not self.tracks:
+                out.append((c, t))
+                continue
+            d = np.stack([_distance_np(c, o.squircle) for o in self.tracks])  # (tracks, n): inside < 0
+            best = np.argmin(d, axis=0)
+            label = np.where(d[best, np.arange(len(c))] < self.config.associate, best, -1)
+            runs = _runs(label, self.config.min_points)
+            out += [(c[a:b], None if lab < 0 else self.tracks[lab]) for a, b, lab in runs
+                    if b - a >= self.config.min_points]
+        return out
+
     def _associate(self, cluster: np.ndarray) -> Track | None:
         best, best_d = None, self.config.associate
         for t in self.tracks:
@@ -774,6 +794,24 @@ class Mapper:
             if d < best_d:
                 best, best_d = t, d
         return best
+
+
+def _runs(label: np.ndarray, min_len: int) -> list[tuple[int, int, int]]:
+    """Maximal runs (start, stop, label) of equal consecutive labels; a run shorter than ``min_len`` takes
+    the label of its longer neighbour (so a few points at a junction do not cut a run in two)."""
+    label = np.asarray(label).copy()
+    while True:
+        cut = np.flatnonzero(np.diff(label)) + 1
+        bounds = np.concatenate([[0], cut, [len(label)]])
+        runs = [(int(a), int(b), int(label[a])) for a, b in zip(bounds[:-1], bounds[1:])]
+        short = [k for k, (a, b, _) in enumerate(runs) if b - a < min_len]
+        if len(runs) == 1 or not short:
+            return runs
+        k = min(short, key=lambda k: runs[k][1] - runs[k][0])
+        nbrs = [j for j in (k - 1, k + 1) if 0 <= j < len(runs)]
+        j = max(nbrs, key=lambda j: runs[j][1] - runs[j][0])
+        a, b, _ = runs[k]
+        label[a:b] = runs[j][2]
 
 
 def _largest(tracks: Sequence[Track]) -> Squircle:
