@@ -31,10 +31,12 @@ Two perception modes:
      cluster lying on or inside a tracked estimate (median signed distance below ``associate``) joins
      it and the estimate is re-fitted from all its points (only when the cluster brings ``min_points``
      new points, farther than ``novel`` from the track's: the same face seen again moves no fit; the
-     refit starts from the current estimate); a refit or merge that claims much unseen area with little
-     of its perimeter seen is refused (:func:`claims_unseen`); two tracks whose estimates overlap or explain
-     each other's points are merged when one squircle fits their union. Otherwise a cluster is a new
-     obstacle (a new star or, when it overlaps a known one, a leaf of its tree when added to the world).
+     refit starts from the current estimate); a cluster spanning several estimates (an L corner seen as
+     one run of hits) is cut into its runs on each, and only its unexplained runs are new; a refit or
+     merge that claims much unseen area with little of its perimeter seen is refused
+     (:func:`claims_unseen`); two tracks whose estimates overlap or explain each other's points are merged
+     when one squircle fits their union. Otherwise a cluster is a new obstacle (a new star or, when it
+     overlaps a known one, a leaf of its tree when added to the world).
 """
 
 import dataclasses
@@ -768,21 +770,28 @@ class Mapper:
 
     def _assign(self, clusters: list[np.ndarray]) -> list[tuple[np.ndarray, Track | None]]:
         """(points, track or None) for the clusters of a scan. A cluster joins the track it lies on
-        (:meth:`_associate`); one that lies on none as a whole is cut into its runs of consecutive points
-        on one track each (or on none: new), runs shorter than ``min_points`` joining the longer neighbour.
-        One cluster often spans two obstacles (the two arms of an L corner, a wall and a box against it):
-        as a whole it matches neither estimate, and it was fitted afresh at every scan (office, seed 1: 194
-        of 239 new clusters repeated an earlier one, each fitted and split again into the same pieces)."""
+        (:meth:`_associate`: median distance below ``associate``), except its runs of consecutive points
+        that lie on another track, which join that one; a cluster on no track keeps its runs on tracks
+        apart from the rest, which is new (runs shorter than ``min_points`` join the longer neighbour).
+        One cluster often spans two obstacles (the two arms of an L corner, a wall and a box against it): as
+        a whole it matched only one of them or neither, the refit with the other's points failed, and the
+        cluster was fitted afresh at every scan (office, seed 1: 194 of 239 new clusters repeated an
+        earlier one, each fitted and split again into the same pieces)."""
         out = []
         for c in clusters:
             t = self._associate(c)
-            if t is not None or not self.tracks:
+            if not self.tracks:
                 out.append((c, t))
                 continue
             d = np.stack([_distance_np(c, o.squircle) for o in self.tracks])  # (tracks, n): inside < 0
             best = np.argmin(d, axis=0)
             label = np.where(d[best, np.arange(len(c))] < self.config.associate, best, -1)
+            if t is not None:
+                label[label < 0] = self.tracks.index(t)  # its news: points beyond its estimate
             runs = _runs(label, self.config.min_points)
+            if len(runs) == 1:
+                out.append((c, t))
+                continue
             out += [(c[a:b], None if lab < 0 else self.tracks[lab]) for a, b, lab in runs
                     if b - a >= self.config.min_points]
         return out

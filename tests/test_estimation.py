@@ -136,6 +136,31 @@ def test_l_corner_seen_from_outside_is_two_slabs_not_one_box():
     assert np.mean(np.abs(d) < 0.02) >= 0.9
 
 
+def test_a_cluster_spanning_two_tracks_joins_them_instead_of_being_fitted_again(monkeypatch):
+    """The L corner of the test above, scanned again from nearby: its one cluster lies mostly on one arm,
+    so as a whole it joins that arm's track, whose refit with the other arm's points fails; the cluster was
+    then fitted afresh and split into the same two pieces at every scan. It is cut into its runs on the
+    two tracks instead: no new-cluster fit, still two tracks, each run on its own arm."""
+    import htjax.estimation as E
+
+    walls = [Squircle((0.0, 0.5), (1.2, 0.1), 0.0, 0.99), Squircle((0.55, 0.0), (0.1, 1.1), 0.0, 0.99)]
+    obs = Obstacles.from_squircles(walls)
+    mapper = Mapper()
+    mapper.update(scan(obs, (1.0, 0.9, 0.0)), keep_free=[(1.0, 0.9, 0.15)])
+    assert len(mapper.tracks) == 2
+    s = scan(obs, (1.03, 0.86, 0.0))
+    (cluster,) = cluster_scan(s)
+    parts = mapper._assign([cluster])
+    assert len(parts) == 2 and {t.id for _, t in parts} == {t.id for t in mapper.tracks}
+    assert sum(len(c) for c, _ in parts) >= 0.9 * len(cluster)
+    for c, t in parts:
+        assert np.percentile(np.abs(_distance_np(c, t.squircle)), 90) < 0.02
+    calls = []
+    monkeypatch.setattr(E, "estimate_clusters", lambda *a, **k: calls.append(a) or [])
+    mapper.update(s, keep_free=[(1.03, 0.86, 0.15)])
+    assert not calls and len(mapper.tracks) == 2
+
+
 def test_an_estimate_closing_an_overlap_cycle_is_cut_back_to_touch():
     """Two walls a and b and a beam c over both tops form one tree in the robot's configuration space; an
     estimate n bridging a and b lower down would close a cycle (no star forest: the world refuses it and the
