@@ -228,7 +228,7 @@ def test_quickstart_notebook_executes(hardware_run):
 
 # The mission matrix of issue 8: every built-in scenario completes its task without collisions, seeds 0–4
 # (seed k > 0 jitters the start). Estimate mode runs on `hardware` here; `office` and `cluttered` in estimate
-# mode take 2–5 min of wall time per run and are the opt-in matrix of tests/test_mission_estimate.py.
+# mode are the matrix of tests/test_mission_estimate.py.
 MATRIX = ([("hardware", mode, seed) for mode in ("oracle", "estimate") for seed in range(5)]
           + [(name, "oracle", seed) for name in ("office", "cluttered") for seed in range(5)])
 

@@ -7,8 +7,11 @@ collision and with positive clearance against the *true* geometry, the known wor
 estimate (no overlap cycle: estimates that would close one are cut back, fit_into_forest), no estimate
 is a box claiming the inside of an L corner, and the known obstacles are estimates, not the true ones.
 
-Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied) is kept here, opt-in
-(HTJAX_ESTIMATE_MATRIX=1): it takes 30 min of wall time on 2 cores (2026-12-21), over the CI budget. Measured
+Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied; hardware's is in
+test_mission.py) runs here, in CI: 6.2 min of wall time for the 10 on 2 cores (2026-12-22), since a cluster
+spanning two tracked estimates joins them run by run instead of being fitted afresh at every scan
+(Mapper._assign; office seed 1: 17,045 → 8,483 LM lanes, 200 → 123 s of wall time; before it the matrix
+took 30 min and was opt-in, HTJAX_ESTIMATE_MATRIX=1). Measured
 2026-12-17 (2 cores, two runs at a time): cluttered seeds 0–4 all satisfy the task with 0 collisions
 (103.6/112.8/177.2/125.8/188.7 s simulated, clearance 1.6–3.1 cm against the true obstacles). They needed two
 fixes in the planning layer, tested cheaply elsewhere: vertices in passages narrower than the vertex offset
@@ -42,9 +45,11 @@ wall); it now satisfies the task in 158.5 s simulated (two straight segments, cl
 Re-run 2026-12-22 (e463e7a: the LM kernel on coordinate rows, 1.5-1.7x faster per chunk; its fits differ at
 round-off, so every run takes another path): all 10 pass, 31.1 min of wall time for the 10 (two at a time;
 office 208-450 s, cluttered 382-451 s each) on a slower day: in the same hour the previous kernel took
-188-218 ms per 16-lane chunk of recorded office fits, the new one 114-127 ms."""
+188-218 ms per 16-lane chunk of recorded office fits, the new one 114-127 ms.
 
-import os
+Re-run 2026-12-22 with Mapper._assign (a cluster's runs on other tracks join those tracks): all 10 pass,
+0 collisions, 6.2 min of wall time for the 10 (two at a time; office 56-134 s, cluttered 35-41 s each)."""
+
 
 import numpy as np
 import pytest
@@ -92,11 +97,13 @@ MATRIX = [(name, seed) for name in ("office", "cluttered") for seed in range(5)]
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("HTJAX_ESTIMATE_MATRIX"), reason="opt-in: 30 min on 2 cores (issue 8)")
 @pytest.mark.parametrize("name, seed", MATRIX)
 def test_estimate_mission_matrix(name, seed):
     sc = load_scenario(name)
     cfg = M.MissionConfig(mode="estimate", seed=seed, max_time=400.0)
     res = M.run_mission(sc, config=cfg)
+    m = res.metrics
+    print(f"{name} seed {seed}: satisfied {m['task_satisfied']}, {m['execution_s']:.1f} s simulated, "
+          f"{m['replans']} re-plans, collisions {m['collisions']}, clearance {m['min_clearance_m']:.3f} m")
     check_mission(res)
     assert not [e for e in res.events if e["kind"] == "update rejected"]
