@@ -588,6 +588,7 @@ class Track:
     origin: np.ndarray
     version: int = 0
     clusters: list = dataclasses.field(default_factory=list)  # recent ordered clusters (decomposition)
+    free_dedup: bool = False  # free is one sample per 2-cm cell already (:func:`_dedup`)
 
     @property
     def squircle(self) -> Squircle:
@@ -636,7 +637,8 @@ class Mapper:
                 if len(inside) and _novel(inside, t.free, cfg.novel).any():
                     changed[t.id] = t  # the lidar saw through part of the estimate: refit it smaller
                     seen_through.add(t.id)
-            t.free = _dedup(np.concatenate([t.free, near]))
+            if len(near) or not t.free_dedup:  # _dedup is idempotent: nothing new, nothing to do
+                t.free, t.free_dedup = _dedup(np.concatenate([t.free, near])), True
         fresh = []
         joined: dict[int, list[np.ndarray]] = {}
         for c, t in self._assign(cluster_scan(scan, self.workspace, cfg)):
@@ -762,7 +764,7 @@ class Mapper:
 
     def _absorb(self, o: Track, others: list[Track], e: Estimate) -> None:
         o.points = np.concatenate([o.points, *[t.points for t in others]])
-        o.free = _dedup(np.concatenate([o.free, *[t.free for t in others]]))
+        o.free, o.free_dedup = _dedup(np.concatenate([o.free, *[t.free for t in others]])), True
         o.estimate, o.version = e, o.version + 1
         o.clusters = (o.clusters + [c for t in others for c in t.clusters])[-MAX_CLUSTERS:]
         for t in others:

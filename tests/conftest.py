@@ -85,7 +85,7 @@ def known_gap(measured: float, floor: float, target: float, what: str, issue: in
 FILE_SECONDS = {
     "test_mission.py": 639, "test_tuning.py": 518, "test_descent.py": 369, "test_fields.py": 298,
     "test_oriented.py": 194, "test_rollouts.py": 240, "test_controller.py": 175, "test_harmonic_trees.py": 122,
-    "test_transforms.py": 87, "test_estimation.py": 55, "test_mission_estimate.py": 440, "test_trees.py": 32,
+    "test_transforms.py": 87, "test_estimation.py": 55, "test_mission_estimate.py": 800, "test_trees.py": 32,
 }
 
 
