@@ -11,8 +11,9 @@ Three measurements, each on two cores by default:
 * ``mapper``: :meth:`htjax.estimation.Mapper.update` along a drive through ``office`` (scans every 0.25 m
   on a straight line, as the mission's 2 Hz fits see it at 0.5 m/s), per scan, with the tracks it ends with.
 
-The estimate missions spend most of their time here (office seed 1, 2026-12-21: 118 s of a 248 s run in
-484 fit calls). Prints a table and writes JSON:
+The estimate missions spent most of their time here (office seed 1, 2026-12-21: 118 s of a 248 s run in
+484 fit calls); since Mapper._assign (2026-12-22) a third (office seed 0: 38 s of a 126 s run in 281 fit
+calls). Prints a table and writes JSON:
 
     .venv/bin/python benchmarks/bench_estimation.py --json bench_estimation.json
 """
