@@ -4,9 +4,10 @@ points (htjax.estimation), never a true one.
 
 What is asserted, for every run of the matrix: the task is satisfied without a collision and with
 positive clearance against the *true* geometry, the known world never refuses an estimate (no overlap
-cycle: estimates that would close one are cut back, fit_into_forest), every estimate lies on the truth
-(no box claiming the inside of an L corner), and the known obstacles are estimates, not the true ones.
-(These properties were checked on the first 30 s of office seed 0 alone while the matrix was opt-in.)
+cycle: estimates that would close one are cut back, fit_into_forest), and the known obstacles are
+estimates, not the true ones; in the seed-0 runs also that every estimate lies on the truth (no box claiming
+the inside of an L corner; check_estimates says why not in every run). (These properties were checked on
+the first 30 s of office seed 0 alone while the matrix was opt-in.)
 
 Issue 8's full estimate matrix (office + cluttered, seeds 0–4, task satisfied; hardware's is in
 test_mission.py) runs here, in CI: 6.2 min of wall time for the 10 on 2 cores (2026-12-22), since a cluster
