@@ -772,24 +772,25 @@ class Mapper:
 
     def _assign(self, clusters: list[np.ndarray]) -> list[tuple[np.ndarray, Track | None]]:
         """(points, track or None) for the clusters of a scan. A cluster joins the track it lies on
-        (:meth:`_associate`: median distance below ``associate``), except its runs of consecutive points
+        (smallest median signed distance, if below ``associate``), except its runs of consecutive points
         that lie on another track, which join that one; a cluster on no track keeps its runs on tracks
         apart from the rest, which is new (runs shorter than ``min_points`` join the longer neighbour).
         One cluster often spans two obstacles (the two arms of an L corner, a wall and a box against it): as
         a whole it matched only one of them or neither, the refit with the other's points failed, and the
         cluster was fitted afresh at every scan (office, seed 1: 194 of 239 new clusters repeated an
         earlier one, each fitted and split again into the same pieces)."""
+        if not self.tracks:
+            return [(c, None) for c in clusters]
         out = []
         for c in clusters:
-            t = self._associate(c)
-            if not self.tracks:
-                out.append((c, t))
-                continue
             d = np.stack([_distance_np(c, o.squircle) for o in self.tracks])  # (tracks, n): inside < 0
+            med = np.median(d, axis=1)
+            i = int(np.argmin(med))
+            t = self.tracks[i] if med[i] < self.config.associate else None
             best = np.argmin(d, axis=0)
             label = np.where(d[best, np.arange(len(c))] < self.config.associate, best, -1)
             if t is not None:
-                label[label < 0] = self.tracks.index(t)  # its news: points beyond its estimate
+                label[label < 0] = i  # its news: points beyond its estimate
             runs = _runs(label, self.config.min_points)
             if len(runs) == 1:
                 out.append((c, t))
@@ -797,14 +798,6 @@ class Mapper:
             out += [(c[a:b], None if lab < 0 else self.tracks[lab]) for a, b, lab in runs
                     if b - a >= self.config.min_points]
         return out
-
-    def _associate(self, cluster: np.ndarray) -> Track | None:
-        best, best_d = None, self.config.associate
-        for t in self.tracks:
-            d = float(np.median(_distance_np(cluster, t.squircle)))  # inside counts as on it
-            if d < best_d:
-                best, best_d = t, d
-        return best
 
 
 def _runs(label: np.ndarray, min_len: int) -> list[tuple[int, int, int]]:
