@@ -54,6 +54,7 @@ k_v ∈ [0.1, 5] m/s, k_ω ∈ [0.1, 10] 1/s, w ∈ [0, 10]² (w > 0, paper §4.
 """
 
 import dataclasses
+import functools
 import math
 import sys
 
@@ -253,11 +254,15 @@ def scenario_world(scenario, capacity: int = TUNING_CAPACITY) -> World:
     return World.build(scenario.workspace, scenario.obstacles, scenario.robot_radius, **params)
 
 
-def _rollout_one(robot, world, bounds, cw, goal, pose0, dt, steps: int):
-    """Fixed-horizon differentiable rollout of one robot: per-step (pose, v, ω, gate, clearance)."""
+def _rollout_batch(robot, world, bounds, cw, goal, poses0, dt, steps: int):
+    """Fixed-horizon differentiable rollout of a batch of robots (B, 3): the last carry and the per-step
+    (pose, v, ω, Δω, gate, clearance), each (T, B, ...).
 
-    @jax.checkpoint  # rematerialise each step in the reverse pass: memory O(T) in carries only
-    def body(c: _Carry, _):
+    A scan over time of the step vmapped over robots (not a vmap of a per-robot scan): JAX then batches the
+    step once, where batching a scan re-batches its whole body until the carries' batch dimensions reach a
+    fixed point. The carries start batched (w_prev, collided from pose0) for the same reason."""
+
+    def step(c: _Carry):
         v, w = track_control(robot, world, goal, c.pose)
         gate = 1.0 - arrival(cw, goal, c.pose)
         v, w = gate * v, gate * w
@@ -269,9 +274,14 @@ def _rollout_one(robot, world, bounds, cw, goal, pose0, dt, steps: int):
         out = dict(pose=new, v=v, w=w, dw=w - c.w_prev, gate=gate, clearance=clear)
         return _Carry(pose=new, w_prev=w, collided=c.collided | ~free), out
 
-    init = _Carry(pose=pose0, w_prev=jnp.zeros((), jnp.float64), collided=jnp.zeros((), bool))
-    last, ys = jax.lax.scan(body, init, None, length=steps)
-    return last, ys
+    # Rematerialise each step in the reverse pass: memory O(T) in carries only. prevent_cse=False is JAX's
+    # advice for a checkpoint inside a scan, which already keeps XLA from merging the recomputation away.
+    @functools.partial(jax.checkpoint, prevent_cse=False)
+    def body(c: _Carry, _):
+        return jax.vmap(step)(c)
+
+    init = _Carry(pose=poses0, w_prev=0.0 * poses0[:, 2], collided=jnp.isnan(poses0[:, 0]))
+    return jax.lax.scan(body, init, None, length=steps)
 
 
 def edge_features(world, robot, goal, pose0):
@@ -290,9 +300,10 @@ def rollout_costs(params: Params, world: World, robot: Robot, bounds: Boundaries
     ``collided`` flags (B,), ``min_clearance`` (B,) [m], the trajectories ``poses`` (B, T + 1, 3) and the edge
     features ``edge_d`` (B,), ``edge_Q`` (B, 2) of :func:`edge_features` (see the module docstring). Pure: differentiate with respect to ``params``."""
     world, robot = apply_params(params, world, robot)
+    last, ys = _rollout_batch(robot, world, bounds, cw, goal, poses0, dt, steps)
+    ys = {k: jnp.moveaxis(v, 0, 1) for k, v in ys.items()}  # (B, T, ...)
 
-    def one(p0):
-        last, ys = _rollout_one(robot, world, bounds, cw, goal, p0, dt, steps)
+    def one(p0, last, ys):
         fin = last.pose
         length = jnp.sum(ys["v"]) * dt
         d, Q = edge_features(world, robot, goal, p0)
@@ -310,7 +321,7 @@ def rollout_costs(params: Params, world: World, robot: Robot, bounds: Boundaries
         return dict(terms, total=total, collided=last.collided, min_clearance=jnp.min(ys["clearance"]),
                     poses=jnp.concatenate([p0[None], ys["pose"]]), edge_d=d, edge_Q=Q)
 
-    return jax.vmap(one)(poses0)
+    return jax.vmap(one)(poses0, last, ys)
 
 
 

@@ -36,7 +36,7 @@ def sphere_to_point_stars_only(world, q):
 
         return jax.lax.cond(stars[i], on, lambda a: a, acc)
 
-    return q + jax.lax.fori_loop(0, world.capacity, add, jnp.zeros(2))
+    return q + jax.lax.fori_loop(0, world.capacity, add, 0.0 * q)
 
 
 def point_to_unbounded(world, x):
