@@ -32,3 +32,6 @@ regions:
   d3: {center: [4.49, 0.51], radius: 0.2, theta: 0.0}
   d4: {center: [3.02, 2.44], radius: 0.2, theta: 0.0}
 task: "G F d1 & G F d2 & G F d3 & G F d4"
+# 32 obstacle slots, as in hardware.yaml and in the missions' worlds (htjax.mission.default_capacity): the
+# built-ins then have the same shapes, and share every compiled kernel
+params: {capacity: 32}

@@ -25,4 +25,5 @@ task: "F(p1 & F d1) & F(p1 & F d2) & F(p1 & F d3)"
 # at the default λ = 10 in mm-thin layers next to obstacle faces (82 of 123k samples, goals p1 and d2, most
 # within 1 cm of the obstacles at (4.2, 1.5) and (1.3, 3.9)); λ = 20 removes the folds (0 of 123k) and keeps
 # 97.0/99.0/98.3/99.7% of plain descents to p1/d1/d2/d3 (tests/test_transforms.py samples near the faces).
-params: {rho0_factor: 3.0, lambda: 20.0}
+# capacity 32: the slots of office and cluttered too, so the three share every compiled kernel.
+params: {rho0_factor: 3.0, lambda: 20.0, capacity: 32}

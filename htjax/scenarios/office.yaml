@@ -41,3 +41,6 @@ task: "F((p1 | p2) & F d1) & F((p1 | p2) & F d2) & F((p1 | p2) & F d3)"
 # paper §5.1: the urgent task u1 is requested at 78.6 s of the mission and must be served first
 events:
   - {time: 78.6, task: "F u1"}
+# 32 obstacle slots, as in hardware.yaml and in the missions' worlds (htjax.mission.default_capacity): the
+# built-ins then have the same shapes, and share every compiled kernel
+params: {capacity: 32}
