@@ -6,7 +6,7 @@ sample period) and the unicycle [3] is integrated *exactly* over it (an arc):
     θ' = θ + ω dt,   q' = q + v dt sinc(ω dt/2) (cos(θ + ω dt/2), sin(θ + ω dt/2)),
 
 with lax.scan over time and jax.vmap over robots. The host runs the scan in chunks of ``chunk`` steps
-(one compiled kernel per batch bucket, reused for any horizon); between chunks it drops robots that are
+(one compiled kernel per batch bucket, reused for any horizon and any world of the same capacity); between chunks it drops robots that are
 done (reached the goal or collided: both stop, see below) and re-packs the rest into a smaller power-of-two
 bucket once they fit in a sixteenth of it (few shapes, so few compilations: ~20 s each on office), and it updates the progress bar.
 
@@ -292,10 +292,14 @@ def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, c
     return new, (pose, jnp.stack([v, w]))
 
 
+ADVANCE_TRACES = [0]  # how often :func:`_advance` was traced (each trace is a compilation: tests count them)
+
+
 @eqx.filter_jit
 def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: int, record: bool, tiled: bool = False):
     """n_steps steps of every robot of the batch; steps k ≥ n_left are no-ops (a fixed-shape chunk).
     ``tiled`` (static, one goal pose only): :func:`_advance_tiled`."""
+    ADVANCE_TRACES[0] += 1  # a Python side effect: runs at trace time only
 
     def one(st):
         def body(carry, k):
@@ -514,7 +518,9 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
     batch_sh = NamedSharding(mesh, PartitionSpec("robots"))
     repl = NamedSharding(mesh, PartitionSpec())
     put = lambda tree, sh: jax.device_put(tree, sh) if ndev > 1 else tree  # noqa: E731
-    bounds = put(free_space_boundaries(world), repl)
+    # padded to capacity + 1 polygons: the kernel's shapes depend on the capacity only, so another world of the
+    # same capacity (an added obstacle, another scenario) reuses it
+    bounds = put(padded_boundaries(world), repl)
     world_d, robot_d, wps_d, cfg_d = put((world, robot, jnp.asarray(wps), cfg), repl)
 
     size = _bucket(n, ndev)

@@ -154,6 +154,29 @@ def test_batch_split_over_threads_agrees_with_one_call(scenarios, monkeypatch):
         np.testing.assert_array_equal(a.metrics[k], b.metrics[k])
 
 
+def test_another_world_of_the_same_capacity_does_not_recompile(scenarios, monkeypatch):
+    """The rollout kernel's shapes depend on the world's capacity only (the clearance polygons are padded
+    to capacity + 1): the three built-ins (32 slots each) and a world with an added obstacle reuse the
+    kernel of the test above (hardware, 32 robots, 60-step chunks, one slice)."""
+    from htjax import Squircle, rollouts
+
+    monkeypatch.setenv("HTJAX_THREADS", "1")
+    hw = scenarios["hardware"]
+    rollout(hw.world, np.array([4.6, 4.6, 0.0]), random_free_poses(hw.world, 32, 5), steps=60, chunk=60,
+            shard=False)
+    traces = rollouts.ADVANCE_TRACES[0]
+    grown = hw.world.add_obstacle(Squircle((0.8, 2.7), (0.3, 0.3)))
+    cases = [(scenarios["office"], scenarios["office"].world), (scenarios["cluttered"], scenarios["cluttered"].world),
+             (hw, grown)]
+    for sc, w in cases:
+        assert w.capacity == hw.world.capacity
+        reg = next(iter(sc.regions.values()))
+        res = rollout(w, np.array([*reg.center, reg.theta]), random_free_poses(w, 32, 6), steps=60, chunk=60,
+                      shard=False)
+        assert res.metrics["collided"].sum() == 0
+    assert rollouts.ADVANCE_TRACES[0] == traces, "a world of the same capacity recompiled the rollout kernel"
+
+
 @pytest.mark.parametrize("name", ["office", "cluttered"])
 def test_boundary_distance_equals_the_distance_to_every_segment(scenarios, name):
     """The nearest-boxes clearance equals the minimum over all segments (or is a lower bound), at random
