@@ -86,6 +86,7 @@ def _navigation_from_star(world, q_star, q_goal, g_star):
         d2 = (x[0] - p_obs[i, 0]) ** 2 + (x[1] - p_obs[i, 1]) ** 2
         return jax.lax.cond(stars[i], lambda a: a + safe_log(d2), lambda a: a, acc)
 
+    # the carry starts from 0·input, not zeros: batched from the start, so vmap/jvp trace the loop once
     log_pi_k = jax.lax.fori_loop(0, world.capacity, add, 0.0 * x[0]) / world.K
     G = jnp.sum((x - x_goal) ** 2)
     small = G < 1e-200

@@ -6,9 +6,10 @@ sample period) and the unicycle [3] is integrated *exactly* over it (an arc):
     θ' = θ + ω dt,   q' = q + v dt sinc(ω dt/2) (cos(θ + ω dt/2), sin(θ + ω dt/2)),
 
 with lax.scan over time and jax.vmap over robots. The host runs the scan in chunks of ``chunk`` steps
-(one compiled kernel per batch bucket, reused for any horizon and any world of the same capacity); between chunks it drops robots that are
-done (reached the goal or collided: both stop, see below) and re-packs the rest into a smaller power-of-two
-bucket once they fit in a sixteenth of it (few shapes, so few compilations: ~20 s each on office), and it updates the progress bar.
+(one compiled kernel per batch bucket, reused for any horizon and for any world of the same capacity);
+between chunks it drops robots that are done (reached the goal or collided: both stop, see below) and
+re-packs the rest into a smaller power-of-two bucket once they fit in a sixteenth of it (few shapes, so
+few compilations: ~20 s each on office), and it updates the progress bar.
 
 Per-robot metrics (all computed inside the scan):
 

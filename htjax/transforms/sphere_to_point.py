@@ -36,6 +36,7 @@ def sphere_to_point_stars_only(world, q):
 
         return jax.lax.cond(stars[i], on, lambda a: a, acc)
 
+    # the carry starts from 0·input, not zeros: batched from the start, so vmap/jvp trace the loop once
     return q + jax.lax.fori_loop(0, world.capacity, add, 0.0 * q)
 
 

@@ -100,6 +100,7 @@ def star_to_sphere_stars_only(world, q, q_goal):
 
         return jax.lax.cond(stars[i], on, lambda a: a, acc)
 
+    # the carry starts from 0·input, not zeros: batched from the start, so vmap/jvp trace the loop once
     disp = jax.lax.fori_loop(0, world.capacity, add_disp, 0.0 * q)
     sigma0 = sigmoid(workspace_logit(base, total, log_b0))
     return q + disp + sigma0 * _workspace_displacement(world, q)
