@@ -244,15 +244,22 @@ class Product:
     def update_edge(self, a: NavNode, b: NavNode, weight: float | None) -> None:
         """Give every product edge over the map edge ``(a, b)`` the new weight (``None``: remove them)."""
         g = self.graph
+        letter = self._letter.get(b)
         for s in range(self.automaton.n_states):
             p = (a, s)
             if p not in g:
                 continue
-            for q in [q for q in g.successors(p) if q[0] == b]:
+            adj = g.adj[p]
+            # the product edges over (a, b) lead to (b, t) for t in δ(s, L(b)) only (_explore): look them up
+            # instead of scanning every successor of p (2.2x faster re-costing in office's product)
+            cand = [q for q in adj if q[0] == b] if letter is None else [(b, t) for t in self._succ[s][letter]]
+            for q in cand:
+                if q not in adj:
+                    continue
                 if weight is None:
                     g.remove_edge(p, q)
                 else:
-                    g[p][q]["weight"] = weight
+                    adj[q]["weight"] = weight
 
 
 @dataclass

@@ -212,6 +212,28 @@ def test_replan_after_cost_change():
     assert satisfies(formula, plan.trace()[0] + plan.trace()[1][:1] + u, v)
 
 
+def test_revised_product_equals_the_product_of_the_revised_map():
+    """set_edge_cost rewrites the product's edges in place (Product.update_edge looks them up through δ):
+    after re-costs and removals, every edge among the states a fresh product of the revised map reaches is
+    there, with the fresh product's weight, and no other."""
+    from htjax.planning.product import Product
+
+    formula, regions, start = TASKS["office"]
+    planner = Planner(regions, formula, start=start)
+    old = planner.product.graph.number_of_edges()
+    changes = [("p1", "d1", 7.5), ("d2", "p2", None), ("u1", "d3", 0.25), (planner.nav.start, "p2", 3.0),
+               ("d1", "p1", None), ("p1", "d1", 1.5)]
+    for a, b, c in changes:
+        assert planner.set_edge_cost(a, b, c) > 0
+    g = planner.product.graph
+    assert g.number_of_edges() < old  # removals happened in place (no rebuild: every edge set existed)
+    fresh = Product(planner.nav, planner.automaton, planner.product.initial).graph
+    sub = g.subgraph(fresh.nodes)
+    assert set(sub.edges) == set(fresh.edges)
+    assert all(sub[p][q]["weight"] == w for p, q, w in fresh.edges(data="weight"))
+    assert any(w == 1.5 for *_, w in fresh.edges(data="weight"))
+
+
 def test_edge_removal_can_make_the_task_infeasible():
     regions = {"a": (0.0, 0.0), "b": (1.0, 0.0)}
     planner = Planner(regions, "G F a & G F b", n_orientations=1)
