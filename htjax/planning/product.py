@@ -252,7 +252,10 @@ class Product:
             adj = g.adj[p]
             # the product edges over (a, b) lead to (b, t) for t in δ(s, L(b)) only (_explore): look them up
             # instead of scanning every successor of p (2.2x faster re-costing in office's product)
-            cand = [q for q in adj if q[0] == b] if letter is None else [(b, t) for t in self._succ[s][letter]]
+            if letter is None:
+                cand = [q for q in adj if q[0] == b]
+            else:
+                cand = [(b, t) for t in self._succ[s][letter]]
             for q in cand:
                 if q not in adj:
                     continue
