@@ -1,5 +1,6 @@
 """Shared fixtures: float64, the built-in scenarios and their worlds (built once per session)."""
 
+import functools
 import os
 import tempfile
 
@@ -75,6 +76,62 @@ def known_gap(measured: float, floor: float, target: float, what: str, issue: in
     assert measured >= floor, f"{what}: {measured:.1%}, below the recorded floor {floor:.1%} (a regression)"
     if measured < target:
         pytest.xfail(f"{what}: {measured:.1%} (issue #{issue}'s target {target:.0%}; floor {floor:.1%})")
+
+
+@functools.lru_cache(maxsize=1)
+def _ipython_shell():
+    """One IPython shell per test process (run_notebook), headless, without a history database."""
+    from IPython.core.interactiveshell import InteractiveShell
+    from traitlets.config import Config
+
+    class Shell(InteractiveShell):
+        def enable_gui(self, gui=None):  # %matplotlib inline needs no GUI event loop (as in ipykernel)
+            if gui not in (None, "inline"):
+                raise ValueError(f"notebooks run headless; gui={gui!r}")
+
+    cfg = Config()
+    cfg.HistoryManager.enabled = False  # no history database in the developer's ~/.ipython
+    return Shell.instance(config=cfg)
+
+
+def run_notebook(path) -> tuple[str, int]:
+    """Execute a notebook's code cells in order, in this process, with IPython (the shell a Jupyter kernel
+    runs: magics, ``%matplotlib inline``, rich display); returns (its printed text, its number of PNG
+    outputs). A cell's exception is raised here.
+
+    In-process, not in a fresh kernel: the notebook then calls the very kernels the tests of its module
+    traced and compiled (a fresh kernel re-traces each of them even when the persistent cache holds the
+    compiled program: ~45 s for the tuning kernel alone). Matplotlib's backend is restored afterwards."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+    import nbformat
+    from IPython.utils.capture import capture_output
+
+    nb = nbformat.read(path, as_version=4)
+    nbformat.validate(nb)
+    shell = _ipython_shell()
+    shell.reset(new_session=False)  # a fresh namespace for each notebook
+    backend, cwd = matplotlib.get_backend(), os.getcwd()
+    texts, images = [], 0
+    os.chdir(os.path.dirname(os.fspath(path)))
+    try:
+        for k, cell in enumerate(c for c in nb.cells if c.cell_type == "code"):
+            with capture_output() as cap:
+                r = shell.run_cell(cell.source, store_history=False)
+            if not r.success:
+                print(cap.stdout, cap.stderr)
+                raise AssertionError(f"{os.path.basename(path)}: code cell {k} failed") from (
+                    r.error_in_exec or r.error_before_exec)
+            outputs = [o.data for o in cap.outputs]
+            if r.result is not None:  # the cell's value, as a kernel's display hook sends it
+                outputs.append(shell.display_formatter.format(r.result)[0])
+            texts.append(cap.stdout)
+            images += sum("image/png" in d for d in outputs)
+    finally:
+        os.chdir(cwd)
+        plt.close("all")
+        matplotlib.use(backend)
+    return "".join(texts), images
 
 
 # Longest files first (xdist's --dist loadfile sends whole files to the two workers in collection order with

@@ -211,18 +211,14 @@ def test_start_in_collision_is_rejected(tmp_path):
 @pytest.mark.slow
 def test_quickstart_notebook_executes(hardware_run):
     """notebooks/quickstart.ipynb runs top to bottom (field, rollouts, plan, mission) and shows its figures;
-    the session's persistent compilation cache (conftest) spares the kernel most compilations."""
+    in this process (conftest.run_notebook), so it calls the kernels this module's tests compiled."""
     from pathlib import Path
 
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    path = Path(__file__).resolve().parents[1] / "notebooks" / "quickstart.ipynb"
-    nb = nbformat.read(path, as_version=4)
-    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
-                            resources={"metadata": {"path": str(path.parent)}}).execute()
-    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
-    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 3
-    text = "".join(o.get("text", "") for o in outputs)
+    from conftest import run_notebook
+
+    pytest.importorskip("nbformat")
+    text, images = run_notebook(Path(__file__).resolve().parents[1] / "notebooks" / "quickstart.ipynb")
+    assert images >= 3
     assert "'task_satisfied': True" in text and "collisions: 0" in text
 
 

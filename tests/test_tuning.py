@@ -3,19 +3,18 @@ cluttered, gradient-fitted w = least squares, the CLI and the notebook.
 
 Compilation dominates (one reverse-mode kernel of the whole chain is ~1-3 min of CPU), so every rollout
 here uses the same shapes: worlds rebuilt with ``TUNING_CAPACITY`` slots (office and cluttered then share
-one kernel; asserted), B robots and a T-step horizon. The notebook uses the same B and T and reads the
-kernel from a persistent compilation cache that this module fills.
+one kernel; asserted), B robots and a T-step horizon. The notebook uses the same B and T and runs in this
+process, last, so it calls the kernels the tests compiled.
 """
 
 import json
-import os
 import re
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import run_notebook
 
 from htjax import tuning
 from htjax.cli_rollout import random_free_poses
@@ -27,24 +26,7 @@ NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "tuning.ipynb"
 
 
 @pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    """A persistent compilation cache for this module's kernel, handed to the notebook's kernel."""
-    from jax.experimental.compilation_cache import compilation_cache as cc
-
-    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):  # the developer's own persistent cache: use it
-        yield os.environ["JAX_COMPILATION_CACHE_DIR"]
-        return
-    d = str(tmp_path_factory.mktemp("jax_cache"))
-    old = jax.config.jax_compilation_cache_dir
-    jax.config.update("jax_compilation_cache_dir", d)
-    cc.reset_cache()
-    yield d
-    jax.config.update("jax_compilation_cache_dir", old)
-    cc.reset_cache()
-
-
-@pytest.fixture(scope="module")
-def worlds(scenarios, cache_dir):
+def worlds(scenarios):
     out = {}
     for name in ("office", "cluttered"):
         sc = scenarios[name]
@@ -247,25 +229,17 @@ def test_fit_weights_rejects_bad_edges():
 
 
 @pytest.mark.slow
-def test_notebook_executes(worlds, cache_dir):
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    env_old = os.environ.get("JAX_COMPILATION_CACHE_DIR")
-    os.environ["JAX_COMPILATION_CACHE_DIR"] = cache_dir  # the kernel inherits it: reuse this module's kernel
-    try:
-        nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
-                                resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
-    finally:
-        if env_old is None:
-            os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
-        else:
-            os.environ["JAX_COMPILATION_CACHE_DIR"] = env_old
-    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
-    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 2
+def test_notebook_executes(worlds):
+    """notebooks/tuning.ipynb runs top to bottom, in this process (conftest.run_notebook), after the tests
+    above: it calls the kernels they compiled (asserted: no new trace)."""
+    pytest.importorskip("nbformat")
+    traces, vtraces = tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]
+    text, images = run_notebook(NOTEBOOK)
+    assert images >= 2
+    if traces and vtraces:  # the tests above ran in this process: their kernels served the notebook
+        assert (tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]) == (traces, vtraces)
     # the notebook tunes cluttered exactly as test_tuning_lowers_the_heldout_cost_without_collisions tunes
     # office (same poses, steps, rate): the same properties, read from what it prints
-    text = "".join(o.get("text", "") for o in outputs)
     train = re.search(r"training cost ([\d.]+) -> ([\d.]+)", text)
     held = re.search(r"held-out cost ([\d.]+) -> ([\d.]+); collisions (\d+) -> (\d+)", text)
     w = re.search(r"max \|difference\| = ([\d.e+-]+)", text)
