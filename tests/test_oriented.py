@@ -45,7 +45,9 @@ def test_field_is_zero_and_finite_at_the_goal_and_off_free_space(hw):
     assert np.all(np.isfinite(ups)) and np.all(np.isfinite(jac))
     np.testing.assert_allclose(ups, 0.0, atol=1e-12)
     np.testing.assert_array_equal(jac[1:], 0.0)
-    g = jax.grad(lambda q: jnp.sum(oriented_point(world, jnp.asarray(goal), q) ** 2))(jnp.asarray(goal[:2]))
+    # reverse mode through Υ at the goal (jitted: op-by-op dispatch of this gradient took 39 s, jit 29 s)
+    g = jax.jit(jax.grad(lambda q: jnp.sum(oriented_point(world, jnp.asarray(goal), q) ** 2)))(
+        jnp.asarray(goal[:2]))
     assert np.all(np.isfinite(g))
 
 
@@ -138,20 +140,22 @@ def test_invalid_inputs_are_rejected_before_tracing(hw, kwargs, match):
 @pytest.mark.parametrize("name", ["office"])
 def test_grid_api_equals_the_point_forms(scenarios, name):
     """oriented_field / oriented_jacobian / oriented_field_parts (tiled batch kernel on Morton-sorted points)
-    against the point forms oriented_point / oriented_jacobian_point vmapped, at random free points."""
+    against the point form oriented_point and its jax.jacfwd (oriented_jacobian_point), vmapped, at random free
+    points."""
     import jax
     import jax.numpy as jnp
     from conftest import free_samples
 
-    from htjax.oriented import oriented_field_parts, oriented_jacobian_point, oriented_point
+    from htjax.oriented import oriented_field_parts, oriented_point
 
     sc = scenarios[name]
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
     q = free_samples(sc.world, 300, seed=9)
     g = jnp.asarray(goal)
-    ref_u = np.asarray(jax.jit(jax.vmap(lambda p: oriented_point(sc.world, g, p)))(jnp.asarray(q)))
-    ref_j = np.asarray(jax.jit(jax.vmap(lambda p: oriented_jacobian_point(sc.world, g, p)))(jnp.asarray(q)))
+    # one reference kernel: jacfwd of the point form, its value as the aux output (one compilation, not two)
+    point = lambda p: (oriented_point(sc.world, g, p),) * 2  # noqa: E731
+    ref_j, ref_u = (np.asarray(a) for a in jax.jit(jax.vmap(jax.jacfwd(point, has_aux=True)))(jnp.asarray(q)))
     ups, jac = (np.asarray(a) for a in oriented_jacobian(sc.world, goal, q))
     scale = np.linalg.norm(ref_u, axis=1, keepdims=True) + 1e-12
     np.testing.assert_array_less(np.abs(ups - ref_u) / scale, 1e-9)
