@@ -9,6 +9,11 @@ from htjax.controller import Robot, gradient_control, make_robot, track_control
 from htjax.oriented import oriented_point
 from htjax.rollouts import rollout
 
+# The point functions jitted once for this module: called eagerly, each dispatches its thousands of operations
+# one by one (an eager oriented_point took 13 s on hardware; the eager gradient below 21 s, jitted 15 s)
+_oriented_point, _track_control, _gradient_control = (jax.jit(f) for f in (oriented_point, track_control,
+                                                                          gradient_control))
+
 
 @pytest.fixture(scope="module")
 def hw(scenarios):
@@ -36,16 +41,16 @@ def test_gains_are_pytree_leaves_and_differentiable(hw):
     robot = make_robot()
     assert len(jax.tree_util.tree_leaves(robot)) == len(Robot.__dataclass_fields__)
     q = jnp.array([2.0, 4.0])
-    ups = oriented_point(world, jnp.asarray(goal), q)
+    ups = _oriented_point(world, jnp.asarray(goal), q)
     pose = jnp.array([2.0, 4.0, float(np.arctan2(ups[1], ups[0])) + 0.3])  # aligned enough that v > 0
-    g = jax.grad(lambda r: sum(track_control(r, world, jnp.asarray(goal), pose)))(robot)
+    g = jax.jit(jax.grad(lambda r: sum(track_control(r, world, jnp.asarray(goal), pose))))(robot)
     assert all(np.isfinite(x) for x in jax.tree_util.tree_leaves(g))
     assert float(g.k_v) != 0.0
 
 
 def test_control_is_finite_at_the_goal(hw):
     world, goal = hw
-    v, w = track_control(make_robot(), world, jnp.asarray(goal), jnp.asarray(goal))
+    v, w = _track_control(make_robot(), world, jnp.asarray(goal), jnp.asarray(goal))
     assert float(v) == 0.0 and np.isfinite(float(w))
 
 
@@ -60,11 +65,11 @@ def test_gradient_law_steers_down_the_gradient_and_ignores_the_goal_heading(hw):
     ref = np.arctan2(-grad[1], -grad[0])
     for theta in (ref + 0.3, ref - 1.0):
         for heading in (0.0, 2.0):  # the goal heading does not matter
-            v, w = gradient_control(robot, world, jnp.asarray([*goal[:2], heading]), jnp.asarray([*q, theta]))
+            v, w = _gradient_control(robot, world, jnp.asarray([*goal[:2], heading]), jnp.asarray([*q, theta]))
             err = (theta - ref + np.pi) % (2 * np.pi) - np.pi
             assert float(w) == pytest.approx(np.clip(-0.8 * err, -3, 3), rel=1e-9)
             assert float(v) == pytest.approx(np.tanh(np.hypot(*(q - goal[:2]))) * max(np.cos(err), 0), rel=1e-9)
-    v, w = gradient_control(robot, world, jnp.asarray(goal), jnp.asarray(goal))
+    v, w = _gradient_control(robot, world, jnp.asarray(goal), jnp.asarray(goal))
     assert float(v) == 0.0 and np.isfinite(float(w))
 
 
