@@ -16,6 +16,7 @@ from htjax.transforms.forest_to_star import forest_to_star_batch
 _purge = jax.jit(jax.vmap(forest_to_star, in_axes=(None, 0)))
 _s2s = jax.jit(jax.vmap(star_to_sphere, in_axes=(None, 0, None)))
 _jac = jax.jit(jax.vmap(jax.jacfwd(model_map, argnums=1), in_axes=(None, 0, None)))
+_s2s_jac = jax.jit(jax.vmap(jax.jacfwd(star_to_sphere, argnums=1), in_axes=(None, 0, None)))
 
 
 def _root_of(parent, i):
@@ -221,7 +222,7 @@ def test_no_fold_between_a_star_and_the_outer_boundary(scenarios):
         if parent[i] == ROOT:
             free &= beta_np(pts, o) > 0
     g_star = goal_star(w, jnp.asarray(sc.regions["d3"].center))
-    J = jax.vmap(jax.jacfwd(lambda q: star_to_sphere(w, q, g_star)))(jnp.asarray(pts[free]))
+    J = _s2s_jac(w, jnp.asarray(pts[free]), g_star)
     det = np.linalg.det(np.asarray(J))
     assert free.sum() > 3000
     assert np.all(det > 0), f"{np.sum(det <= 0)} of {free.sum()} folded, min det {det.min():.3g}"
