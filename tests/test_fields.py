@@ -39,10 +39,13 @@ def test_goal_and_singular_points(scenarios, name):
     rng = np.random.default_rng(1)
     specials = [g, *np.asarray(w.centers)[: w.n_obstacles], *np.asarray(w.p)[: w.n_obstacles]]
     pts = np.concatenate([s + rng.normal(0, 1e-6, (4, 2)) for s in specials] + [np.asarray(specials)])
-    phi, grad = htjax.potential_and_gradient(w, g, pts)
-    gr = htjax.gradient(w, g, pts)
-    assert np.all(np.isfinite(np.asarray(phi))) and np.all(np.isfinite(np.asarray(grad)))
-    assert np.all(np.isfinite(np.asarray(gr)))
+    # in pieces of ≤ 128 points: the API's smallest batch bucket (64 per core), the one every test of this file
+    # compiles anyway (office's 225 points in one call compiled a 128-point kernel for this test alone)
+    for part in np.array_split(pts, -(-len(pts) // 128)):
+        phi, grad = htjax.potential_and_gradient(w, g, part)
+        gr = htjax.gradient(w, g, part)
+        assert np.all(np.isfinite(np.asarray(phi))) and np.all(np.isfinite(np.asarray(grad)))
+        assert np.all(np.isfinite(np.asarray(gr)))
     np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, g)), 0.0, atol=1e-12)
 
 

@@ -151,7 +151,9 @@ def test_grid_api_equals_the_point_forms(scenarios, name):
     sc = scenarios[name]
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
-    q = free_samples(sc.world, 300, seed=9)
+    # 128 points: the grid API's batch bucket of test_field_is_zero_..., whose J_Υ kernel this test then reuses
+    # (htjax.api.run_batched pads each core's share to a power of two ≥ 64)
+    q = free_samples(sc.world, 128, seed=9)
     g = jnp.asarray(goal)
     # one reference kernel: jacfwd of the point form, its value as the aux output (one compilation, not two)
     point = lambda p: (oriented_point(sc.world, g, p),) * 2  # noqa: E731
