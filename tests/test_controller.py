@@ -10,9 +10,19 @@ from htjax.oriented import oriented_point
 from htjax.rollouts import rollout
 
 # The point functions jitted once for this module: called eagerly, each dispatches its thousands of operations
-# one by one (an eager oriented_point took 13 s on hardware; the eager gradient below 21 s, jitted 15 s)
-_oriented_point, _track_control, _gradient_control = (jax.jit(f) for f in (oriented_point, track_control,
-                                                                          gradient_control))
+# one by one (an eager oriented_point took 13 s on hardware; the eager gain gradient 21 s, jitted 15 s)
+_oriented_point, _gradient_control = jax.jit(oriented_point), jax.jit(gradient_control)
+
+
+@jax.jit
+def _control_and_gain_gradient(robot, world, goal, pose):
+    """((v, ω), ∂(v + ω)/∂gains) at a pose: one kernel for the two tests below (reverse mode through J_Υ)."""
+    def f(r):
+        v, w = track_control(r, world, goal, pose)
+        return v + w, (v, w)
+
+    (_, vw), g = jax.value_and_grad(f, has_aux=True)(robot)
+    return vw, g
 
 
 @pytest.fixture(scope="module")
@@ -43,15 +53,16 @@ def test_gains_are_pytree_leaves_and_differentiable(hw):
     q = jnp.array([2.0, 4.0])
     ups = _oriented_point(world, jnp.asarray(goal), q)
     pose = jnp.array([2.0, 4.0, float(np.arctan2(ups[1], ups[0])) + 0.3])  # aligned enough that v > 0
-    g = jax.jit(jax.grad(lambda r: sum(track_control(r, world, jnp.asarray(goal), pose))))(robot)
+    _, g = _control_and_gain_gradient(robot, world, jnp.asarray(goal), pose)
     assert all(np.isfinite(x) for x in jax.tree_util.tree_leaves(g))
     assert float(g.k_v) != 0.0
 
 
 def test_control_is_finite_at_the_goal(hw):
     world, goal = hw
-    v, w = _track_control(make_robot(), world, jnp.asarray(goal), jnp.asarray(goal))
+    (v, w), g = _control_and_gain_gradient(make_robot(), world, jnp.asarray(goal), jnp.asarray(goal))
     assert float(v) == 0.0 and np.isfinite(float(w))
+    assert all(np.isfinite(x) for x in jax.tree_util.tree_leaves(g))  # reverse mode is NaN-free there too
 
 
 def test_gradient_law_steers_down_the_gradient_and_ignores_the_goal_heading(hw):
