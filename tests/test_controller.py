@@ -76,7 +76,8 @@ def test_gradient_law_steers_down_the_gradient_and_ignores_the_goal_heading(hw):
     ref = np.arctan2(-grad[1], -grad[0])
     for theta in (ref + 0.3, ref - 1.0):
         for heading in (0.0, 2.0):  # the goal heading does not matter
-            v, w = _gradient_control(robot, world, jnp.asarray([*goal[:2], heading]), jnp.asarray([*q, theta]))
+            v, w = _gradient_control(robot, world, jnp.asarray([*goal[:2], heading]),
+                                     jnp.asarray([*q, theta]))
             err = (theta - ref + np.pi) % (2 * np.pi) - np.pi
             assert float(w) == pytest.approx(np.clip(-0.8 * err, -3, 3), rel=1e-9)
             assert float(v) == pytest.approx(np.tanh(np.hypot(*(q - goal[:2]))) * max(np.cos(err), 0), rel=1e-9)
