@@ -11,8 +11,9 @@ limit), without the guard, and with one smooth change: the controls are multipli
 a smooth "has arrived" indicator (σ the logistic function, r_G = 0.05 m and h_G = 0.1 rad the tolerances
 of :func:`htjax.rollout`), so a robot that has arrived stays put, as ``stop_at_goal`` does, but
 differentiably. A robot whose pose leaves free space (free_margin ≤ 0) is frozen there and counted as
-collided (a mask, like the metrics rollout). Each step is wrapped in jax.checkpoint, so reverse mode keeps
-only the (B, T, 3) poses and recomputes a step's field evaluations on the way back.
+collided (a mask, like the metrics rollout). The gradient is forward mode (:func:`_value_and_jacfwd`): one
+tangent per scalar parameter (~12) travels with the primal through the scan, so nothing is stored for a
+backward pass; reverse mode (a checkpointed scan) took 2.6× longer to trace and compile and ran 5× slower.
 
 **Costs** (per robot, then averaged over the batch; dt the step, T the horizon, (v_t, ω_t) the gated controls):
 
@@ -54,7 +55,6 @@ k_v ∈ [0.1, 5] m/s, k_ω ∈ [0.1, 10] 1/s, w ∈ [0, 10]² (w > 0, paper §4.
 """
 
 import dataclasses
-import functools
 import math
 import sys
 
@@ -274,9 +274,6 @@ def _rollout_batch(robot, world, bounds, cw, goal, poses0, dt, steps: int):
         out = dict(pose=new, v=v, w=w, dw=w - c.w_prev, gate=gate, clearance=clear)
         return _Carry(pose=new, w_prev=w, collided=c.collided | ~free), out
 
-    # Rematerialise each step in the reverse pass: memory O(T) in carries only. prevent_cse=False is JAX's
-    # advice for a checkpoint inside a scan, which already keeps XLA from merging the recomputation away.
-    @functools.partial(jax.checkpoint, prevent_cse=False)
     def body(c: _Carry, _):
         return jax.vmap(step)(c)
 
@@ -337,10 +334,26 @@ def _loss(z, world, robot, bounds, cw, goal, poses0, dt, steps: int):
     return jnp.mean(out["total"]), out
 
 
+def _loss_twice(z, *args):
+    loss, out = _loss(z, *args)
+    return loss, (loss, out)
+
+
+def _value_and_jacfwd(z, world, robot, bounds, cw, goal, poses0, dt, steps: int):
+    """((mean cost, outputs), d mean cost / dz) by forward mode: jax.jacfwd pushes one tangent per scalar of z
+    (~12) through the rollout together with the primal. With so few parameters this beats reverse mode
+    (measured 2026-12-22 on cluttered, B = 4, T = 60, one core: trace + compile 106 s against 273 s for
+    value_and_grad of a jax.checkpoint-ed scan, then 0.40 s against 1.95 s per call; the gradients agree to
+    round-off), and it stores no trajectory for a backward pass."""
+    args = (world, robot, bounds, cw, goal, poses0, dt, steps)
+    g, (loss, out) = jax.jacfwd(_loss_twice, has_aux=True)(z, *args)
+    return (loss, out), g
+
+
 # One compiled kernel per (world capacity, depth levels, batch size, horizon): every parameter is always
-# differentiated (reverse mode gives all gradients in one pass), whatever subset is tuned, so choosing
-# another subset never recompiles.
-_value_and_grad = eqx.filter_jit(jax.value_and_grad(_loss, has_aux=True))
+# differentiated (one tangent per scalar of z), whatever subset is tuned, so choosing another subset never
+# recompiles.
+_value_and_grad = eqx.filter_jit(_value_and_jacfwd)
 
 VALUE_TRACES = [0]  # how often the forward-only kernel was traced
 
@@ -351,8 +364,8 @@ def _value(z, world, robot, bounds, cw, goal, poses0, dt, steps: int):
     return jnp.mean(out["total"]), out
 
 
-# The same costs without the reverse pass, for evaluations (held-out poses, finite differences): measured
-# on cluttered (B = 4, T = 60), it compiles in ~17 s against ~140 s and runs in ~25 ms against ~1 s.
+# The same costs without the tangents, for evaluations (held-out poses, finite differences): measured on
+# cluttered (B = 4, T = 60), trace + compile 33 s against 106 s, then 0.06 s against 0.40 s per call.
 _value_only = eqx.filter_jit(_value)
 
 

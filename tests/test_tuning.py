@@ -1,7 +1,7 @@
 """Differentiable tuning (issue 7): gradients vs finite differences, held-out improvement in office and
 cluttered, gradient-fitted w = least squares, the CLI and the notebook.
 
-Compilation dominates (one reverse-mode kernel of the whole chain is ~1-3 min of CPU), so every rollout
+Compilation dominates (the gradient kernel of the whole chain is ~1-2 min of CPU), so every rollout
 here uses the same shapes: worlds rebuilt with ``TUNING_CAPACITY`` slots (office and cluttered then share
 one kernel; asserted), B robots and a T-step horizon. The notebook uses the same B and T and runs in this
 process, last, so it calls the kernels the tests compiled.
@@ -78,7 +78,7 @@ def test_gradients_agree_with_central_differences(worlds):
     """Every coordinate the optimiser sees: ln λ, ln ξ_d (the depth levels with leaves), logit η_s, ln k_v,
     ln k_ω with the default weights (edge-model term off), and w with the edge-model term on (its γ* is a
     measurement, under stop_gradient, so the term's gradient reaches w only). The differences use the
-    forward-only kernel, compiled separately from the reverse-mode one."""
+    forward-only kernel, compiled separately from the forward-mode gradient kernel."""
     world, goal = worlds["cluttered"]
     s1, s4 = (_poses_near(world, goal, B, seed=s, radius=1.2) for s in (1, 4))
     # no collision (a frozen robot's collision step would jump); the last pose starts in a leaf's purge support
