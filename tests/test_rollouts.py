@@ -1,6 +1,5 @@
 """Rollouts (SPEC §7): reach rates and collisions in each scenario, metrics, validation, sharding."""
 
-import json
 import os
 import subprocess
 import sys
@@ -60,7 +59,8 @@ def test_reach_and_no_collisions(scenarios, name):
         world = sc.build_world(K=50.0)
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
-    res = rollout(world, goal, random_free_poses(world, 256, seed=1), steps=4000, record=False)
+    # record=True, as hardware_run: the same kernels (the batch's slices, the compacted batch), not two more
+    res = rollout(world, goal, random_free_poses(world, 256, seed=1), steps=4000, record=True)
     _check_reach(res, name)
 
 
@@ -99,39 +99,43 @@ def test_invalid_inputs_are_rejected_before_tracing(scenarios):
 
 
 _SHARD_SCRIPT = textwrap.dedent("""
-    import os, json, sys
+    import os, sys
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
     import jax, numpy as np, htjax
     from htjax.cli_rollout import random_free_poses
     assert len(jax.local_devices()) == 4, jax.local_devices()
     sc = htjax.load_scenario("hardware")
-    goal = np.array([4.6, 4.6, 0.0])
     poses = random_free_poses(sc.world, 20, 3)
-    a = htjax.rollout(sc.world, goal, poses, steps=150, chunk=50, shard=True)
-    b = htjax.rollout(sc.world, goal, poses, steps=150, chunk=50, shard=False)
-    print(json.dumps(dict(devices=[a.devices, b.devices],
-                          pose_diff=float(np.abs(a.poses - b.poses).max()),
-                          pose_diff_20=float(np.abs(a.poses[:, :21] - b.poses[:, :21]).max()),
-                          ctrl_diff_1=float(np.abs(a.controls[:, 0] - b.controls[:, 0]).max()),
-                          metric_diff={k: float(np.nanmax(np.abs(a.metrics[k].astype(float) - b.metrics[k].astype(float))))
-                                       for k in a.metrics})))
+    a = htjax.rollout(sc.world, np.array([4.6, 4.6, 0.0]), poses, steps=150, shard=True)
+    np.savez(sys.argv[1], devices=a.devices, poses=a.poses, controls=a.controls,
+             **{"metric_" + k: v for k, v in a.metrics.items()})
 """)
 
 
 @pytest.mark.slow
-def test_sharded_and_unsharded_rollouts_agree():
+def test_sharded_and_unsharded_rollouts_agree(scenarios, tmp_path):
+    """20 robots sharded over 4 forced host devices (a subprocess: the device count is fixed at start-up)
+    against the same robots on this process's one device. The unsharded run is this process's: its kernel
+    (16-robot slices, 100-step chunks) is the compacted batch's of hardware_run, already compiled."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    out = subprocess.run([sys.executable, "-c", _SHARD_SCRIPT], capture_output=True, text=True, env=env, timeout=600)
+    path = tmp_path / "sharded.npz"
+    cmd = [sys.executable, "-c", _SHARD_SCRIPT, str(path)]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
-    r = json.loads(out.stdout.strip().splitlines()[-1])
-    print(r)
-    assert r["devices"] == [4, 1]
+    a = np.load(path)
+    w = scenarios["hardware"].world
+    b = rollout(w, np.array([4.6, 4.6, 0.0]), random_free_poses(w, 20, 3), steps=150, shard=False)
+    assert int(a["devices"]) == 4 and b.devices == 1
+    ctrl_diff_1 = np.abs(a["controls"][:, 0] - b.controls[:, 0]).max()
+    pose_diff_20 = np.abs(a["poses"][:, :21] - b.poses[:, :21]).max()
+    print(f"first control {ctrl_diff_1:.1e}, poses over 20 steps {pose_diff_20:.1e}, over 150 steps "
+          f"{np.abs(a['poses'] - b.poses).max():.1e}")
     # Round-off: the first control agrees to 1e-12 and 20 steps to 1e-9. Different batch layouts vectorise
     # differently, and the closed loop amplifies round-off near walls (the guard's halving is discrete), so
-    # after 150 steps poses differ by up to ~1e-2 m; the discrete outcomes must still agree exactly.
-    assert r["ctrl_diff_1"] < 1e-12 and r["pose_diff_20"] < 1e-9, r
+    # after 150 steps poses differ by up to ~0.1 m (8 cm, 2026-12-22); the discrete outcomes must still agree.
+    assert ctrl_diff_1 < 1e-12 and pose_diff_20 < 1e-9
     for k in ("reached", "collided", "steps_run", "waypoint_index"):
-        assert r["metric_diff"][k] == 0, k
+        np.testing.assert_array_equal(a["metric_" + k], b.metrics[k], err_msg=k)
 
 
 def test_batch_split_over_threads_agrees_with_one_call(scenarios, monkeypatch):
@@ -146,7 +150,7 @@ def test_batch_split_over_threads_agrees_with_one_call(scenarios, monkeypatch):
     for threads in ("1", "2"):
         monkeypatch.setenv("HTJAX_THREADS", threads)
         assert rollouts._split_parts(32, 1) == int(threads)
-        out[threads] = rollout(sc.world, goal, poses, steps=120, chunk=60, shard=False)
+        out[threads] = rollout(sc.world, goal, poses, steps=100, shard=False)  # 100-step chunks: shared
     a, b = out["1"], out["2"]
     assert np.abs(a.controls[:, 0] - b.controls[:, 0]).max() < 1e-12
     assert np.abs(a.poses[:, :21] - b.poses[:, :21]).max() < 1e-9
@@ -157,13 +161,12 @@ def test_batch_split_over_threads_agrees_with_one_call(scenarios, monkeypatch):
 def test_another_world_of_the_same_capacity_does_not_recompile(scenarios, monkeypatch):
     """The rollout kernel's shapes depend on the world's capacity only (the clearance polygons are padded
     to capacity + 1): the three built-ins (32 slots each) and a world with an added obstacle reuse the
-    kernel of the test above (hardware, 32 robots, 60-step chunks, one slice)."""
+    kernel of the test above (hardware, 32 robots, 100-step chunks, one slice)."""
     from htjax import Squircle, rollouts
 
     monkeypatch.setenv("HTJAX_THREADS", "1")
     hw = scenarios["hardware"]
-    rollout(hw.world, np.array([4.6, 4.6, 0.0]), random_free_poses(hw.world, 32, 5), steps=60, chunk=60,
-            shard=False)
+    rollout(hw.world, np.array([4.6, 4.6, 0.0]), random_free_poses(hw.world, 32, 5), steps=100, shard=False)
     traces = rollouts.ADVANCE_TRACES[0]
     grown = hw.world.add_obstacle(Squircle((0.8, 2.7), (0.3, 0.3)))
     cases = [(scenarios["office"], scenarios["office"].world), (scenarios["cluttered"], scenarios["cluttered"].world),
@@ -171,8 +174,8 @@ def test_another_world_of_the_same_capacity_does_not_recompile(scenarios, monkey
     for sc, w in cases:
         assert w.capacity == hw.world.capacity
         reg = next(iter(sc.regions.values()))
-        res = rollout(w, np.array([*reg.center, reg.theta]), random_free_poses(w, 32, 6), steps=60, chunk=60,
-                      shard=False)
+        goal = np.array([*reg.center, reg.theta])
+        res = rollout(w, goal, random_free_poses(w, 32, 6), steps=100, shard=False)
         assert res.metrics["collided"].sum() == 0
     assert rollouts.ADVANCE_TRACES[0] == traces, "a world of the same capacity recompiled the rollout kernel"
 
@@ -202,16 +205,18 @@ def test_boundary_distance_equals_the_distance_to_every_segment(scenarios, name)
 @pytest.mark.parametrize("name", ["office", "cluttered"])
 def test_tiled_rollout_agrees_with_the_robot_by_robot_loop(scenarios, name):
     """rollout(tiled=True) (the controller for the whole batch, Morton-sorted tiles that skip far leaves' purge
-    steps) against tiled=False (robot by robot): the same closed loop to round-off over 40 steps."""
+    steps) against tiled=False (robot by robot): the same closed loop to round-off over 40 steps. It runs one
+    100-step chunk, so the tiled kernel is the thread-split test's; by step 100 the closed loop has amplified
+    round-off to 2 mm (office) and 5 cm (cluttered, near a wall), as for the sharded rollouts."""
     sc = scenarios[name]
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
     poses = random_free_poses(sc.world, 64, 7)
-    a = rollout(sc.world, goal, poses, steps=40, chunk=40, tiled=False)
-    b = rollout(sc.world, goal, poses, steps=40, chunk=40, tiled=True)
+    a = rollout(sc.world, goal, poses, steps=100, tiled=False)
+    b = rollout(sc.world, goal, poses, steps=100, tiled=True)
     assert np.abs(a.controls[:, 0] - b.controls[:, 0]).max() < 1e-12
     assert np.abs(a.poses[:, :21] - b.poses[:, :21]).max() < 1e-9
-    assert np.abs(a.poses - b.poses).max() < 1e-6
+    assert np.abs(a.poses[:, :41] - b.poses[:, :41]).max() < 1e-6
     np.testing.assert_array_equal(a.metrics["collided"], b.metrics["collided"])
 
 
