@@ -136,13 +136,14 @@ def run_notebook(path) -> tuple[str, int]:
 
 # Longest files first (xdist's --dist loadfile sends whole files to the two workers in collection order with
 # --no-loadscope-reorder, pyproject.toml; pytest-xdist ≥ 3.8): the longest-processing-time-first rule
-# keeps both workers busy until the end. Seconds per file measured on 2 cores, 2026-12-17 (`pytest
-# --durations=0`, summed per file; test_mission_estimate.py 2026-12-22, with its estimate matrix); files not
-# listed keep their collection order after these.
+# keeps both workers busy until the end. Seconds per file measured in CI on 2 cores, 2026-12-22 (`pytest
+# --durations=0`, summed per file; rollouts, oriented and controller lowered for the kernels they share since);
+# files not listed keep their collection order after these.
 FILE_SECONDS = {
-    "test_mission.py": 639, "test_tuning.py": 518, "test_descent.py": 369, "test_fields.py": 298,
-    "test_oriented.py": 194, "test_rollouts.py": 240, "test_controller.py": 175, "test_harmonic_trees.py": 122,
-    "test_transforms.py": 87, "test_estimation.py": 55, "test_mission_estimate.py": 800, "test_trees.py": 32,
+    "test_mission_estimate.py": 934, "test_mission.py": 605, "test_descent.py": 411, "test_rollouts.py": 260,
+    "test_oriented.py": 240, "test_tuning.py": 231, "test_transforms.py": 179, "test_controller.py": 130,
+    "test_fields.py": 106, "test_harmonic_trees.py": 87, "test_world.py": 42, "test_estimation.py": 42,
+    "test_trees.py": 39, "test_cli.py": 38, "test_buchi.py": 33,
 }
 
 
