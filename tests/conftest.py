@@ -137,7 +137,7 @@ def run_notebook(path) -> tuple[str, int]:
 # Longest files first (xdist's --dist loadfile sends whole files to the two workers in collection order with
 # --no-loadscope-reorder, pyproject.toml; pytest-xdist ≥ 3.8): the longest-processing-time-first rule
 # keeps both workers busy until the end. Seconds per file measured in CI on 2 cores, 2026-12-22 (`pytest
-# --durations=0`, summed per file; rollouts, oriented and controller lowered for the kernels they share since);
+# --durations=0`, summed per file; rollouts, oriented, controller lowered for the kernels they share since);
 # files not listed keep their collection order after these.
 FILE_SECONDS = {
     "test_mission_estimate.py": 934, "test_mission.py": 605, "test_descent.py": 411, "test_rollouts.py": 260,

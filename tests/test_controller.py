@@ -105,7 +105,7 @@ def test_safety_change_prevents_driving_into_an_obstacle(hw):
     world, goal = hw
     poses = facing_obstacles(world)
     assert len(poses) == 16
-    # record=True: the kernel of test_rollouts' compacted batches (16 robots, 100-step chunks), not another one
+    # record=True: the kernel of test_rollouts' compacted batches (16 robots, 100-step chunks), no other
     plain = rollout(world, goal, poses, steps=100, robot=make_robot(alignment=0.0, guard=0.0), record=True)
     safe = rollout(world, goal, poses, steps=100, record=True)
     print("plain law collisions:", int(plain.metrics["collided"].sum()), "of", len(poses))

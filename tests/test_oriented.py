@@ -97,7 +97,7 @@ def test_jacobian_matches_finite_differences(hw):
     qt, sd, delta = (np.asarray(parts[k]) for k in ("q_tilde", "s_d", "delta"))
     # stay away from Γ's two jump sets (SPEC §6): the ray ahead of the goal and δ = 0 with 0 < s_d < 1
     ok = ((np.abs(qt[:, 1]) > 0.05) | (qt[:, 0] < 0)) & ((sd < 1e-12) | (np.abs(delta) > 0.05))
-    pts = pts[ok][:32]  # 4 × 32 = 128 offset points: the grid API's 64-point bucket per core (no 128-point kernel)
+    pts = pts[ok][:32]  # 4 × 32 = 128 offset points: the grid API's 64-point bucket per core
     h = 1e-6
     offs = np.array([[h, 0], [-h, 0], [0, h], [0, -h]])
     f = np.asarray(oriented_field(world, goal, pts[:, None, :] + offs[None]))  # (n, 4, 2)
