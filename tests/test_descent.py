@@ -87,6 +87,13 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # (φ 0.09–0.998), stuck: 100 more steps move them a median 3 µm. From 100 of those ends, 3,000 steps of 2 mm or
 # of 0.2 mm move them a median 0.19–0.20 m with φ falling ~0.009, and none arrives: sub-mm valleys that descend
 # slowly, not minima.
+# Tried 2026-12-23, same starts, not kept: an angular equalisation of the bounded point world's boundary (a
+# diffeomorphism (r, ϑ) ↦ (r, ϑ + (r/ρ₀)⁴ (h(ϑ) − ϑ)) before Ψ, h a mixture of Möbius boundary maps, Poisson
+# kernels r = 0.98–0.99 at the angles of free-space boundary samples 1 cm apart; the walls' faces had crowded
+# up to 13x the uniform angular density, 4x after): office 5.4%, unchanged. The failures are not near the
+# outer circle: 92% of their ends lie inside some purge support (70% of the office's free space does), φ
+# 0.15–0.85, and −∇φ points into the nearest obstacle at most of them (2-cycles across a valley parallel to
+# a face, at t_i 0.03–1 of the support: all through it, not at its fringe).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
@@ -144,7 +151,10 @@ def test_plain_descent_in_random_forests():
     (and grown by 1.2 while it does not) reaches 90.0% after 800. In forest 19 (53%) they 2-cycle across the
     outer fringe of leaf 1's purge support (β₁ = 0.78 and 1.13, δ₁ = 1), where σ₁ rises while T₁ − q is
     large: supports capped lower (E = 0.25 / 0.1 / 0.05) give 94.1% / 94.6% / 94.8% here, but cluttered's
-    plain descents fall from 91.6% to 49.4% (E ≤ 0.25)."""
+    plain descents fall from 91.6% to 49.4% (E ≤ 0.25). Measured 2026-12-23 (the default 94.75%):
+    ξ = 0.3 / 0.03 everywhere 95.8% / 94.5%, λ = 3 / 30 94.75% / 94.95%; forests 11 and 14 stay at 78%
+    after 3,000 steps, their failures stuck at the faces of the depth-1 and depth-2 leaves on the far side
+    of the tree from the goal (the purge squeezes a leaf's perimeter into its parent's arc inside it)."""
     rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
