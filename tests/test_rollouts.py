@@ -20,13 +20,13 @@ from htjax.rollouts import rollout
 # J⁻¹ ∇φ_P, J = ∂Φ_T/∂q, scaled to ‖∇φ‖: the pulled-back model flow that reaches the goal from 98.8% of the
 # descents, htjax.descent mode="model"): 4/64 (6.3%) at K = 7 and 7/64 (10.9%) at K = 50, 0 collisions. The
 # unicycle cannot track that flow through the valleys along the walls, where J's singular values differ ~1e4x.
-# Measured 2026-12-23: at K = 50 the 12 robots that miss 200 s all start round the T wall (x 1.8–3.8 m,
-# y 2.1–3.4 m) and reach in 205–325 s (all 256 within 400 s): they slide along the wall faces at 0.05 m/s, 80%
-# of the time under 0.1 m/s, 59–77 reversals/m, the field across the face's valley ~90° off their heading, so
-# the safety factor a(e) nearly stops them. A weaker safety factor (alignment α = 0.9 / 0.85 / 0.75) reaches
-# 100 / 100 / 98.4% at K = 50 (12.5 → 10.9 / 41.8 / 28.5% at K = 7), 0 collisions, but only because the step
-# guard holds robots on the walls (minimum clearance 1e-7 m, median 1.4 / 0.4 / 0 cm, against 0.8 mm and
-# 2.7 cm at α = 1): not kept.
+# Measured 2026-12-23: at K = 50 the 12 robots that miss 200 s all start round the T wall (x 1.8–3.8 m, y
+# 2.1–3.4 m) and reach in 205–325 s (all 256 within 400 s): they slide along the wall faces at 0.05 m/s, 80%
+# of the time under 0.1 m/s, 59–77 reversals/m, the field across the face's valley ~90° off their heading,
+# so the safety factor a(e) nearly stops them. A weaker safety factor (alignment α = 0.9 / 0.85 / 0.75)
+# reaches 100 / 100 / 98.4% at K = 50 (12.5 → 10.9 / 41.8 / 28.5% at K = 7), 0 collisions, but only because
+# the step guard holds robots on the walls (minimum clearance 1e-7 m, median 1.4 / 0.4 / 0 cm, against 0.8
+# mm and 2.7 cm at α = 1): not kept.
 REACH_FLOOR = {"office": 0.10, "office-K50": 0.90}
 
 
