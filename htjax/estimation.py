@@ -47,6 +47,7 @@ from collections.abc import Sequence
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import numpy as np
 import optimistix as optx
 
@@ -62,8 +63,9 @@ from htjax.squircles import ray_length_rot, rotation
 # fit_squircles keeps (IoU with the 60-step ones: median 0.95, 5th percentile 0.28, over 324 fits of an
 # office run), so the missions would change: left at 60. Nor does a looser tolerance stop them earlier
 # (2026-12-21, 120 recorded calls: 99.1% of the lanes take all 60 steps at rtol 1e-5, atol 1e-8), and
-# the damped step's solver is not the cost (QR against Cholesky on the normal equations: the same time
-# within noise): the Jacobian of the residuals is, ~7x the residuals themselves (jax.jacfwd, 6 tangents).
+# the Jacobian of the residuals is most of the cost, ~7x the residuals themselves (jax.jacfwd, 6 tangents).
+# Since the kernel works on coordinate rows the damped step's solver shows too: Cholesky on the normal
+# equations instead of QR, 43 → 31 ms per chunk (2026-12-23; the same within noise on 2026-12-21, before).
 N_ITER = 60
 
 
@@ -253,8 +255,12 @@ def _residuals(u, data):
 def _fit_batch(u0, pts, pmask, free, fmask, a_max, a_min, w_free, w_size):
     """Levenberg–Marquardt (optimistix) from every start u0 (B, 6) on its padded data (points (B, 2, P) and
     free samples (B, 2, F) as coordinate rows, masks (B, P) and (B, F)), half-widths in [a_min, a_max (B,)],
-    at most ``N_ITER`` steps; returns (u, rms, largest free-space violation)."""
-    solver = optx.LevenbergMarquardt(rtol=1e-9, atol=1e-12)
+    at most ``N_ITER`` steps; returns (u, rms, largest free-space violation).
+
+    Each damped step solves (JᵀJ + λI) δ = −Jᵀr by Cholesky (lx.Normal) instead of optimistix's default QR
+    of the stacked (P + F + 1) × 6 system: the same iterates to ~1e-9 (a 6 × 6 system, damped, in float64),
+    1.39x faster per chunk (office's wall scan from the start pose, 36 lanes, 2026-12-23: 43.6 → 31.4 ms)."""
+    solver = optx.LevenbergMarquardt(rtol=1e-9, atol=1e-12, linear_solver=lx.Normal(lx.Cholesky()))
 
     def one(u0, pts, pmask, free, fmask, a_max):
         data = (pts, pmask, free, fmask, a_max, a_min, w_free, w_size)

@@ -50,7 +50,12 @@ office 208-450 s, cluttered 382-451 s each) on a slower day: in the same hour th
 188-218 ms per 16-lane chunk of recorded office fits, the new one 114-127 ms.
 
 Re-run 2026-12-22 with Mapper._assign (a cluster's runs on other tracks join those tracks): all 10 pass,
-0 collisions, 6.2 min of wall time for the 10 (two at a time; office 56-134 s, cluttered 35-41 s each)."""
+0 collisions, 6.2 min of wall time for the 10 (two at a time; office 56-134 s, cluttered 35-41 s each).
+
+Re-run 2026-12-23 with the LM step solved by Cholesky on the normal equations (htjax.estimation._fit_batch:
+the same iterates to ~1e-9, so every run takes another path): all 10 pass, and hardware's 5 in
+test_mission.py, 5.5 min of wall time for the 15 on a faster machine (two at a time; office 26-95 s,
+cluttered 17-24 s each; the same day's CI with the QR step: office 47-114 s, cluttered 22-32 s)."""
 
 
 import numpy as np
