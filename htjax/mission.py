@@ -1049,15 +1049,21 @@ class LidarOracle:
         self.known = np.zeros(len(self.obstacles), bool)
         self.cfg = cfg
         self.key = jax.random.key(cfg.seed)
+        self._padded = {}  # culled index set -> its padded lidar.Obstacles (the true world never changes)
 
     def scan(self, pose):
         """A scan against the obstacles that can be within range (the others cannot be hit: culled on the
         host, so the ray × obstacle kernel stays small; padded to a power of two, few compilations).
-        Returns the scan and the obstacle indices of its columns."""
+        Returns the scan and the obstacle indices of its columns. The padded arrays of each culled set are
+        built once (a mission meets a few dozen sets in ~1,000 scans; building them was 12% of an oracle
+        office mission, 2026-12-23)."""
         self.key, sub = jax.random.split(self.key)
         near = np.nonzero(np.hypot(*(self.centers - np.asarray(pose[:2])).T) - self.radii
                           <= self.cfg.lidar_range + 1e-9)[0]
-        obs = self._lidar.Obstacles.from_squircles([self.obstacles[i] for i in near], self.workspace)
+        obs = self._padded.get(tuple(near.tolist()))
+        if obs is None:
+            obs = self._lidar.Obstacles.from_squircles([self.obstacles[i] for i in near], self.workspace)
+            self._padded[tuple(near.tolist())] = obs
         scan = self._lidar.scan(obs, pose, max_range=self.cfg.lidar_range,
                                 resolution_deg=self.cfg.lidar_resolution_deg, noise=self.cfg.noise, key=sub)
         return scan, near
