@@ -14,6 +14,13 @@ inner side. Unlike a sampled bracket, this cannot skip an obstacle however thin 
 the ray: any ray whose segment enters the obstacle (f < 0 somewhere) is stopped. The workspace
 boundary (g₀ convex, g₀(p) < 1 inside) is the root of g₀ − 1 on [0, R] by bisection.
 
+Only the (ray, obstacle) pairs whose segment meets the obstacle's circumscribed circle are root-found
+(:func:`_entries`: a compact buffer of 2 pairs per ray, every pair when more are candidates): the same
+per-pair arithmetic, equal to the all-pairs kernel to ~1 ulp (XLA vectorises the two batch shapes
+differently), 4.9 → 1.1 ms per 360-ray scan against 8 office obstacles (2026-12-23; over 900 scans of
+office, cluttered and hardware from random free poses a median of 167 candidate pairs, 1.1% of the scans
+over the buffer). The missions scan every 0.1 s simulated: a warm office oracle mission 10.3 → 6.5 s.
+
 Obstacles are the *true*, un-inflated squircles (:meth:`World.raw_obstacles`), padded to a power-of-two
 capacity so that scans of worlds of different sizes share compiled kernels.
 """
@@ -177,19 +184,64 @@ def _to_unit(p, d, center, half, theta):
     return rotate(-theta, p - center) / half, rotate(-theta, d) / half
 
 
+#: the compact path of :func:`_cast` holds up to this many (ray, obstacle) candidate pairs per ray
+PAIRS_PER_RAY = 2
+
+
+def _entries_all(obs: Obstacles, p, dirs, R):
+    """(n_rays, cap) entry distances of every ray into every obstacle slot (inf: no hit)."""
+
+    def per_ray(d):
+        def per_obs(c, h, th, k):
+            z0, m = _to_unit(p, d, c, h, th)
+            return ray_entry(z0, m, k, R)[0]
+
+        return jax.vmap(per_obs)(obs.centers, obs.half, obs.theta, obs.kappa)
+
+    return jax.vmap(per_ray)(dirs)
+
+
+def _candidates(obs: Obstacles, p, dirs, R):
+    """(n_rays, cap) True where the ray's segment [0, R] meets the obstacle's circumscribed circle (radius
+    ‖half‖, the corner of the bounding box): a ray that misses that circle cannot meet the squircle."""
+    rad = jnp.hypot(obs.half[:, 0], obs.half[:, 1]) * (1.0 + 1e-9) + 1e-12
+    s = jnp.clip(dirs @ (obs.centers - p).T, 0.0, R)  # closest point of each segment to each centre
+    near = p[None, None, :] + s[..., None] * dirs[:, None, :] - obs.centers[None]
+    return obs.active[None] & (jnp.sum(near**2, axis=-1) <= rad[None] ** 2)
+
+
+def _entries(obs: Obstacles, p, dirs, R):
+    """:func:`_entries_all`, computed only for the candidate pairs (:func:`_candidates`): the same values
+    (the same arithmetic per pair; every other pair is inf), ~cap / PAIRS_PER_RAY times less root finding.
+    When more pairs are candidates than the compact buffer holds, every pair is computed."""
+    n, cap = dirs.shape[0], obs.centers.shape[0]
+    cand = _candidates(obs, p, dirs, R).reshape(-1)
+    size = min(PAIRS_PER_RAY * n, n * cap)
+    count = jnp.sum(cand)
+
+    def compact(_):
+        (flat,) = jnp.nonzero(cand, size=size, fill_value=0)
+        r, j = flat // cap, flat % cap
+
+        def pair(r, j):
+            z0, m = _to_unit(p, dirs[r], obs.centers[j], obs.half[j], obs.theta[j])
+            return ray_entry(z0, m, obs.kappa[j], R)[0]
+
+        t = jnp.where(jnp.arange(size) < count, jax.vmap(pair)(r, j), jnp.inf)
+        return jnp.full((n, cap), jnp.inf).at[r, j].min(t)
+
+    return jax.lax.cond(count <= size, compact, lambda _: _entries_all(obs, p, dirs, R), None)
+
+
 @eqx.filter_jit
 def _cast(obs: Obstacles, pose, n_rays: int, max_range, sigma, key):
     angles = pose[2] + 2.0 * jnp.pi * jnp.arange(n_rays) / n_rays
     dirs = jnp.stack([jnp.cos(angles), jnp.sin(angles)], -1)
     p = pose[:2]
     R = jnp.asarray(max_range, jnp.float64)
+    t_all = _entries(obs, p, dirs, R)
 
-    def per_ray(d):
-        def per_obs(c, h, th, k):
-            z0, m = _to_unit(p, d, c, h, th)
-            return ray_entry(z0, m, k, R)
-
-        t_obs, _ = jax.vmap(per_obs)(obs.centers, obs.half, obs.theta, obs.kappa)
+    def per_ray(d, t_obs):
         t_obs = jnp.where(obs.active, t_obs, jnp.inf)
         z0, m = _to_unit(p, d, obs.ws_center, obs.ws_half, obs.ws_theta)
         t_ws, _ = ray_exit(z0, m, obs.ws_kappa, R)
@@ -200,7 +252,7 @@ def _cast(obs: Obstacles, pose, n_rays: int, max_range, sigma, key):
         idx = jnp.where(jnp.isfinite(t), jnp.where(t_j <= t_ws, j, WORKSPACE_HIT), NO_HIT)
         return jnp.where(jnp.isfinite(t), t, R), idx
 
-    true_r, idx = jax.vmap(per_ray)(dirs)
+    true_r, idx = jax.vmap(per_ray)(dirs, t_all)
     hit = idx != NO_HIT
     noise = sigma * jax.random.normal(key, true_r.shape)
     r = jnp.where(hit, jnp.clip(true_r + noise, 0.0, R), R)

@@ -160,3 +160,37 @@ def test_sense_cli(tmp_path, capsys):
     capsys.readouterr()
     assert main(["sense", "cluttered", "--pose", "1.4511", "1.6134", "0.0", "--out", str(out)]) == 2
     assert "--pose (1.4511, 1.6134) is not in free space" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("crowded", [False, True])
+def test_candidate_pairs_give_the_all_pairs_ranges(crowded):
+    """The scan root-finds only the (ray, obstacle) pairs whose segment meets the obstacle's circumscribed
+    circle (htjax.lidar._entries); the all-pairs kernel gives the same entry distances (to ~1 ulp) and the
+    same infinite ones. ``crowded``: eight overlapping disks round the sensor, more candidate pairs than the
+    compact buffer holds (the all-pairs branch)."""
+    import jax.numpy as jnp
+
+    from htjax import lidar
+
+    if crowded:
+        ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+        obs = [Squircle((0.5 * np.cos(a), 0.5 * np.sin(a)), (1.0, 1.0), 0.0, 0.0) for a in ang]
+        poses = [(0.0, 0.0, 0.3)]
+    else:
+        obs, poses = WALLS, POSES
+    o = Obstacles.from_squircles(obs, WS)
+    for pose in poses:
+        p = jnp.asarray(pose[:2])
+        a = pose[2] + 2 * np.pi * np.arange(360) / 360
+        dirs = jnp.asarray(np.stack([np.cos(a), np.sin(a)], -1))
+        R = jnp.asarray(1.0)
+        count = int(np.asarray(lidar._candidates(o, p, dirs, R)).sum())
+        assert (count > lidar.PAIRS_PER_RAY * 360) == crowded, count
+        fast = np.asarray(jax.jit(lidar._entries)(o, p, dirs, R))
+        full = np.asarray(jax.jit(lidar._entries_all)(o, p, dirs, R))
+        full = np.where(np.asarray(o.active)[None], full, np.inf)
+        fast = np.where(np.asarray(o.active)[None], fast, np.inf)
+        np.testing.assert_array_equal(np.isfinite(fast), np.isfinite(full))
+        assert np.isfinite(full).any()  # the pose sees something
+        fin = np.isfinite(full)
+        np.testing.assert_allclose(fast[fin], full[fin], rtol=1e-13, atol=1e-15)

@@ -55,7 +55,9 @@ Re-run 2026-12-22 with Mapper._assign (a cluster's runs on other tracks join tho
 Re-run 2026-12-23 with the LM step solved by Cholesky on the normal equations (htjax.estimation._fit_batch:
 the same iterates to ~1e-9, so every run takes another path): all 10 pass, and hardware's 5 in
 test_mission.py, 5.5 min of wall time for the 15 on a faster machine (two at a time; office 26-95 s,
-cluttered 17-24 s each; the same day's CI with the QR step: office 47-114 s, cluttered 22-32 s)."""
+cluttered 17-24 s each; the same day's CI with the QR step: office 47-114 s, cluttered 22-32 s). And again
+with the lidar's compact candidate pairs (htjax.lidar._entries: ranges equal to ~1 ulp, so other paths
+again): all 10 and hardware's 5 pass, 0 collisions (office 38-97 s, cluttered 16-25 s each)."""
 
 
 import numpy as np
