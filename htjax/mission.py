@@ -1060,10 +1060,11 @@ class LidarOracle:
         self.key, sub = jax.random.split(self.key)
         near = np.nonzero(np.hypot(*(self.centers - np.asarray(pose[:2])).T) - self.radii
                           <= self.cfg.lidar_range + 1e-9)[0]
-        obs = self._padded.get(tuple(near.tolist()))
-        if obs is None:
-            obs = self._lidar.Obstacles.from_squircles([self.obstacles[i] for i in near], self.workspace)
-            self._padded[tuple(near.tolist())] = obs
+        culled = tuple(near.tolist())
+        if culled not in self._padded:
+            self._padded[culled] = self._lidar.Obstacles.from_squircles([self.obstacles[i] for i in near],
+                                                                        self.workspace)
+        obs = self._padded[culled]
         scan = self._lidar.scan(obs, pose, max_range=self.cfg.lidar_range,
                                 resolution_deg=self.cfg.lidar_resolution_deg, noise=self.cfg.noise, key=sub)
         return scan, near
