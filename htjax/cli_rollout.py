@@ -26,6 +26,13 @@ def add_parser(sub) -> None:
     p.add_argument("--K", type=float, default=None,
                    help="the harmonic potential's K > N (default: the scenario's, N + 1; in a world with walls "
                         "like office, 50 helps long single-potential runs: see htjax.world.default_K)")
+    p.add_argument("--alignment", type=float, default=1.0,
+                   help="α ∈ [0, 1] of the controller's safety factor (default 1; office at --K 50 "
+                        "reaches more robots with 0.9 and --barrier 4: see htjax.controller)")
+    p.add_argument("--barrier", type=float, default=0.0,
+                   help="rate γ [1/s] of the step guard's clearance barrier (default 0: off; 4 keeps "
+                        "every robot ≥ 2 mm from the boundaries, or no nearer than its start: see "
+                        "htjax.controller)")
     p.add_argument("--json", default=None, help="write the JSON summary here (it is printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: rollout_<scenario>.png)")
     p.set_defaults(func=run_rollout)
@@ -75,9 +82,11 @@ def run_rollout(args) -> int:
     """Validate, sample, simulate, summarise, plot."""
     import numpy as np
 
+    from htjax.controller import make_robot
     from htjax.rollouts import rollout
     from htjax.scenario import load_scenario
 
+    robot = make_robot(alignment=args.alignment, barrier_rate=args.barrier)  # ValueError naming the parameter
     if args.n < 1:
         raise ValueError(f"--n must be ≥ 1, got {args.n}")
     if args.steps < 1:
@@ -95,7 +104,8 @@ def run_rollout(args) -> int:
         raise ValueError(f"scenario {sc.name} has no regions: give --goal X Y THETA")
     poses = random_free_poses(world, args.n, args.seed)
     t0 = time.perf_counter()
-    res = rollout(world, goal, poses, steps=args.steps, dt=args.dt, progress=args.n * args.steps > 2e5 or None)
+    res = rollout(world, goal, poses, steps=args.steps, dt=args.dt, robot=robot,
+                  progress=args.n * args.steps > 2e5 or None)
     summary = summarize(res)
     summary["wall_s"] = time.perf_counter() - t0
     text = json.dumps(summary, indent=2)

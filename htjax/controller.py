@@ -24,6 +24,28 @@ boundaries (SPEC §5) and a 5 cm step can jump it. The rollout therefore also ap
 (``guard`` = 1): the linear step is halved (up to 6 times, then 0) while its end would leave free space
 (free_margin ≤ 0, the exact inflated geometry); the heading still turns. Sampled poses are then always free.
 
+**Clearance barrier** (off by default). Where the caller gives the guard the boundaries of free space
+(:func:`htjax.rollouts.rollout` does; a mission's guard does not, its known world changes) and
+``barrier_rate`` γ > 0, the guard also applies a discrete-time control barrier function on the clearance h
+(the distance to the boundary of free space, :func:`htjax.rollouts.boundary_distance`): a step is accepted
+only if it ends with
+
+    h(q_{k+1}) − m ≥ (1 − γ dt)(h(q_k) − m)   where h(q_k) > m,     h(q_{k+1}) ≥ h(q_k)   elsewhere,
+
+m = ``barrier_margin`` (default 2 mm), γ dt capped at 1. A robot may approach a boundary at most
+geometrically, so along a rollout h ≥ min(h(q₀), m): the clearance never falls below the margin, or below
+the start's if that is smaller. Measured 2026-12-23 (256 random starts, 200 s, the first region's goal pose)
+with γ = 4 /s, m = 2 mm and α = 1: the same reach as without it (cluttered 100%, hardware 100%, office 12.5%;
+office at K = 50 95.3 → 94.9%), 0 collisions, and the 5th percentile of the minimum clearances 0.9 → 4.2 mm
+(cluttered), 0.26 → 6.3 mm (hardware). A 1 cm margin is too much for the current engine, whose descent
+valleys hug obstacle faces (SPEC §2): cluttered fell to 52.7%, hardware to 91.8%. The barrier makes α < 1
+safe (moving on, slowly, while misaligned; the guard alone let robots do so along a wall at 1e-7 m): office
+at K = 50 with α = 0.9 reaches 100%, 0 collisions, no clearance below the start's (5th percentile 2e-6 m
+without the barrier, 5.6 mm with it; tests/test_rollouts.py). It is off by default because it costs: the
+guard measures every candidate step end's clearance (office, 1,024 robots: ~96k → ~52k robot-steps/s).
+Missions keep α = 1: along short tree segments α = 0.9 was slower (office oracle mission, without the
+barrier: 96 → 122 s; at K = 50, 384 s).
+
 **Feed-forward limit.** Along walls the field turns sharply over millimetres (the conditioning problem of
 SPEC §2), and the term v·dθ_Υ/ds then alternates in sign at the ω limit, step after step (bang-bang
 chattering: ~60 reversals on a 4 m path in ``hardware``). The term is clipped to ±``ff_max``
@@ -68,6 +90,8 @@ class Robot(eqx.Module):
         alignment: α ∈ [0, 1] of the safety factor a(e) (1: on, 0: the paper's plain law).
         ff_max: limit [rad/s] on the feed-forward term v·dθ_Υ/ds of ω (see the module docstring).
         guard: 1 turns the discrete-time step guard on, 0 off (see :mod:`htjax.rollouts`).
+        barrier_rate: γ [1/s] of the step guard's clearance barrier (0: off; see the module docstring).
+        barrier_margin: m [m], the clearance the barrier keeps (see the module docstring).
     """
 
     k_v: Float[Array, ""]
@@ -80,6 +104,8 @@ class Robot(eqx.Module):
     alignment: Float[Array, ""]
     ff_max: Float[Array, ""]
     guard: Float[Array, ""]
+    barrier_rate: Float[Array, ""]
+    barrier_margin: Float[Array, ""]
 
 
 _POSITIVE = ("k_v", "k_w", "v_max", "w_max", "k_s", "eps", "ff_max")
@@ -87,18 +113,20 @@ _POSITIVE = ("k_v", "k_w", "v_max", "w_max", "k_s", "eps", "ff_max")
 
 def make_robot(k_v: float = 1.0, k_w: float = 0.8, v_max: float = 1.0, w_max: float = 3.0,
                eta_s: float = DEFAULT_ETA_S, k_s: float = 2.0, eps: float = 0.1,
-               alignment: float = 1.0, ff_max: float = 1.0, guard: float = 1.0) -> Robot:
+               alignment: float = 1.0, ff_max: float = 1.0, guard: float = 1.0, barrier_rate: float = 0.0,
+               barrier_margin: float = 0.002) -> Robot:
     """A validated :class:`Robot` (plain Python, before anything is traced).
 
     Defaults: the paper's gains k_v = 1.0, k_ω = 0.8, k_s = 2.0, ε = 0.1; v_max = 1 m/s; ω_max = 3 rad/s;
-    η_s = 0.5 (SPEC §6); the safety factor on (α = 1).
+    η_s = 0.5 (SPEC §6); the safety factor on (α = 1); the clearance barrier off (γ = 0; with γ > 0 its
+    margin m = 2 mm).
 
     Raises:
         ValueError: naming the parameter, if any value is not finite, a positive one is ≤ 0, η_s ∉ (0, 1)
-            or α ∉ [0, 1].
+            α ∉ [0, 1], or barrier_rate or barrier_margin < 0.
     """
     vals = dict(k_v=k_v, k_w=k_w, v_max=v_max, w_max=w_max, eta_s=eta_s, k_s=k_s, eps=eps, alignment=alignment,
-                ff_max=ff_max, guard=guard)
+                ff_max=ff_max, guard=guard, barrier_rate=barrier_rate, barrier_margin=barrier_margin)
     check_robot_values(vals)
     return Robot(**{k: jnp.asarray(float(v), jnp.float64) for k, v in vals.items()})
 
@@ -118,6 +146,8 @@ def check_robot_values(vals: dict) -> None:
             raise ValueError(f"robot parameter eta_s must lie in (0, 1), got eta_s={f!r}")
         if name in ("alignment", "guard") and not 0 <= f <= 1:
             raise ValueError(f"robot parameter {name} must lie in [0, 1], got {name}={f!r}")
+        if name in ("barrier_rate", "barrier_margin") and f < 0:
+            raise ValueError(f"robot parameter {name} must be ≥ 0, got {name}={f!r}")
 
 
 def check_robot(robot) -> Robot:

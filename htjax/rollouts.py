@@ -150,6 +150,39 @@ def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, 
     return d if k <= NEAREST_GROUPS else jnp.minimum(d, safe_norm_xy(gx[idx[-1]], gy[idx[-1]]))
 
 
+def nearest_runs(bounds: Boundaries, q: Float[Array, "2"]):
+    """The runs :func:`boundary_distance` measures at q: the indices of the :data:`NEAREST_GROUPS` runs whose
+    boxes are nearest to q, nearest first, with their box distances from q and the next-nearest run's (+∞ when
+    there is none)."""
+    gx = jnp.maximum(jnp.maximum(bounds.lo[:, 0] - q[0], q[0] - bounds.hi[:, 0]), 0.0)
+    gy = jnp.maximum(jnp.maximum(bounds.lo[:, 1] - q[1], q[1] - bounds.hi[:, 1]), 0.0)
+    box2 = jax.lax.stop_gradient(gx * gx + gy * gy)
+    k = min(NEAREST_GROUPS + 1, box2.shape[0])
+    idx = _smallest(box2, k)
+    box = jax.lax.stop_gradient(safe_norm_xy(gx[idx], gy[idx]))
+    if k <= NEAREST_GROUPS:
+        return idx, box, jnp.full((), jnp.inf, box.dtype)
+    return idx[: k - 1], box[: k - 1], box[-1]
+
+
+def distances_on_runs(bounds: Boundaries, runs, q: Float[Array, "2"], pts: Float[Array, "K 2"],
+                      count: int | None = None) -> Array:
+    """Lower bounds of the distances from points ``pts`` (K, 2) near q to the boundary, measured on the
+    first ``count`` (default all) of the runs ``runs`` = :func:`nearest_runs` (bounds, q) and capped by the
+    next run's box distance from q less the point's distance from q (no other segment can be nearer). At q
+    itself, with
+    every run, this is :func:`boundary_distance`; the step guard's barrier measures its candidate step ends on
+    the runs of the pose they start from."""
+    near, near_box, next_box = runs
+    if count is not None and count < near.shape[0]:
+        near, next_box = near[:count], near_box[count]
+    ends = (bounds.a[..., 0], bounds.a[..., 1], bounds.b[..., 0], bounds.b[..., 1])
+    ax, ay, bx, by = (v.reshape(-1, GROUP)[near] for v in ends)
+    d = jax.vmap(lambda p: jnp.min(_segment_distance_xy(ax, ay, bx, by, p)))(pts)
+    moved = safe_norm_xy(pts[:, 0] - q[0], pts[:, 1] - q[1])
+    return jnp.minimum(d, jnp.maximum(next_box - moved, 0.0))
+
+
 def padded_boundaries(world: World, n: int = BOUNDARY_VERTICES, count: int | None = None) -> Boundaries:
     """:func:`free_space_boundaries` padded to ``count`` polygons (default capacity + 1) with copies of the
     workspace's, which leave every minimum distance unchanged: the shape then depends on the capacity only,
@@ -238,9 +271,13 @@ def unicycle_step(pose: Float[Array, "3"], v, w, dt) -> Float[Array, "3"]:
     return jnp.stack([pose[0] + s * jnp.cos(mid), pose[1] + s * jnp.sin(mid), wrap_angle(pose[2] + w * dt)])
 
 
-def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, clearance=None):
+def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, clearance=None, bounds=None):
     """The step guard (see :mod:`htjax.controller`): v·2^{−k} for the smallest k ≤ ``halvings`` whose step
     ends in free space, else 0; v itself where ``robot.guard`` = 0.
+
+    ``bounds``: the boundaries of free space (:func:`padded_boundaries`). A step must then also satisfy the
+    clearance barrier of :mod:`htjax.controller` (``robot.barrier_rate``, ``robot.barrier_margin``): its end's
+    clearance h is at least m + (1 − γ dt)(h₀ − m) where the current clearance h₀ > m, at least h₀ elsewhere.
 
     ``points`` (P, 2): measured obstacle points (the mission's last lidar hits in estimate mode; far away
     where a ray missed). A step must then also end farther than ``clearance`` (default the robot radius)
@@ -253,6 +290,17 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, 
     if points is not None:
         r2 = (world.robot_radius if clearance is None else clearance) ** 2
         ok = ok & jax.vmap(lambda q: jnp.min(jnp.sum((points - q) ** 2, axis=-1)) > r2)(ends)
+    if bounds is not None:
+
+        def barrier(_):
+            runs = nearest_runs(bounds, pose[:2])
+            h1 = distances_on_runs(bounds, runs, pose[:2], ends)  # the last end: the pose itself
+            h0, m = h1[-1], robot.barrier_margin
+            need = jnp.where(h0 > m, m + (1.0 - jnp.minimum(robot.barrier_rate * dt, 1.0)) * (h0 - m), h0)
+            return h1 >= need
+
+        # the robot is shared by a vmapped batch, so this stays a real branch: nothing to pay when off
+        ok = ok & jax.lax.cond(robot.barrier_rate > 0, barrier, lambda _: jnp.ones_like(ok), None)
     ok = ok.at[-1].set(True)
     scale = scales[jnp.argmax(ok)]
     return jnp.where(robot.guard > 0.5, scale * v, v)
@@ -263,7 +311,7 @@ def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, c
     v, w = waypoint_control(robot, world, waypoints, st.index, st.pose) if control is None else control
     moving = active & ~st.reached & ~st.collided
     v, w = jnp.where(moving, v, 0.0), jnp.where(moving, w, 0.0)
-    v = guarded_speed(robot, world, st.pose, v, w, cfg.dt)
+    v = guarded_speed(robot, world, st.pose, v, w, cfg.dt, bounds=bounds)
     pose = unicycle_step(st.pose, v, w, cfg.dt)
     pose = jnp.where(moving, pose, st.pose)
     q = pose[:2]

@@ -9,7 +9,8 @@ from htjax.cli_rollout import SUMMARY_KEYS
 def test_rollout_cli_writes_summary_and_figure(tmp_path, capsys):
     js, png = tmp_path / "r.json", tmp_path / "r.png"
     rc = main(["rollout", "hardware", "--goal", "0.6", "4.6", "1.5708", "--n", "16", "--seed", "2",
-               "--steps", "200", "--K", "20", "--json", str(js), "--out", str(png)])
+               "--steps", "200", "--K", "20", "--alignment", "0.9", "--barrier", "4", "--json", str(js),
+               "--out", str(png)])
     assert rc == 0
     summary = json.loads(js.read_text())
     assert tuple(summary) == SUMMARY_KEYS
@@ -25,3 +26,5 @@ def test_rollout_cli_errors(capsys):
     assert "not in free space" in capsys.readouterr().err
     assert main(["rollout", "hardware", "--K", "6"]) == 2  # hardware has N = 6 trees
     assert "K must exceed the number of trees N=6, got K=6.0" in capsys.readouterr().err
+    assert main(["rollout", "hardware", "--alignment", "1.5"]) == 2
+    assert "alignment must lie in [0, 1], got alignment=1.5" in capsys.readouterr().err

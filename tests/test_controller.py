@@ -7,7 +7,7 @@ import pytest
 
 from htjax.controller import Robot, gradient_control, make_robot, track_control
 from htjax.oriented import oriented_point
-from htjax.rollouts import rollout
+from htjax.rollouts import boundary_distance, padded_boundaries, rollout
 
 # The point functions jitted once for this module: called eagerly, each dispatches its thousands of operations
 # one by one (an eager oriented_point took 13 s on hardware; the eager gain gradient 21 s, jitted 15 s)
@@ -93,6 +93,8 @@ def test_gradient_law_steers_down_the_gradient_and_ignores_the_goal_heading(hw):
         (dict(v_max=0.0), r"robot parameter v_max must be > 0, got v_max=0.0"),
         (dict(eta_s=1.0), r"eta_s must lie in \(0, 1\)"),
         (dict(alignment=2.0), r"alignment must lie in \[0, 1\]"),
+        (dict(barrier_rate=-1.0), r"barrier_rate must be ≥ 0, got barrier_rate=-1.0"),
+        (dict(barrier_margin=float("nan")), r"barrier_margin must be finite"),
     ],
 )
 def test_invalid_gains_are_rejected(kwargs, match):
@@ -112,6 +114,25 @@ def test_safety_change_prevents_driving_into_an_obstacle(hw):
     assert plain.metrics["collided"].sum() >= 4  # the plain law of eq. [24] drives into them
     assert safe.metrics["collided"].sum() == 0
     assert safe.metrics["min_clearance"].min() > 0
+
+
+@pytest.mark.slow
+def test_clearance_barrier_keeps_the_margin(hw):
+    """The step guard's clearance barrier (htjax.controller): with the plain law (α = 0) aimed at obstacles
+    12 cm away, no robot's clearance falls below min(its start's, m), m = 5 cm here; the guard alone lets
+    them closer."""
+    world, goal = hw
+    poses = facing_obstacles(world)
+    bounds = padded_boundaries(world)
+    floor = np.minimum([float(boundary_distance(bounds, jnp.asarray(p[:2]))) for p in poses], 0.05)
+    # the kernel of test_safety_change_prevents_driving_into_an_obstacle (the barrier's values: PyTree leaves)
+    guard_only = rollout(world, goal, poses, steps=100, robot=make_robot(alignment=0.0), record=True)
+    barrier = rollout(world, goal, poses, steps=100, robot=make_robot(alignment=0.0, barrier_rate=4.0,
+                                                                      barrier_margin=0.05), record=True)
+    assert guard_only.metrics["collided"].sum() == 0 and barrier.metrics["collided"].sum() == 0
+    assert np.sum(guard_only.metrics["min_clearance"] < floor - 0.01) >= 4
+    np.testing.assert_array_less(floor - 1e-12, barrier.metrics["min_clearance"] + 1e-300)
+    assert np.median(barrier.metrics["path_length"]) > 0.05  # the robots moved (they turn away and drive on)
 
 
 @pytest.mark.slow

@@ -10,6 +10,7 @@ import pytest
 from conftest import known_gap
 
 from htjax.cli_rollout import random_free_poses
+from htjax.controller import make_robot
 from htjax.rollouts import rollout
 
 # office's reach is below issue #3's 97% (engine limitation, issue #2: its wall faces map near infinity in the
@@ -27,7 +28,11 @@ from htjax.rollouts import rollout
 # reaches 100 / 100 / 98.4% at K = 50 (12.5 → 10.9 / 41.8 / 28.5% at K = 7), 0 collisions, but only because
 # the step guard holds robots on the walls (minimum clearance 1e-7 m, median 1.4 / 0.4 / 0 cm, against 0.8
 # mm and 2.7 cm at α = 1): not kept.
-REACH_FLOOR = {"office": 0.10, "office-K50": 0.90}
+# 2026-12-23, with the step guard's clearance barrier (htjax.controller; γ = 4 /s, m = 2 mm; off by default):
+# office 12.5% at K = 7, 94.9% at K = 50 (α = 1); at K = 50 with α = 0.9, 256/256 (100%), 0 collisions, no
+# clearance below the start's (5th percentile 5.6 mm): the ``office-K50`` case below. The default stays K = 7
+# and α = 1 (htjax.world.default_K; missions along tree segments are slower at K = 50 or α = 0.9).
+REACH_FLOOR = {"office": 0.10}
 
 
 @pytest.fixture(scope="module")
@@ -59,15 +64,16 @@ def test_hardware_reach_and_no_collisions(hardware_run):
 def test_reach_and_no_collisions(scenarios, name):
     """≥ 97% of 256 random free poses reach the first region's goal pose within 200 s, 0 collisions (issue #3).
     cluttered, measured 2026-12-18 (compact purge switch): 256/256, oscillation median 7.3 reversals/m.
-    ``office-K50``: office's world with K = 50 (the same shapes, so the rollout kernel is not compiled again)."""
+    ``office-K50``: office's world with K = 50 (the same shapes, so the rollout kernel is not compiled
+    again) and the safety factor's α = 0.9, safe with the clearance barrier (htjax.controller)."""
     sc = scenarios[name.split("-")[0]]
-    world = sc.world
+    world, robot = sc.world, None
     if name == "office-K50":
-        world = sc.build_world(K=50.0)
+        world, robot = sc.build_world(K=50.0), make_robot(alignment=0.9, barrier_rate=4.0)
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
     # record=True, as hardware_run: the same kernels (the batch's slices, the compacted batch), not two more
-    res = rollout(world, goal, random_free_poses(world, 256, seed=1), steps=4000, record=True)
+    res = rollout(world, goal, random_free_poses(world, 256, seed=1), steps=4000, record=True, robot=robot)
     _check_reach(res, name)
 
 
