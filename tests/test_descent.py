@@ -94,6 +94,15 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # outer circle: 92% of their ends lie inside some purge support (70% of the office's free space does), φ
 # 0.15–0.85, and −∇φ points into the nearest obstacle at most of them (2-cycles across a valley parallel to
 # a face, at t_i 0.03–1 of the support: all through it, not at its fringe).
+# Measured 2026-12-23 (same 500 starts): office's 27 successes are exactly the starts inside the goal's room
+# (x < 0.8, y < 1.3: 27 of its 28); no descent from outside enters it, at K = 7 (3,000 steps of 2 cm), K = 50
+# (the same) or K = 50 with 12,000 steps of 5 mm. At K = 7 they stall in valleys ~4 cm wide along wall faces
+# and the boundary whose floors descend towards the door: along the bottom wall's east face (x = 1.2 m) the
+# floor lies 18 → 1.7 cm from the face from y = 0.15 to 0.9 and φ_P falls monotonically −1.53 → −2.21, then
+# −2.44 over the tip; a 2 cm step 2-cycles across such a valley. At K = 50 the valleys are 0.6–2.7 cm wide
+# (half-widths 3–13 mm) and the ends gather at wall tips and corners: −∇φ points into the tip's face at its
+# corner by the door (0.80, 0.95), where the way into the room hugs the faces of the wall purged into the
+# boundary (its whole perimeter maps next to its base arc, which lies next to the goal's room).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
