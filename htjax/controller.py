@@ -42,7 +42,8 @@ valleys hug obstacle faces (SPEC §2): cluttered fell to 52.7%, hardware to 91.8
 safe (moving on, slowly, while misaligned; the guard alone let robots do so along a wall at 1e-7 m): office
 at K = 50 with α = 0.9 reaches 100%, 0 collisions, no clearance below the start's (5th percentile 2e-6 m
 without the barrier, 5.6 mm with it; tests/test_rollouts.py). It is off by default because it costs: the
-guard measures every candidate step end's clearance (office, 1,024 robots: ~96k → ~52k robot-steps/s).
+guard measures every candidate step end's clearance (office, 1,024 robots × 100 steps, back to back on a
+busy machine: 59–73k robot-steps/s off, 42–44k on; off, the same as before the barrier existed).
 Missions keep α = 1: along short tree segments α = 0.9 was slower (office oracle mission, without the
 barrier: 96 → 122 s; at K = 50, 384 s).
 
