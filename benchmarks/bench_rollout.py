@@ -1,6 +1,7 @@
 """Rollout throughput: robot-steps/s for batches of 1 to 4096 in each scenario (fixed horizon, no early stop).
 
 Usage: python benchmarks/bench_rollout.py [--quick] [--scenarios office hardware] [--steps 100] [--devices N]
+[--barrier 0 4] (``--barrier``: the clearance barrier's rates γ to time, htjax.controller; default 0, off)
 ``--devices N`` splits the CPU into N XLA host devices (``--xla_force_host_platform_device_count``, set
 before JAX starts) and the robots are sharded over them, as on a multi-GPU host. Without it, one CPU
 device runs the batch in one slice per core from a thread pool (measured 2026-12-17, office, 1,024 robots
@@ -26,6 +27,7 @@ import numpy as np  # noqa: E402
 
 import htjax  # noqa: E402
 from htjax.cli_rollout import random_free_poses  # noqa: E402
+from htjax.controller import make_robot  # noqa: E402
 from htjax.rollouts import rollout  # noqa: E402
 
 
@@ -38,29 +40,33 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--devices", type=int, default=None,
                     help="XLA host devices to shard the robots over on a CPU (default: what JAX finds)")
+    ap.add_argument("--barrier", nargs="*", type=float, default=[0.0],
+                    help="barrier rates γ [1/s] to time (default 0: the clearance barrier off; e.g. 0 4)")
     args = ap.parse_args()
     if args.quick:
         args.scenarios, args.batches, args.steps, args.repeat = ["hardware"], [1, 64], 20, 1
     dev = jax.devices()[0]
     print(f"device: {dev.platform} {dev.device_kind} x{len(jax.local_devices())}")
     rows = []
-    print(f"{'scenario':10s} {'batch':>6s} {'compile+1st [s]':>16s} {'run [s]':>9s} {'robot-steps/s':>14s}")
+    print(f"{'scenario':10s} {'batch':>6s} {'barrier':>8s} {'compile+1st [s]':>16s} {'run [s]':>9s} "
+          f"{'robot-steps/s':>14s}")
     for name in args.scenarios:
         sc = htjax.load_scenario(name)
         reg = next(iter(sc.regions.values()))
         goal = np.array([*reg.center, reg.theta])
-        for b in args.batches:
+        for b, gamma in ((b, g) for b in args.batches for g in args.barrier):
             poses = random_free_poses(sc.world, b, 0)
-            kw = dict(steps=args.steps, chunk=args.steps, stop_at_goal=False, record=False, compact=False)
+            kw = dict(steps=args.steps, chunk=args.steps, stop_at_goal=False, record=False, compact=False,
+                      robot=make_robot(barrier_rate=gamma))
             t0 = time.perf_counter()
             rollout(sc.world, goal, poses, **kw)
             first = time.perf_counter() - t0
             best = min(_timed(lambda: rollout(sc.world, goal, poses, **kw)) for _ in range(args.repeat))
             rate = b * args.steps / best
-            rows.append(dict(scenario=name, batch=b, steps=args.steps, compile_and_first_s=first, run_s=best,
-                             robot_steps_per_s=rate, device=f"{dev.platform}:{dev.device_kind}",
-                             devices=len(jax.local_devices())))
-            print(f"{name:10s} {b:6d} {first:16.2f} {best:9.3f} {rate:14,.0f}")
+            rows.append(dict(scenario=name, batch=b, steps=args.steps, barrier_rate=gamma,
+                             compile_and_first_s=first, run_s=best, robot_steps_per_s=rate,
+                             device=f"{dev.platform}:{dev.device_kind}", devices=len(jax.local_devices())))
+            print(f"{name:10s} {b:6d} {gamma:8g} {first:16.2f} {best:9.3f} {rate:14,.0f}")
     out = Path(__file__).parent / "results" / ("rollout_quick.json" if args.quick else "rollout.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(rows, indent=2) + "\n")
