@@ -152,30 +152,23 @@ def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, 
 
 def nearest_runs(bounds: Boundaries, q: Float[Array, "2"]):
     """The runs :func:`boundary_distance` measures at q: the indices of the :data:`NEAREST_GROUPS` runs whose
-    boxes are nearest to q, nearest first, with their box distances from q and the next-nearest run's (+∞ when
-    there is none)."""
+    boxes are nearest to q, and the next-nearest run's box distance from q (+∞ when there is none)."""
     gx = jnp.maximum(jnp.maximum(bounds.lo[:, 0] - q[0], q[0] - bounds.hi[:, 0]), 0.0)
     gy = jnp.maximum(jnp.maximum(bounds.lo[:, 1] - q[1], q[1] - bounds.hi[:, 1]), 0.0)
     box2 = jax.lax.stop_gradient(gx * gx + gy * gy)
     k = min(NEAREST_GROUPS + 1, box2.shape[0])
     idx = _smallest(box2, k)
-    box = jax.lax.stop_gradient(safe_norm_xy(gx[idx], gy[idx]))
     if k <= NEAREST_GROUPS:
-        return idx, box, jnp.full((), jnp.inf, box.dtype)
-    return idx[: k - 1], box[: k - 1], box[-1]
+        return idx, jnp.full((), jnp.inf, box2.dtype)
+    return idx[: k - 1], jax.lax.stop_gradient(safe_norm_xy(gx[idx[-1]], gy[idx[-1]]))
 
 
-def distances_on_runs(bounds: Boundaries, runs, q: Float[Array, "2"], pts: Float[Array, "K 2"],
-                      count: int | None = None) -> Array:
-    """Lower bounds of the distances from points ``pts`` (K, 2) near q to the boundary, measured on the
-    first ``count`` (default all) of the runs ``runs`` = :func:`nearest_runs` (bounds, q) and capped by the
-    next run's box distance from q less the point's distance from q (no other segment can be nearer). At q
-    itself, with
-    every run, this is :func:`boundary_distance`; the step guard's barrier measures its candidate step ends on
-    the runs of the pose they start from."""
-    near, near_box, next_box = runs
-    if count is not None and count < near.shape[0]:
-        near, next_box = near[:count], near_box[count]
+def distances_on_runs(bounds: Boundaries, runs, q: Float[Array, "2"], pts: Float[Array, "K 2"]) -> Array:
+    """Lower bounds of the distances from points ``pts`` (K, 2) near q to the boundary, measured on the runs
+    ``runs`` = :func:`nearest_runs` (bounds, q) and capped by the next run's box distance from q less the
+    point's distance from q (no other segment can be nearer). At q itself this is :func:`boundary_distance`;
+    the step guard's barrier measures its candidate step ends on the runs of the pose they start from."""
+    near, next_box = runs
     ends = (bounds.a[..., 0], bounds.a[..., 1], bounds.b[..., 0], bounds.b[..., 1])
     ax, ay, bx, by = (v.reshape(-1, GROUP)[near] for v in ends)
     d = jax.vmap(lambda p: jnp.min(_segment_distance_xy(ax, ay, bx, by, p)))(pts)
@@ -275,9 +268,10 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, 
     """The step guard (see :mod:`htjax.controller`): v·2^{−k} for the smallest k ≤ ``halvings`` whose step
     ends in free space, else 0; v itself where ``robot.guard`` = 0.
 
-    ``bounds``: the boundaries of free space (:func:`padded_boundaries`). A step must then also satisfy the
-    clearance barrier of :mod:`htjax.controller` (``robot.barrier_rate``, ``robot.barrier_margin``): its end's
-    clearance h is at least m + (1 − γ dt)(h₀ − m) where the current clearance h₀ > m, at least h₀ elsewhere.
+    ``bounds``: the boundaries of free space (:func:`padded_boundaries`). Where ``robot.barrier_rate`` γ > 0 a
+    step must then also satisfy the clearance barrier of :mod:`htjax.controller` (margin m =
+    ``robot.barrier_margin``): its end's clearance h is at least m + (1 − γ dt)(h₀ − m) where the current
+    clearance h₀ > m, at least h₀ elsewhere.
 
     ``points`` (P, 2): measured obstacle points (the mission's last lidar hits in estimate mode; far away
     where a ray missed). A step must then also end farther than ``clearance`` (default the robot radius)
