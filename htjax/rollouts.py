@@ -138,16 +138,7 @@ def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, 
     near; otherwise it returns that box distance, a lower bound of the true clearance (never an
     over-estimate). 8 of 496 runs on office: ~16× fewer segments than measuring all of them.
     """
-    gx = jnp.maximum(jnp.maximum(bounds.lo[:, 0] - q[0], q[0] - bounds.hi[:, 0]), 0.0)
-    gy = jnp.maximum(jnp.maximum(bounds.lo[:, 1] - q[1], q[1] - bounds.hi[:, 1]), 0.0)
-    box2 = jax.lax.stop_gradient(gx * gx + gy * gy)
-    k = min(NEAREST_GROUPS + 1, box2.shape[0])
-    idx = _smallest(box2, k)
-    near = idx[: k - 1] if k > 1 else idx
-    runs = lambda v: v.reshape(-1, GROUP)[near]  # noqa: E731  (x or y of every run's segment ends)
-    d = jnp.min(_segment_distance_xy(runs(bounds.a[..., 0]), runs(bounds.a[..., 1]), runs(bounds.b[..., 0]),
-                                     runs(bounds.b[..., 1]), q))
-    return d if k <= NEAREST_GROUPS else jnp.minimum(d, safe_norm_xy(gx[idx[-1]], gy[idx[-1]]))
+    return distances_on_runs(bounds, nearest_runs(bounds, q), q, q[None])[0]
 
 
 def nearest_runs(bounds: Boundaries, q: Float[Array, "2"]):
@@ -160,7 +151,7 @@ def nearest_runs(bounds: Boundaries, q: Float[Array, "2"]):
     idx = _smallest(box2, k)
     if k <= NEAREST_GROUPS:
         return idx, jnp.full((), jnp.inf, box2.dtype)
-    return idx[: k - 1], jax.lax.stop_gradient(safe_norm_xy(gx[idx[-1]], gy[idx[-1]]))
+    return idx[: k - 1], safe_norm_xy(gx[idx[-1]], gy[idx[-1]])
 
 
 def distances_on_runs(bounds: Boundaries, runs, q: Float[Array, "2"], pts: Float[Array, "K 2"]) -> Array:
