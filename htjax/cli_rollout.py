@@ -1,6 +1,7 @@
 """``htjax rollout``: simulate N unicycles from random free poses to a goal pose; JSON summary and figure."""
 
 import json
+import sys
 import time
 
 SUMMARY_KEYS = ("n", "reached", "collisions", "final_pos_err_median", "final_pos_err_max",
@@ -24,11 +25,13 @@ def add_parser(sub) -> None:
     p.add_argument("--steps", type=int, default=4000, help="steps of dt = 0.05 s (default 4000 = 200 s)")
     p.add_argument("--dt", type=float, default=0.05, help="time step [s] (default 0.05)")
     p.add_argument("--K", type=float, default=None,
-                   help="the harmonic potential's K > N (default: the scenario's, N + 1; in a world with walls "
-                        "like office, 50 helps long single-potential runs: see htjax.world.default_K)")
+                   help="the harmonic potential's K > N (default: the scenario file's rollout.K, else its K, "
+                        "N + 1; office sets 30: one potential over a walled world needs a larger K than the "
+                        "missions' tree segments, see htjax.scenario.Scenario.rollout_world)")
     p.add_argument("--alignment", type=float, default=1.0,
-                   help="α ∈ [0, 1] of the controller's safety factor (default 1; office at --K 50 "
-                        "reaches more robots with 0.9 and --barrier 4: see htjax.controller)")
+                   help="α ∈ [0, 1] of the controller's safety factor (default 1; 0.9 is safe with --barrier 4, "
+                        "which keeps a clearance, but stalls robots where the field's valleys hug a face: see "
+                        "htjax.controller)")
     p.add_argument("--barrier", type=float, default=0.0,
                    help="rate γ [1/s] of the step guard's clearance barrier (default 0: off; 4 keeps "
                         "every robot ≥ 2 mm from the boundaries, or no nearer than its start: see "
@@ -92,9 +95,9 @@ def run_rollout(args) -> int:
     if args.steps < 1:
         raise ValueError(f"--steps must be ≥ 1, got {args.steps}")
     sc = load_scenario(args.scenario)
-    world = sc.world
-    if args.K is not None:
-        world = sc.build_world(K=args.K)
+    world = sc.rollout_world if args.K is None else sc.build_world(K=args.K)
+    print(f"K = {float(world.K):g}" + (" (the scenario's rollout.K)" if args.K is None and "K" in sc.rollout_params
+                                       else ""), file=sys.stderr)
     if args.goal is not None:
         goal = np.asarray(args.goal, np.float64)
     elif sc.regions:

@@ -13,6 +13,7 @@ Format (every field is checked, errors name the field and the value)::
       p1: {center: [0.5, 0.6], radius: 0.2, theta: 0.0}   # theta: default goal heading [rad]
     task: "F(p1 & F d1)"               # LTL over region names (optional)
     params: {lambda: 10, xi: [0.1, 0.1, 0.2], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional
+    rollout: {K: 30}                   # optional: params overrides for single-potential rollouts (htjax rollout)
     events:                            # optional: contingent tasks requested during a mission (htjax run)
       - {time: 78.6, task: "F u1"}     # at 78.6 s of simulated time, serve "F u1" first
 
@@ -68,7 +69,9 @@ class Scenario:
     params: dict
     events: tuple[Event, ...] = ()
     source: str = ""
+    rollout_params: dict = dataclasses.field(default_factory=dict)
     _world: object = dataclasses.field(default=None, repr=False)
+    _rollout_world: object = dataclasses.field(default=None, repr=False)
 
     @property
     def world(self):
@@ -83,6 +86,24 @@ class Scenario:
         from htjax.world import World
 
         return World.build(self.workspace, self.obstacles, self.robot_radius, **{**self.params, **overrides})
+
+    @property
+    def rollout_world(self):
+        """The world of single-potential rollouts (``htjax rollout``): :attr:`world` with the file's ``rollout``
+        overrides of ``params`` (built once; :attr:`world` itself where there are none).
+
+        They exist because one potential serves a whole walled world badly at the mission's K = N + 1: office's
+        rollouts to its six regions reach 7–100% of 256 starts at K = 7, 92–100% at K = 30 (office.yaml), while
+        missions, which follow short tree segments, are slower at a larger K (:func:`htjax.world.default_K`).
+        The overrides change values only, so the rollout kernels are not compiled again."""
+        if not self.rollout_params:
+            return self.world
+        if self._rollout_world is None:
+            try:
+                self._rollout_world = self.build_world(**self.rollout_params)
+            except ValueError as err:
+                raise ValueError(f"{self.name}: rollout={self.rollout_params}: {err}") from None
+        return self._rollout_world
 
 
 def builtin_dir() -> Path:
@@ -173,7 +194,7 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
     if not isinstance(data, dict):
         raise ValueError(f"a scenario must be a mapping, got {type(data).__name__}")
     known = {"name", "description", "workspace", "robot_radius", "start", "obstacles", "regions", "task", "params",
-             "events"}
+             "events", "rollout"}
     unknown = set(data) - known
     if unknown:
         raise ValueError(f"unknown scenario field(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -227,21 +248,11 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
     task = data.get("task", "") or ""
     if not isinstance(task, str):
         raise ValueError(f"task must be an LTL string, got task={task!r}")
-    params_raw = data.get("params") or {}
-    if not isinstance(params_raw, dict):
-        raise ValueError(f"params must be a mapping, got params={params_raw!r}")
-    params = {}
-    for k, v in params_raw.items():
-        if k not in _PARAMS:
-            raise ValueError(f"unknown params.{k}; known: {sorted(_PARAMS)}")
-        if k == "xi" and isinstance(v, list):
-            params["xi"] = [_num(f"params.xi[{j}]", x, lo=0.0, lo_open=True) for j, x in enumerate(v)]
-        elif k == "capacity":
-            if not isinstance(v, int) or v < len(obstacles):
-                raise ValueError(f"params.capacity must be an int ≥ {len(obstacles)}, got params.capacity={v!r}")
-            params["capacity"] = v
-        else:
-            params[_PARAMS[k]] = _num(f"params.{k}", v, lo=0.0, lo_open=True)
+    params = _params("params", data.get("params") or {}, len(obstacles))
+    rollout = _params("rollout", data.get("rollout") or {}, len(obstacles))
+    if "capacity" in rollout:
+        raise ValueError(f"rollout.capacity={rollout['capacity']!r}: rollouts keep the world's shapes (set "
+                         "params.capacity instead)")
     events = _events(data.get("events") or [], set(regions))
     name = str(data.get("name", default_name))
     return Scenario(
@@ -256,7 +267,27 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
         params=params,
         events=events,
         source=source,
+        rollout_params=rollout,
     )
+
+
+def _params(field: str, raw, n_obstacles: int) -> dict:
+    """World.build keyword arguments from a ``params``-like mapping (``params``, ``rollout``), checked."""
+    if not isinstance(raw, dict):
+        raise ValueError(f"{field} must be a mapping, got {field}={raw!r}")
+    params = {}
+    for k, v in raw.items():
+        if k not in _PARAMS:
+            raise ValueError(f"unknown {field}.{k}; known: {sorted(_PARAMS)}")
+        if k == "xi" and isinstance(v, list):
+            params["xi"] = [_num(f"{field}.xi[{j}]", x, lo=0.0, lo_open=True) for j, x in enumerate(v)]
+        elif k == "capacity":
+            if not isinstance(v, int) or v < n_obstacles:
+                raise ValueError(f"{field}.capacity must be an int ≥ {n_obstacles}, got {field}.capacity={v!r}")
+            params["capacity"] = v
+        else:
+            params[_PARAMS[k]] = _num(f"{field}.{k}", v, lo=0.0, lo_open=True)
+    return params
 
 
 def _events(raw, region_names: set[str]) -> tuple[Event, ...]:

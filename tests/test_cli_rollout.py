@@ -28,3 +28,13 @@ def test_rollout_cli_errors(capsys):
     assert "K must exceed the number of trees N=6, got K=6.0" in capsys.readouterr().err
     assert main(["rollout", "hardware", "--alignment", "1.5"]) == 2
     assert "alignment must lie in [0, 1], got alignment=1.5" in capsys.readouterr().err
+
+
+def test_rollout_cli_runs_office_at_its_rollout_K(tmp_path, capsys):
+    """Without --K, ``htjax rollout office`` runs at office.yaml's ``rollout.K`` = 30 and says so; --K wins."""
+    for extra, said in [([], "K = 30 (the scenario's rollout.K)\n"), (["--K", "7"], "K = 7\n")]:
+        js = tmp_path / "o.json"
+        rc = main(["rollout", "office", "--n", "16", "--steps", "200", "--json", str(js),
+                   "--out", str(tmp_path / "o.png"), *extra])
+        assert rc == 0 and said in capsys.readouterr().err
+        assert json.loads(js.read_text())["n"] == 16

@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import jax
 import numpy as np
 import pytest
 import yaml
@@ -41,6 +42,28 @@ def test_build_world_applies_overrides_to_the_scenario_params(scenarios):
     assert float(w.K) == 50.0 and w.capacity == 40 and float(office.world.K) == 7.0
     assert w.n_obstacles == office.world.n_obstacles and float(w.lam) == float(office.world.lam)
     assert office.build_world().capacity == office.world.capacity
+
+
+def test_rollout_overrides_change_values_not_shapes(scenarios):
+    """office.yaml's ``rollout: {K: 30}``: the world of single-potential rollouts differs from the scenario's only
+    in K (so no rollout kernel is compiled again); a scenario without the section rolls out in its own world."""
+    office = scenarios["office"]
+    w, base = office.rollout_world, office.world
+    assert office.rollout_params == {"K": 30.0} and float(w.K) == 30.0 and float(base.K) == 7.0
+    shapes = lambda t: [(a.shape, a.dtype) for a in jax.tree_util.tree_leaves(t)]  # noqa: E731
+    assert jax.tree_util.tree_structure(w) == jax.tree_util.tree_structure(base) and shapes(w) == shapes(base)
+    assert scenarios["hardware"].rollout_world is scenarios["hardware"].world
+    for bad, match in [
+        ({"K": -1}, r"rollout\.K must be > 0\.0, got rollout\.K=-1"),
+        ({"capacity": 40}, r"rollout\.capacity=40: rollouts keep the world's shapes"),
+        ({"kk": 1}, r"unknown rollout\.kk"),
+        ([30], r"rollout must be a mapping, got rollout=\[30\]"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            parse_scenario({**BASE, "rollout": bad})
+    few = parse_scenario({**BASE, "rollout": {"K": 0.5}})  # K ≤ N is caught where the world is built
+    with pytest.raises(ValueError, match=r"rollout=\{'K': 0\.5\}: K must exceed the number of trees N=1"):
+        few.rollout_world  # noqa: B018
 
 
 @pytest.mark.parametrize(
