@@ -29,9 +29,9 @@ def add_parser(sub) -> None:
                         "N + 1; office sets 30: one potential over a walled world needs a larger K than the "
                         "missions' tree segments, see htjax.scenario.Scenario.rollout_world)")
     p.add_argument("--alignment", type=float, default=1.0,
-                   help="α ∈ [0, 1] of the controller's safety factor (default 1; 0.9 is safe with --barrier 4, "
-                        "which keeps a clearance, but stalls robots where the field's valleys hug a face: see "
-                        "htjax.controller)")
+                   help="α ∈ [0, 1] of the controller's safety factor (default 1; 0.9 is safe with "
+                        "--barrier 4, which keeps a clearance, but stalls robots where the field's valleys "
+                        "hug a face: see htjax.controller)")
     p.add_argument("--barrier", type=float, default=0.0,
                    help="rate γ [1/s] of the step guard's clearance barrier (default 0: off; 4 keeps "
                         "every robot ≥ 2 mm from the boundaries, or no nearer than its start: see "
@@ -96,8 +96,8 @@ def run_rollout(args) -> int:
         raise ValueError(f"--steps must be ≥ 1, got {args.steps}")
     sc = load_scenario(args.scenario)
     world = sc.rollout_world if args.K is None else sc.build_world(K=args.K)
-    print(f"K = {float(world.K):g}" + (" (the scenario's rollout.K)" if args.K is None and "K" in sc.rollout_params
-                                       else ""), file=sys.stderr)
+    from_file = args.K is None and "K" in sc.rollout_params
+    print(f"K = {float(world.K):g}" + (" (the scenario's rollout.K)" if from_file else ""), file=sys.stderr)
     if args.goal is not None:
         goal = np.asarray(args.goal, np.float64)
     elif sc.regions:

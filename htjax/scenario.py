@@ -13,7 +13,7 @@ Format (every field is checked, errors name the field and the value)::
       p1: {center: [0.5, 0.6], radius: 0.2, theta: 0.0}   # theta: default goal heading [rad]
     task: "F(p1 & F d1)"               # LTL over region names (optional)
     params: {lambda: 10, xi: [0.1, 0.1, 0.2], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional
-    rollout: {K: 30}                   # optional: params overrides for single-potential rollouts (htjax rollout)
+    rollout: {K: 30}                   # optional: params overrides for single-potential rollouts
     events:                            # optional: contingent tasks requested during a mission (htjax run)
       - {time: 78.6, task: "F u1"}     # at 78.6 s of simulated time, serve "F u1" first
 
@@ -89,12 +89,13 @@ class Scenario:
 
     @property
     def rollout_world(self):
-        """The world of single-potential rollouts (``htjax rollout``): :attr:`world` with the file's ``rollout``
-        overrides of ``params`` (built once; :attr:`world` itself where there are none).
+        """The world of single-potential rollouts (``htjax rollout``): :attr:`world` with the file's
+        ``rollout`` overrides of ``params`` (built once; :attr:`world` itself where there are none).
 
-        They exist because one potential serves a whole walled world badly at the mission's K = N + 1: office's
-        rollouts to its six regions reach 7–100% of 256 starts at K = 7, 92–100% at K = 30 (office.yaml), while
-        missions, which follow short tree segments, are slower at a larger K (:func:`htjax.world.default_K`).
+        They exist because one potential serves a whole walled world badly at the mission's K = N + 1:
+        office's rollouts to its six regions reach 7–100% of 256 starts at K = 7, 92–100% at K = 30
+        (office.yaml), while missions, which follow short tree segments, are slower at a larger K
+        (:func:`htjax.world.default_K`).
         The overrides change values only, so the rollout kernels are not compiled again."""
         if not self.rollout_params:
             return self.world
@@ -283,7 +284,8 @@ def _params(field: str, raw, n_obstacles: int) -> dict:
             params["xi"] = [_num(f"{field}.xi[{j}]", x, lo=0.0, lo_open=True) for j, x in enumerate(v)]
         elif k == "capacity":
             if not isinstance(v, int) or v < n_obstacles:
-                raise ValueError(f"{field}.capacity must be an int ≥ {n_obstacles}, got {field}.capacity={v!r}")
+                raise ValueError(f"{field}.capacity must be an int ≥ {n_obstacles}, "
+                                 f"got {field}.capacity={v!r}")
             params["capacity"] = v
         else:
             params[_PARAMS[k]] = _num(f"{field}.{k}", v, lo=0.0, lo_open=True)

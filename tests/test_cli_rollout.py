@@ -31,7 +31,8 @@ def test_rollout_cli_errors(capsys):
 
 
 def test_rollout_cli_runs_office_at_its_rollout_K(tmp_path, capsys):
-    """Without --K, ``htjax rollout office`` runs at office.yaml's ``rollout.K`` = 30 and says so; --K wins."""
+    """Without --K, ``htjax rollout office`` runs at office.yaml's ``rollout.K`` = 30 and says so; --K
+    wins."""
     for extra, said in [([], "K = 30 (the scenario's rollout.K)\n"), (["--K", "7"], "K = 7\n")]:
         js = tmp_path / "o.json"
         rc = main(["rollout", "office", "--n", "16", "--steps", "200", "--json", str(js),

@@ -33,15 +33,16 @@ from htjax.rollouts import rollout
 # clearance below the start's (5th percentile 5.6 mm): the ``office-K50`` case below. The default stays K = 7
 # and α = 1 (htjax.world.default_K; missions along tree segments are slower at K = 50 or α = 0.9).
 # Measured later on 2026-12-23 over all six regions' goal poses (256 starts, seed 0; office.yaml lists them):
-# K = 7 reaches 7–100% (mean 44%), K = 30 91.8–100% (mean 98%), K = 50 65.6–100%, so office's rollouts now run
-# at K = 30 (office.yaml's ``rollout`` section, Scenario.rollout_world, what htjax rollout uses): 95.3% here
-# (seed 1, 0 collisions). With α = 0.9 and the barrier: 100% to p1, p2, d1 and d2 at K = 30, but d3 63.3% and
-# u1 87.1% (K = 50: d3 62.1%, u1 78.9%, d2 91.0%): the valley that leads to d3 along the tilted obstacle's face
-# lies within 0.01 mm of it (the 5th-percentile clearance without the barrier), the field points straight into
-# the face 6–14 cm out, and the barrier stops the robots 2 mm off it (0.5 mm: 71.9%). Tried, not kept: turning
-# the field's direction onto the barrier's admissible cone (n·û ≥ −min(1, γ (h − m)/v), û on the cone's edge on
-# the side of the field's tangential part): d3 62.1 → 70.7% but p1 100 → 7.4%, p2 36.3%, d1 55.9% (K = 20,
-# α = 0.9): the tangential part is noise where the field meets a face head-on.
+# K = 7 reaches 7–100% (mean 44%), K = 30 91.8–100% (mean 98%), K = 50 65.6–100%, so office's rollouts now
+# run at K = 30 (office.yaml's ``rollout`` section, Scenario.rollout_world, what htjax rollout uses): 95.3%
+# here (seed 1, 0 collisions). With α = 0.9 and the barrier: 100% to p1, p2, d1 and d2 at K = 30, but d3
+# 63.3% and u1 87.1% (K = 50: d3 62.1%, u1 78.9%, d2 91.0%): the valley that leads to d3 along the tilted
+# obstacle's face lies within 0.01 mm of it (the 5th-percentile clearance without the barrier), the field
+# points straight into the face 6–14 cm out, and the barrier stops the robots 2 mm off it (0.5 mm: 71.9%).
+# Tried, not kept: turning the field's direction onto the barrier's admissible cone (n·û ≥ −min(1,
+# γ (h − m)/v), û on the cone's edge on the side of the field's tangential part): d3 62.1 → 70.7% but p1
+# 100 → 7.4%, p2 36.3%, d1 55.9% (K = 20, α = 0.9): the tangential part is noise where the field meets a
+# face head-on.
 REACH_FLOOR = {"office": 0.93}
 
 
@@ -77,7 +78,7 @@ def test_reach_and_no_collisions(scenarios, name):
     ``office-K50``: office's world with K = 50 (the same shapes, so the rollout kernel is not compiled
     again) and the safety factor's α = 0.9, safe with the clearance barrier (htjax.controller)."""
     sc = scenarios[name.split("-")[0]]
-    world, robot = sc.rollout_world, None  # office: K = 30 (office.yaml's rollout section), as htjax rollout runs it
+    world, robot = sc.rollout_world, None  # office: K = 30 (office.yaml's rollout section), as htjax rollout
     if name == "office-K50":
         world, robot = sc.build_world(K=50.0), make_robot(alignment=0.9, barrier_rate=4.0)
     reg = next(iter(sc.regions.values()))

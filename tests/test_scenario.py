@@ -45,8 +45,9 @@ def test_build_world_applies_overrides_to_the_scenario_params(scenarios):
 
 
 def test_rollout_overrides_change_values_not_shapes(scenarios):
-    """office.yaml's ``rollout: {K: 30}``: the world of single-potential rollouts differs from the scenario's only
-    in K (so no rollout kernel is compiled again); a scenario without the section rolls out in its own world."""
+    """office.yaml's ``rollout: {K: 30}``: the world of single-potential rollouts differs from the scenario's
+    only in K (so no rollout kernel is compiled again); a scenario without the section rolls out in its own
+    world."""
     office = scenarios["office"]
     w, base = office.rollout_world, office.world
     assert office.rollout_params == {"K": 30.0} and float(w.K) == 30.0 and float(base.K) == 7.0

@@ -45,8 +45,8 @@ events:
 # built-ins then have the same shapes, and share every compiled kernel
 params: {capacity: 32}
 # single-potential rollouts (htjax rollout: one goal pose, the fully known world) at K = 30 instead of the
-# missions' N + 1 = 7. Measured 2026-12-23, 256 random starts (seed 0), 200 s, each region's goal pose, alpha = 1,
-# 0 collisions: p1 / p2 / d1 / d2 / d3 / u1 reach 7.0 / 30.1 / 23.4 / 40.6 / 100 / 62.5% at K = 7,
+# missions' N + 1 = 7. Measured 2026-12-23, 256 random starts (seed 0), 200 s, each region's goal pose,
+# alpha = 1, 0 collisions: p1 / p2 / d1 / d2 / d3 / u1 reach 7.0 / 30.1 / 23.4 / 40.6 / 100 / 62.5% at K = 7,
 # 73.4 / 96.5 / 92.2 / 98.0 / 100 / 99.6% at 12, 95.7 / 84.8 / 99.2 / 99.6 / 100 / 100% at 20,
 # 96.5 / 91.8 / 100 / 99.6 / 100 / 100% at 30, 96.1 / 65.6 / 100 / 100 / 99.6 / 100% at 50.
 rollout: {K: 30}
