@@ -52,6 +52,7 @@ def main() -> int:
           f"{'robot-steps/s':>14s}")
     for name in args.scenarios:
         sc = htjax.load_scenario(name)
+        world = sc.rollout_world  # what htjax rollout runs (office: K = 30, office.yaml's rollout section)
         reg = next(iter(sc.regions.values()))
         goal = np.array([*reg.center, reg.theta])
         for b, gamma in ((b, g) for b in args.batches for g in args.barrier):
@@ -59,11 +60,11 @@ def main() -> int:
             kw = dict(steps=args.steps, chunk=args.steps, stop_at_goal=False, record=False, compact=False,
                       robot=make_robot(barrier_rate=gamma))
             t0 = time.perf_counter()
-            rollout(sc.world, goal, poses, **kw)
+            rollout(world, goal, poses, **kw)
             first = time.perf_counter() - t0
-            best = min(_timed(lambda: rollout(sc.world, goal, poses, **kw)) for _ in range(args.repeat))
+            best = min(_timed(lambda: rollout(world, goal, poses, **kw)) for _ in range(args.repeat))
             rate = b * args.steps / best
-            rows.append(dict(scenario=name, batch=b, steps=args.steps, barrier_rate=gamma,
+            rows.append(dict(scenario=name, batch=b, steps=args.steps, barrier_rate=gamma, K=float(world.K),
                              compile_and_first_s=first, run_s=best, robot_steps_per_s=rate,
                              device=f"{dev.platform}:{dev.device_kind}", devices=len(jax.local_devices())))
             print(f"{name:10s} {b:6d} {gamma:8g} {first:16.2f} {best:9.3f} {rate:14,.0f}")
