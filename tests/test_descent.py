@@ -163,7 +163,10 @@ def test_plain_descent_in_random_forests():
     plain descents fall from 91.6% to 49.4% (E ≤ 0.25). Measured 2026-12-23 (the default 94.75%):
     ξ = 0.3 / 0.03 everywhere 95.8% / 94.5%, λ = 3 / 30 94.75% / 94.95%; forests 11 and 14 stay at 78%
     after 3,000 steps, their failures stuck at the faces of the depth-1 and depth-2 leaves on the far side
-    of the tree from the goal (the purge squeezes a leaf's perimeter into its parent's arc inside it)."""
+    of the tree from the goal (the purge squeezes a leaf's perimeter into its parent's arc inside it). Later
+    that day: purge supports at 0.6 / 0.95 of the touching growth (default 0.8) 94.45 / 95.1%, forests 11 and
+    14 unchanged (78 / 77%); roots at each tree's graph centre instead of its largest obstacle 94.2% (forest 16
+    87 → 100%, forest 6 96 → 80%; 7 of the 20 forests then have depth 1)."""
     rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
