@@ -165,8 +165,8 @@ def test_plain_descent_in_random_forests():
     after 3,000 steps, their failures stuck at the faces of the depth-1 and depth-2 leaves on the far side
     of the tree from the goal (the purge squeezes a leaf's perimeter into its parent's arc inside it). Later
     that day: purge supports at 0.6 / 0.95 of the touching growth (default 0.8) 94.45 / 95.1%, forests 11 and
-    14 unchanged (78 / 77%); roots at each tree's graph centre instead of its largest obstacle 94.2% (forest 16
-    87 → 100%, forest 6 96 → 80%; 7 of the 20 forests then have depth 1)."""
+    14 unchanged (78 / 77%); roots at each tree's graph centre instead of its largest obstacle 94.2%
+    (forest 16 87 → 100%, forest 6 96 → 80%; 7 of the 20 forests then have depth 1)."""
     rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
