@@ -34,8 +34,8 @@ def add_parser(sub) -> None:
                         "hug a face: see htjax.controller)")
     p.add_argument("--barrier", type=float, default=0.0,
                    help="rate γ [1/s] of the step guard's clearance barrier (default 0: off; 4 keeps "
-                        "every robot ≥ 2 mm from the boundaries, or no nearer than its start: see "
-                        "htjax.controller)")
+                        "every robot ≥ 2 mm from the boundaries, or no nearer than its start, and turns "
+                        "a field that meets a face head-on along it: see htjax.controller)")
     p.add_argument("--json", default=None, help="write the JSON summary here (it is printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: rollout_<scenario>.png)")
     p.set_defaults(func=run_rollout)

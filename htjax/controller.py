@@ -43,9 +43,23 @@ safe (moving on, slowly, while misaligned; the guard alone let robots do so alon
 at K = 50 with α = 0.9 reaches 100%, 0 collisions, no clearance below the start's (5th percentile 2e-6 m
 without the barrier, 5.6 mm with it; tests/test_rollouts.py). It is off by default because it costs: the
 guard measures every candidate step end's clearance (office, 1,024 robots × 100 steps, back to back on a
-busy machine: 59–73k robot-steps/s off, 42–44k on; off, the same as before the barrier existed).
+busy machine: 59–73k robot-steps/s off, 42–44k on; off, the same as before the barrier existed; with the
+face slide below, on a quiet machine: office 92.4k off, 38.4k on, hardware 143k and 51.9k).
 Missions keep α = 1: along short tree segments α = 0.9 was slower (office oracle mission, without the
 barrier: 96 → 122 s; at K = 50, 384 s).
+
+**Face slide** (part of the barrier, so off by default). The barrier stops a robot at the margin where the
+field meets a face head-on, and in office the valley that leads to d3 runs within 0.01 mm of a face, so the
+field does so 6–14 cm out: with the barrier alone 63% of office's robots reached d3 (K = 30, α = 0.95). With
+the barrier on, the controller therefore turns the reference direction along the face where the robot is
+within SLIDE_LAYER (1 cm) of the margin and Υ points into the face within ~45° of its normal, to the side
+where φ is lower 2 cm along the face (:func:`slide_filter`, :func:`htjax.rollouts.barrier_wall`; n = ∇h by
+autodiff of the clearance). Measured 2026-12-23, 256 starts per region, 200 s, γ = 4, 0 collisions: office
+(K = 30, α = 0.95) p1 / p2 / d1 / d2 / d3 / u1 100 / 100 / 100 / 100 / 91.0 / 100% with it, 100 / 100 / 100 /
+100 / 62.9 / 87.5% without, 5th-percentile clearance ≥ 2.0 mm; cluttered (α = 1) d1 / d2 / d3 / d4 100 /
+94.1 / 100 / 29.3% with it, 100 / 94.1 / 100 / 23.8% without (d4's valleys hug faces all the way). Without
+the ~45° gate, turning every inward field, cluttered's d1 fell to 60%: robots shuttled along a face where φ's
+minimum along it is not the way on.
 
 **Feed-forward limit.** Along walls the field turns sharply over millimetres (the conditioning problem of
 SPEC §2), and the term v·dθ_Υ/ds then alternates in sign at the ω limit, step after step (bang-bang
@@ -71,7 +85,7 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 import htjax._config  # noqa: F401
-from htjax.numerics import safe_atan2, safe_div, safe_norm, wrap_angle
+from htjax.numerics import safe_atan2, safe_div, safe_norm, safe_unit, wrap_angle
 from htjax.oriented import DEFAULT_ETA_S, oriented_directional, oriented_directional_batch, potential_and_gradient_point
 
 
@@ -159,8 +173,9 @@ def check_robot(robot) -> Robot:
     return robot
 
 
-def track_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float[Array, "3"]):
-    """(v, ω) of eq. [24] with the safety factor, for one pose (x, y, θ) and one goal pose.
+def track_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float[Array, "3"], wall=None):
+    """(v, ω) of eq. [24] with the safety factor, for one pose (x, y, θ) and one goal pose; ``wall``: see
+    :func:`slide_filter`.
 
     Finite everywhere: at the goal Υ = 0 and the feed-forward term is 0 (:func:`htjax.numerics.safe_div`).
 
@@ -170,20 +185,49 @@ def track_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float
     q, theta = pose[:2], pose[2]
     heading = jnp.stack([jnp.cos(theta), jnp.sin(theta)])
     ups, j_theta = oriented_directional(world, goal_pose, q, heading, robot.eta_s)  # Υ, J_Υ Θ
-    return control_from_field(robot, goal_pose, pose, ups, j_theta)
+    return control_from_field(robot, goal_pose, pose, ups, j_theta, wall)
 
 
-def track_control_batch(robot: Robot, world, goal_pose: Float[Array, "3"], poses: Float[Array, "B 3"]):
+def track_control_batch(robot: Robot, world, goal_pose: Float[Array, "3"], poses: Float[Array, "B 3"],
+                        walls=None):
     """:func:`track_control` for a batch of poses (B, 3) and one goal, with Υ and J_Υ Θ from the tiled batch
     kernel (:func:`htjax.oriented.oriented_directional_batch`; give the poses in Morton order). (v, ω) (B,) each."""
     heading = jnp.stack([jnp.cos(poses[:, 2]), jnp.sin(poses[:, 2])], -1)
     ups, j_theta = oriented_directional_batch(world, goal_pose, poses[:, :2], heading, robot.eta_s)
-    return jax.vmap(control_from_field, in_axes=(None, None, 0, 0, 0))(robot, goal_pose, poses, ups, j_theta)
+    law = jax.vmap(control_from_field, in_axes=(None, None, 0, 0, 0, 0))
+    return law(robot, goal_pose, poses, ups, j_theta, walls)
 
 
-def control_from_field(robot: Robot, goal_pose, pose, ups, j_theta):
-    """(v, ω) of eq. [24] given Υ(q) and J_Υ(q) Θ at the pose."""
+SLIDE_LAYER = 0.01  # [m] above the barrier's margin: where a field that meets a face turns along it
+HEAD_ON = 0.7  # the slide starts where −n·Υ/‖Υ‖ > HEAD_ON (the field within ~45° of the face's inward normal)
+
+
+def slide_filter(ups, j_theta, wall):
+    """The barrier's face slide (see the module docstring): (Υ', J' Θ) for :func:`control_from_field`.
+
+    ``wall`` = (h − m, n, side): the clearance above the barrier's margin, its gradient n (unit, pointing away
+    from the face) and the side (±1) of the face's tangent t = side·(−n₂, n₁) along which φ is lower. With
+    λ = clip(2 − 2 (h − m)/SLIDE_LAYER, 0, 1) · clip((−n·Υ̂ − HEAD_ON)/0.2, 0, 1) the reference becomes
+    (1 − λ) Υ̂ + λ t and the feed-forward fades with 1 − λ; where λ = 0 (in particular with the barrier off,
+    wall = (1, 0, 0)) Υ and J_Υ Θ are returned bit for bit.
+    """
+    hm, n, side = wall
+    u_hat = safe_unit(ups)
+    near = jnp.clip(2.0 - 2.0 * hm / SLIDE_LAYER, 0.0, 1.0)
+    lam = near * jnp.clip((-(n @ u_hat) - HEAD_ON) / 0.2, 0.0, 1.0)
+    t = side * jnp.stack([-n[1], n[0]])
+    u = (1.0 - lam) * u_hat + lam * t
+    du = (1.0 - lam) * j_theta / jnp.maximum(safe_norm(ups), 1e-300)
+    on = lam > 0
+    return jnp.where(on, u, ups), jnp.where(on, du, j_theta)
+
+
+def control_from_field(robot: Robot, goal_pose, pose, ups, j_theta, wall=None):
+    """(v, ω) of eq. [24] given Υ(q) and J_Υ(q) Θ at the pose; ``wall``: the barrier's face slide
+    (:func:`slide_filter`), None for none."""
     q, theta = pose[:2], pose[2]
+    if wall is not None:
+        ups, j_theta = slide_filter(ups, j_theta, wall)
     theta_ups = safe_atan2(ups[1], ups[0])
     err = wrap_angle(theta - theta_ups)
     align = 1.0 - robot.alignment + robot.alignment * jnp.maximum(jnp.cos(err), 0.0)
@@ -193,15 +237,18 @@ def control_from_field(robot: Robot, goal_pose, pose, ups, j_theta):
     return v, w
 
 
-def gradient_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float[Array, "3"]):
+def gradient_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float[Array, "3"], wall=None):
     """(v, ω) tracking −∇φ with no heading control at the goal: the navigation-function baseline (the
     paper's "NF" in Table 1). Like :func:`track_control` with Υ replaced by −∇φ and no feed-forward term:
     v = k_v tanh(‖q − q_G‖) a(θ − θ_∇), ω = −k_ω wrap(θ − θ_∇), θ_∇ = atan2(−∇φ); the goal heading
-    ``goal_pose[2]`` is ignored.
+    ``goal_pose[2]`` is ignored; ``wall``: the barrier's face slide (:func:`slide_filter`) of −∇φ, or None.
     """
     q, theta = pose[:2], pose[2]
     _, grad = potential_and_gradient_point(world, q, goal_pose[:2])
-    theta_ref = safe_atan2(-grad[1], -grad[0])
+    ref = -grad
+    if wall is not None:
+        ref, _ = slide_filter(ref, jnp.zeros_like(ref), wall)
+    theta_ref = safe_atan2(ref[1], ref[0])
     err = wrap_angle(theta - theta_ref)
     align = 1.0 - robot.alignment + robot.alignment * jnp.maximum(jnp.cos(err), 0.0)
     v = jnp.clip(robot.k_v * jnp.tanh(safe_norm(q - goal_pose[:2])) * align, 0.0, robot.v_max)
@@ -236,7 +283,7 @@ def waypoint_switch(robot: Robot, dist: Float[Array, ""]) -> Float[Array, ""]:
 
 
 def waypoint_control(robot: Robot, world, waypoints: Float[Array, "W 3"], index: Int[Array, ""],
-                     pose: Float[Array, "3"], law=track_control):
+                     pose: Float[Array, "3"], law=track_control, wall=None):
     """(v, ω) of eq. [25] towards waypoint ``index`` of ``waypoints`` (W, 3), blended with the next one.
 
     W is static: with W = 1 this is ``law`` (no second field evaluation). ``law`` (static) is
@@ -244,11 +291,11 @@ def waypoint_control(robot: Robot, world, waypoints: Float[Array, "W 3"], index:
     """
     w_count = waypoints.shape[0]
     if w_count == 1:  # index is 0: an unbatched goal, so its images are computed once per batch, not per robot
-        return law(robot, world, waypoints[0], pose)
+        return law(robot, world, waypoints[0], pose, wall)
     current = waypoints[index]
-    v_n, w_n = law(robot, world, current, pose)
+    v_n, w_n = law(robot, world, current, pose, wall)
     nxt = waypoints[jnp.minimum(index + 1, w_count - 1)]
-    v_m, w_m = law(robot, world, nxt, pose)
+    v_m, w_m = law(robot, world, nxt, pose, wall)
     eta = jnp.where(index < w_count - 1, waypoint_switch(robot, safe_norm(pose[:2] - current[:2])), 0.0)
     return v_n + eta * (v_m - v_n), w_n + eta * (w_m - w_n)
 

@@ -52,7 +52,7 @@ from jaxtyping import Array, Float
 
 from htjax._config import cpu_workers, map_chunks
 from htjax.controller import Robot, check_robot, make_robot, next_index, track_control_batch, waypoint_control
-from htjax.fields import free_margin
+from htjax.fields import free_margin, navigation_function
 from htjax.numerics import morton_order, safe_norm, safe_norm_xy, wrap_angle
 from htjax.oriented import check_world
 from htjax.shapes import beta_np
@@ -291,9 +291,40 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, 
     return jnp.where(robot.guard > 0.5, scale * v, v)
 
 
+SLIDE_PROBE = 0.02  # [m] along a face: where the barrier's face slide compares φ to choose its side
+
+
+def barrier_wall(robot, world, bounds, goal_xy, q):
+    """``wall`` = (h − m, n, side) at q for the barrier's face slide (:func:`htjax.controller.slide_filter`):
+    the clearance h (:func:`boundary_distance`) above the margin m, n = ∇h by autodiff, and side = +1 where φ
+    (goal ``goal_xy``) is no higher SLIDE_PROBE metres along t = (−n₂, n₁) than as far the other way, else −1
+    (a probe off free space counts as higher). (1, 0, 0) where the barrier is off: a real branch, as the
+    robot is shared by the batch, so the default path pays nothing."""
+
+    def on(q):
+        h, n = jax.value_and_grad(lambda p: boundary_distance(bounds, p))(q)
+        t = jnp.stack([-n[1], n[0]])
+
+        def probe(p):
+            return jnp.where(free_margin(world, p) > 0, navigation_function(world, p, goal_xy), 2.0)
+
+        side = jnp.where(probe(q + SLIDE_PROBE * t) <= probe(q - SLIDE_PROBE * t), 1.0, -1.0)
+        return h - robot.barrier_margin, n, side
+
+    def off(q):
+        return jnp.ones((), q.dtype), jnp.zeros_like(q), jnp.zeros((), q.dtype)
+
+    return jax.lax.cond(robot.barrier_rate > 0, on, off, q)
+
+
 def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, control=None):
     """One step of one robot; ``control``: its (v, ω) when the caller computed them for the whole batch."""
-    v, w = waypoint_control(robot, world, waypoints, st.index, st.pose) if control is None else control
+    if control is None:
+        goal_xy = waypoints[st.index, :2]
+        wall = None if bounds is None else barrier_wall(robot, world, bounds, goal_xy, st.pose[:2])
+        v, w = waypoint_control(robot, world, waypoints, st.index, st.pose, wall=wall)
+    else:
+        v, w = control
     moving = active & ~st.reached & ~st.collided
     v, w = jnp.where(moving, v, 0.0), jnp.where(moving, w, 0.0)
     v = guarded_speed(robot, world, st.pose, v, w, cfg.dt, bounds=bounds)
@@ -356,7 +387,9 @@ def _advance_tiled(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_s
 
     def body(sts, k):
         order = morton_order(sts.pose[:, :2], lo, hi)
-        v_s, w_s = track_control_batch(robot, world, waypoints[0], sts.pose[order])
+        poses = sts.pose[order]
+        walls = jax.vmap(lambda q: barrier_wall(robot, world, bounds, waypoints[0, :2], q))(poses[:, :2])
+        v_s, w_s = track_control_batch(robot, world, waypoints[0], poses, walls)
         inverse = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0]))
         controls = (v_s[inverse], w_s[inverse])
         step = lambda st, c: _step(robot, world, bounds, waypoints, cfg, st, t0 + k * cfg.dt, k < n_left, c)  # noqa: E731

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import htjax
 from htjax.controller import Robot, gradient_control, make_robot, track_control
 from htjax.oriented import oriented_point
 from htjax.rollouts import boundary_distance, padded_boundaries, rollout
@@ -67,8 +68,6 @@ def test_control_is_finite_at_the_goal(hw):
 
 def test_gradient_law_steers_down_the_gradient_and_ignores_the_goal_heading(hw):
     """The NF baseline's law: ω = −k_ω wrap(θ − atan2(−∇φ)) (no feed-forward), finite at the goal."""
-    import htjax
-
     world, goal = hw
     robot = make_robot()
     q = np.array([2.0, 2.0])
@@ -133,6 +132,55 @@ def test_clearance_barrier_keeps_the_margin(hw):
     assert np.sum(guard_only.metrics["min_clearance"] < floor - 0.01) >= 4
     np.testing.assert_array_less(floor - 1e-12, barrier.metrics["min_clearance"] + 1e-300)
     assert np.median(barrier.metrics["path_length"]) > 0.05  # the robots moved (they turn away and drive on)
+
+
+def test_slide_filter_turns_a_head_on_field_along_the_face():
+    """The barrier's face slide (htjax.controller.slide_filter): within the layer above the margin a field
+    pointing into the face within ~45° of its normal turns onto the tangent of the chosen side (fully within
+    half the layer, the feed-forward faded out); an oblique or a distant field, and the barrier off, are
+    returned bit for bit."""
+    from htjax.controller import SLIDE_LAYER, slide_filter
+
+    n, j = jnp.array([0.0, 1.0]), jnp.array([0.3, 0.1])
+    head_on = jnp.array([0.0, -2.0])
+    u, du = slide_filter(head_on, j, (jnp.asarray(0.001), n, jnp.asarray(1.0)))
+    np.testing.assert_allclose(np.asarray(u), [-1.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(np.asarray(du), 0.0, atol=1e-15)
+    u, _ = slide_filter(head_on, j, (jnp.asarray(0.001), n, jnp.asarray(-1.0)))
+    np.testing.assert_allclose(np.asarray(u), [1.0, 0.0], atol=1e-15)
+    u, du = slide_filter(head_on, j, (jnp.asarray(0.75 * SLIDE_LAYER), n, jnp.asarray(1.0)))  # half blended
+    np.testing.assert_allclose(np.asarray(u), [-0.5, -0.5], atol=1e-15)
+    np.testing.assert_allclose(np.asarray(du), 0.5 * np.asarray(j) / 2.0, atol=1e-15)
+    for ups, wall in [
+        (jnp.array([1.0, -0.5]), (jnp.asarray(0.001), n, jnp.asarray(1.0))),  # oblique: −n·Υ̂ = 0.45
+        (head_on, (jnp.asarray(SLIDE_LAYER), n, jnp.asarray(1.0))),  # above the layer
+        (head_on, (jnp.asarray(1.0), jnp.zeros(2), jnp.asarray(0.0))),  # the barrier off
+    ]:
+        u, du = slide_filter(ups, j, wall)
+        assert np.array_equal(np.asarray(u), np.asarray(ups))
+        assert np.array_equal(np.asarray(du), np.asarray(j))
+
+
+def test_barrier_wall_measures_the_face_and_picks_the_lower_side(hw):
+    """barrier_wall: (h − m, ∇h, side) with the barrier on, side the direction along the face where φ (the
+    public grid API) is lower 2 cm away; (1, 0, 0) with it off."""
+    from htjax.rollouts import SLIDE_PROBE, barrier_wall
+
+    wall = jax.jit(barrier_wall)  # one compilation for both robots (their values are PyTree leaves)
+    world, goal = hw
+    bounds = padded_boundaries(world)
+    on, off = make_robot(barrier_rate=4.0), make_robot()
+    starts = facing_obstacles(world)[:, :2]
+    for q in starts:
+        hm, n, side = (np.asarray(v) for v in wall(on, world, bounds, jnp.asarray(goal[:2]), jnp.asarray(q)))
+        assert abs(hm + on.barrier_margin - float(boundary_distance(bounds, jnp.asarray(q)))) < 1e-12
+        assert abs(np.linalg.norm(n) - 1.0) < 1e-9 and side in (-1.0, 1.0)
+        t = side * np.array([-n[1], n[0]])
+        probes = np.stack([q + SLIDE_PROBE * t, q - SLIDE_PROBE * t])
+        ahead, behind = np.asarray(htjax.potential(world, goal[:2], probes))
+        assert ahead <= behind + 1e-12
+        hm, n, side = wall(off, world, bounds, jnp.asarray(goal[:2]), jnp.asarray(q))
+        assert float(hm) == 1.0 and not np.any(np.asarray(n)) and float(side) == 0.0
 
 
 @pytest.mark.slow

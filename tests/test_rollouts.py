@@ -35,20 +35,18 @@ from htjax.rollouts import rollout
 # Measured later on 2026-12-23 over all six regions' goal poses (256 starts, seed 0; office.yaml lists them):
 # K = 7 reaches 7–100% (mean 44%), K = 30 91.8–100% (mean 98%), K = 50 65.6–100%, so office's rollouts now
 # run at K = 30 (office.yaml's ``rollout`` section, Scenario.rollout_world, what htjax rollout uses): 95.3%
-# here (seed 1, 0 collisions). The misses are slow, not stuck: with 400 s every robot reaches p1 and p2 (the
-# last at 286 s and 311 s; seed 0, 0 collisions). With the barrier (γ = 4) and α = 0.9 / 0.95: 100% to p1,
-# p2, d1 and d2 at K = 30, but d3 63.3 / 62.9% and u1 87.1 / 87.5% (K = 50, α = 0.9: d3 62.1%, u1 78.9%, d2
-# 91.0%): the valley that leads to d3 along the tilted obstacle's face lies within 0.01 mm of it (the
-# 5th-percentile clearance without the barrier), the field points straight into the face 6–14 cm out, and
-# the barrier stops the robots 2 mm off it (0.5 mm: 71.9%). Tried, not kept:
-# * turning the field's direction onto the barrier's admissible cone (n·û ≥ −min(1, γ (h − m)/v), û on the
-#   cone's edge on the side of the field's tangential part): d3 62.1 → 70.7% but p1 100 → 7.4%, p2 36.3%, d1
-#   55.9% (K = 20, α = 0.9): the tangential part is noise where the field meets a face head-on;
-# * within 1 cm of the margin, where Υ points into the face, turning the reference onto the face's tangent on
-#   the side where φ is lower 2 cm along it (n = ∇h by autodiff of boundary_distance): office at K = 30,
-#   α = 0.95, 100 / 100 / 100 / 100 / 91.4 / 100% (d3 stalls at the tree's concave junction), 0 collisions,
-#   5th-percentile clearance ≥ 2.0 mm, and hardware 100% in its 4 regions; but cluttered at α = 1: d1 100 →
-#   60.2%, d4 23.8 → 40.2% (d2 94.1%, d3 100% either way), so it is no general fix.
+# here (seed 1, 0 collisions), 96.1% since the face slide came (the default path unchanged but for
+# round-off, which a chaotic slide along a wall amplifies). The misses are slow, not stuck: with 400 s every
+# robot reaches p1 and p2 (the last at 286 s and 311 s; seed 0, 0 collisions). With the barrier (γ = 4) and
+# α = 0.9 / 0.95: 100% to p1, p2, d1 and d2 at K = 30, but d3 63.3 / 62.9% and u1 87.1 / 87.5% (K = 50,
+# α = 0.9: d3 62.1%, u1 78.9%, d2 91.0%): the valley that leads to d3 along the tilted obstacle's face lies
+# within 0.01 mm of it (the 5th-percentile clearance without the barrier), the field points straight into
+# the face 6–14 cm out, and the barrier stops the robots 2 mm off it (0.5 mm: 71.9%). Hence the barrier's
+# face slide (htjax.controller): at K = 30, α = 0.95, 100 / 100 / 100 / 100 / 91.0 / 100% (d3's misses stall
+# at the tree's concave junction). Tried, not kept: turning the field's direction onto the barrier's
+# admissible cone (n·û ≥ −min(1, γ (h − m)/v), û on the cone's edge on the side of the field's tangential
+# part): d3 62.1 → 70.7% but p1 100 → 7.4%, p2 36.3%, d1 55.9% (K = 20, α = 0.9): the tangential part is
+# noise where the field meets a face head-on.
 REACH_FLOOR = {"office": 0.93}
 
 
