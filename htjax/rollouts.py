@@ -52,8 +52,9 @@ from jaxtyping import Array, Float
 
 from htjax._config import cpu_workers, map_chunks
 from htjax.controller import Robot, check_robot, make_robot, next_index, track_control_batch, waypoint_control
-from htjax.fields import free_margin, navigation_function
-from htjax.numerics import morton_order, safe_norm, safe_norm_xy, wrap_angle
+from htjax.controller import SLIDE_LAYER
+from htjax.fields import TILE, free_margin, navigation_batch, navigation_function
+from htjax.numerics import morton_order, safe_norm, safe_norm_xy, safe_sqrt, wrap_angle
 from htjax.oriented import check_world
 from htjax.shapes import beta_np
 from htjax.world import World
@@ -119,14 +120,29 @@ def boundary_distance_exact(bounds: Boundaries, q: Float[Array, "2"]) -> Float[A
 
 
 def _smallest(x, k: int):
-    """Indices of the k smallest entries of x (1-D), by k argmin passes: under vmap on CPU this is ~6×
-    faster than jax.lax.top_k, which falls back to a full sort there."""
+    """Indices of the k smallest entries of x (1-D, ≥ 0, +∞ allowed), smallest first, ranked by 1 + x rounded down
+    to 52 − b mantissa bits (b = :func:`_index_bits`): an entry left out is at least the last one's x less
+    2^(b − 52)(1 + x).
+
+    Each entry's index is written into the low b mantissa bits of 1 + x (≥ 1: never a subnormal, which XLA:CPU
+    flushes to zero), rounded down: one float then carries both, in the order of (value, index), so each of the k passes is a plain minimum and a select, which XLA:CPU
+    vectorises. Under vmap this is ~2.3× faster than k argmin passes (a variadic reduce per robot, then a
+    scatter; office, 1,024 points × 528 runs) and ~20× faster than jax.lax.top_k, which sorts on a CPU.
+    """
+    n = x.shape[0]
+    mask = (1 << _index_bits(n)) - 1
+    raw = jax.lax.bitcast_convert_type(jnp.minimum(1.0 + x, jnp.finfo(x.dtype).max), jnp.int64)
+    key = jax.lax.bitcast_convert_type((raw & ~mask) | jnp.arange(n, dtype=jnp.int64), x.dtype)
     out = []
     for _ in range(k):
-        i = jnp.argmin(x)
-        out.append(i)
-        x = x.at[i].set(jnp.inf)
-    return jnp.stack(out)
+        m = jnp.min(key)
+        out.append(m)
+        key = jnp.where(key == m, jnp.inf, key)
+    return jax.lax.bitcast_convert_type(jnp.stack(out), jnp.int64) & mask
+
+
+def _index_bits(n: int) -> int:
+    return max(1, (n - 1).bit_length())
 
 
 def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:
@@ -143,7 +159,8 @@ def boundary_distance(bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, 
 
 def nearest_runs(bounds: Boundaries, q: Float[Array, "2"]):
     """The runs :func:`boundary_distance` measures at q: the indices of the :data:`NEAREST_GROUPS` runs whose
-    boxes are nearest to q, and the next-nearest run's box distance from q (+∞ when there is none)."""
+    boxes are nearest to q, and a lower bound of the box distances of the others: the next-nearest run's, less
+    the ranking's rounding (:func:`_smallest`; ~1e-13 m at 1 m), +∞ when there is none."""
     gx = jnp.maximum(jnp.maximum(bounds.lo[:, 0] - q[0], q[0] - bounds.hi[:, 0]), 0.0)
     gy = jnp.maximum(jnp.maximum(bounds.lo[:, 1] - q[1], q[1] - bounds.hi[:, 1]), 0.0)
     box2 = jax.lax.stop_gradient(gx * gx + gy * gy)
@@ -151,7 +168,11 @@ def nearest_runs(bounds: Boundaries, q: Float[Array, "2"]):
     idx = _smallest(box2, k)
     if k <= NEAREST_GROUPS:
         return idx, jnp.full((), jnp.inf, box2.dtype)
-    return idx[: k - 1], safe_norm_xy(gx[idx[-1]], gy[idx[-1]])
+    # less the ranking's rounding (_smallest): no box left out is nearer
+    nx, ny = gx[idx[-1]], gy[idx[-1]]
+    d2 = nx * nx + ny * ny
+    low = jnp.where(jnp.isfinite(d2), d2 - 2.0 ** (_index_bits(box2.shape[0]) - 51) * (1.0 + d2), d2)
+    return idx[: k - 1], safe_sqrt(jnp.maximum(low, 0.0))
 
 
 def distances_on_runs(bounds: Boundaries, runs, q: Float[Array, "2"], pts: Float[Array, "K 2"]) -> Array:
@@ -198,15 +219,24 @@ class RobotState(eqx.Module):
     reversals: Array
     last_sign: Array
     steps_run: Array  # steps integrated while not stopped
+    runs_near: Array  # nearest_runs at pose: measured once per step, for the clearance and the next step's barrier
+    runs_next: Array
 
 
 def _initial_state(world, bounds, pose):
-    clear = signed_clearance(world, bounds, pose[:2])
+    runs = nearest_runs(bounds, pose[:2])
+    clear = _clearance(world, bounds, runs, pose[:2])
     z = jnp.zeros((), jnp.float64)  # explicit dtypes: a weak-typed carry would retrace the second chunk
     no = jnp.zeros((), bool)
     return RobotState(pose=pose, index=jnp.zeros((), jnp.int64), reached=no, collided=no,
                       time_to_reach=jnp.full((), jnp.nan, jnp.float64), path_length=z, min_clearance=clear,
-                      reversals=z, last_sign=z, steps_run=jnp.zeros((), jnp.int64))
+                      reversals=z, last_sign=z, steps_run=jnp.zeros((), jnp.int64), runs_near=runs[0],
+                      runs_next=runs[1])
+
+
+def _clearance(world, bounds, runs, q):
+    """:func:`signed_clearance` at q on its runs (:func:`nearest_runs` (bounds, q))."""
+    return jnp.where(free_margin(world, q) > 0, 1.0, -1.0) * distances_on_runs(bounds, runs, q, q[None])[0]
 
 
 class _Settings(eqx.Module):
@@ -255,14 +285,16 @@ def unicycle_step(pose: Float[Array, "3"], v, w, dt) -> Float[Array, "3"]:
     return jnp.stack([pose[0] + s * jnp.cos(mid), pose[1] + s * jnp.sin(mid), wrap_angle(pose[2] + w * dt)])
 
 
-def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, clearance=None, bounds=None):
+def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, clearance=None, bounds=None,
+                  runs=None):
     """The step guard (see :mod:`htjax.controller`): v·2^{−k} for the smallest k ≤ ``halvings`` whose step
     ends in free space, else 0; v itself where ``robot.guard`` = 0.
 
     ``bounds``: the boundaries of free space (:func:`padded_boundaries`). Where ``robot.barrier_rate`` γ > 0 a
     step must then also satisfy the clearance barrier of :mod:`htjax.controller` (margin m =
     ``robot.barrier_margin``): its end's clearance h is at least m + (1 − γ dt)(h₀ − m) where the current
-    clearance h₀ > m, at least h₀ elsewhere.
+    clearance h₀ > m, at least h₀ elsewhere. ``runs``: :func:`nearest_runs` (bounds, pose[:2]) when the caller
+    has them (a rollout carries them from the previous step's clearance), else they are found here.
 
     ``points`` (P, 2): measured obstacle points (the mission's last lidar hits in estimate mode; far away
     where a ray missed). A step must then also end farther than ``clearance`` (default the robot radius)
@@ -278,8 +310,8 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, 
     if bounds is not None:
 
         def barrier(_):
-            runs = nearest_runs(bounds, pose[:2])
-            h1 = distances_on_runs(bounds, runs, pose[:2], ends)  # the last end: the pose itself
+            near = nearest_runs(bounds, pose[:2]) if runs is None else runs
+            h1 = distances_on_runs(bounds, near, pose[:2], ends)  # the last end: the pose itself
             h0, m = h1[-1], robot.barrier_margin
             need = jnp.where(h0 > m, m + (1.0 - jnp.minimum(robot.barrier_rate * dt, 1.0)) * (h0 - m), h0)
             return h1 >= need
@@ -294,45 +326,103 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, 
 SLIDE_PROBE = 0.02  # [m] along a face: where the barrier's face slide compares φ to choose its side
 
 
-def barrier_wall(robot, world, bounds, goal_xy, q):
+def _face(robot, bounds, q, runs):
+    """(h − m, n) at q: the clearance h on its runs (:func:`nearest_runs` (bounds, q)) above the margin m and
+    n = ∇h by autodiff with the runs held fixed (differentiating through the run selection too gave the same n
+    at twice the cost: a scatter per robot in reverse mode)."""
+    h, n = jax.value_and_grad(lambda p: distances_on_runs(bounds, runs, q, p[None])[0])(q)
+    return h - robot.barrier_margin, n
+
+
+def _probe_phi(world, goal_xy, p):
+    """φ at a face-slide probe, 2 (above every value of φ) off free space."""
+    return jnp.where(free_margin(world, p) > 0, navigation_function(world, p, goal_xy), 2.0)
+
+
+def _side(phi_plus, phi_minus):
+    return jnp.where(phi_plus <= phi_minus, 1.0, -1.0)
+
+
+def _wall_off(q):
+    return jnp.ones((), q.dtype), jnp.zeros_like(q), jnp.zeros((), q.dtype)
+
+
+def barrier_wall(robot, world, bounds, goal_xy, q, runs=None):
     """``wall`` = (h − m, n, side) at q for the barrier's face slide (:func:`htjax.controller.slide_filter`):
-    the clearance h (:func:`boundary_distance`) above the margin m, n = ∇h by autodiff, and side = +1 where φ
-    (goal ``goal_xy``) is no higher SLIDE_PROBE metres along t = (−n₂, n₁) than as far the other way, else −1
-    (a probe off free space counts as higher). (1, 0, 0) where the barrier is off: a real branch, as the
-    robot is shared by the batch, so the default path pays nothing."""
+    the clearance h (:func:`boundary_distance`; ``runs``: :func:`nearest_runs` (bounds, q) when the caller has
+    them) above the margin m, n = ∇h by autodiff, and side = +1 where φ (goal ``goal_xy``) is no higher
+    SLIDE_PROBE metres along t = (−n₂, n₁) than as far the other way, else −1 (a probe off free space counts as
+    higher). The probes run only within the slide's layer, h − m < SLIDE_LAYER (side = 1 elsewhere, where the
+    slide does not act). (1, 0, 0) where the barrier is off: a real branch, as the robot is shared by the batch,
+    so the default path pays nothing."""
 
     def on(q):
-        h, n = jax.value_and_grad(lambda p: boundary_distance(bounds, p))(q)
+        hm, n = _face(robot, bounds, q, nearest_runs(bounds, q) if runs is None else runs)
         t = jnp.stack([-n[1], n[0]])
 
-        def probe(p):
-            return jnp.where(free_margin(world, p) > 0, navigation_function(world, p, goal_xy), 2.0)
+        def probes(_):
+            return _side(_probe_phi(world, goal_xy, q + SLIDE_PROBE * t), _probe_phi(world, goal_xy, q - SLIDE_PROBE * t))
 
-        side = jnp.where(probe(q + SLIDE_PROBE * t) <= probe(q - SLIDE_PROBE * t), 1.0, -1.0)
-        return h - robot.barrier_margin, n, side
+        return hm, n, jax.lax.cond(hm < SLIDE_LAYER, probes, lambda _: jnp.ones((), q.dtype), None)
 
-    def off(q):
-        return jnp.ones((), q.dtype), jnp.zeros_like(q), jnp.zeros((), q.dtype)
+    return jax.lax.cond(robot.barrier_rate > 0, on, _wall_off, q)
 
-    return jax.lax.cond(robot.barrier_rate > 0, on, off, q)
+
+def barrier_walls_batch(robot, world, bounds, goal_xy, qs, runs):
+    """:func:`barrier_wall` for a batch qs (B, 2) in Morton order with their runs: the face-slide probes run
+    as tiles of :data:`htjax.fields.TILE` robots in the tiled kernel (:func:`htjax.fields.navigation_batch`), and
+    a tile none of whose robots is within the slide's layer skips them. The same values to round-off."""
+
+    def on(qs):
+        hm, n = jax.vmap(lambda q, r: _face(robot, bounds, q, r))(qs, runs)
+        t = jnp.stack([-n[:, 1], n[:, 0]], -1)
+        need = hm < SLIDE_LAYER
+        b = qs.shape[0]
+        tile = min(TILE, b)
+        n_tiles = -(-b // tile)
+        pad = n_tiles * tile - b
+
+        def padded(x, fill):
+            return jnp.concatenate([x, jnp.broadcast_to(fill, (pad,) + x.shape[1:]).astype(x.dtype)])
+
+        pts = jnp.stack([qs + SLIDE_PROBE * t, qs - SLIDE_PROBE * t], 1)  # (B, 2, 2): a robot's probes side by side
+        pts = padded(pts, goal_xy).reshape(n_tiles, tile * 2, 2)
+
+        def one_tile(args):
+            p, nd = args
+
+            def run(p):
+                free = jax.vmap(free_margin, in_axes=(None, 0))(world, p) > 0
+                return jnp.where(free, navigation_batch(world, p, goal_xy), 2.0)
+
+            return jax.lax.cond(jnp.any(nd), run, lambda p: jnp.zeros(p.shape[0], p.dtype), p)
+
+        phi = jax.lax.map(one_tile, (pts, padded(need, False).reshape(n_tiles, tile))).reshape(-1, 2)[:b]
+        return hm, n, jnp.where(need, _side(phi[:, 0], phi[:, 1]), 1.0)
+
+    return jax.lax.cond(robot.barrier_rate > 0, on, jax.vmap(_wall_off), qs)
 
 
 def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, control=None):
-    """One step of one robot; ``control``: its (v, ω) when the caller computed them for the whole batch."""
+    """One step of one robot; ``control``: its (v, ω) when the caller computed them for the whole batch. The
+    runs of the pose (:func:`nearest_runs`), found once per step for the clearance after it, serve the next
+    step's barrier (:func:`barrier_wall`, :func:`guarded_speed`)."""
+    runs = (st.runs_near, st.runs_next)
     if control is None:
         goal_xy = waypoints[st.index, :2]
-        wall = None if bounds is None else barrier_wall(robot, world, bounds, goal_xy, st.pose[:2])
+        wall = None if bounds is None else barrier_wall(robot, world, bounds, goal_xy, st.pose[:2], runs)
         v, w = waypoint_control(robot, world, waypoints, st.index, st.pose, wall=wall)
     else:
         v, w = control
     moving = active & ~st.reached & ~st.collided
     v, w = jnp.where(moving, v, 0.0), jnp.where(moving, w, 0.0)
-    v = guarded_speed(robot, world, st.pose, v, w, cfg.dt, bounds=bounds)
+    v = guarded_speed(robot, world, st.pose, v, w, cfg.dt, bounds=bounds, runs=runs)
     pose = unicycle_step(st.pose, v, w, cfg.dt)
     pose = jnp.where(moving, pose, st.pose)
     q = pose[:2]
     free = free_margin(world, q) > 0
-    clear = jnp.where(free, 1.0, -1.0) * boundary_distance(bounds, q)
+    runs_near, runs_next = nearest_runs(bounds, q)
+    clear = jnp.where(free, 1.0, -1.0) * distances_on_runs(bounds, (runs_near, runs_next), q, q[None])[0]
     index = jnp.where(moving, next_index(robot, waypoints, st.index, q), st.index)
     final = waypoints[-1]
     at_goal = ((index == waypoints.shape[0] - 1) & (safe_norm(q - final[:2]) < cfg.pos_tol)
@@ -352,6 +442,8 @@ def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, c
         reversals=st.reversals + flip.astype(jnp.float64),
         last_sign=jnp.where(moving & sig, sign, st.last_sign),
         steps_run=st.steps_run + moving.astype(jnp.int64),
+        runs_near=runs_near,
+        runs_next=runs_next,
     )
     # without stop_at_goal, "reached" latches through time_to_reach (see _metrics)
     return new, (pose, jnp.stack([v, w]))
@@ -388,7 +480,8 @@ def _advance_tiled(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_s
     def body(sts, k):
         order = morton_order(sts.pose[:, :2], lo, hi)
         poses = sts.pose[order]
-        walls = jax.vmap(lambda q: barrier_wall(robot, world, bounds, waypoints[0, :2], q))(poses[:, :2])
+        runs = (sts.runs_near[order], sts.runs_next[order])
+        walls = barrier_walls_batch(robot, world, bounds, waypoints[0, :2], poses[:, :2], runs)
         v_s, w_s = track_control_batch(robot, world, waypoints[0], poses, walls)
         inverse = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0]))
         controls = (v_s[inverse], w_s[inverse])

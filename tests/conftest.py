@@ -46,6 +46,20 @@ def free_samples(world, n, seed=0):
     return pts[:n]
 
 
+def facing_obstacles(world, n=16, gap=0.12):
+    """n poses `gap` m outside an inflated obstacle boundary, heading straight at the obstacle's centre."""
+    out = []
+    for o in world.obstacles():
+        b = o.boundary(32)
+        c = np.asarray(o.center)
+        for p in b[::8]:
+            d = (p - c) / np.linalg.norm(p - c)
+            q = p + gap * d
+            if world.is_free_np(q) and world.is_free_np(p + 2 * gap * d):
+                out.append([*q, np.arctan2(-d[1], -d[0])])
+    return np.asarray(out[:n])
+
+
 def goal_of(sc):
     """The scenario's first region centre."""
     return np.asarray(next(iter(sc.regions.values())).center)

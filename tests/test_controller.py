@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import facing_obstacles
 
 import htjax
 from htjax.controller import Robot, gradient_control, make_robot, track_control
@@ -31,20 +32,6 @@ def hw(scenarios):
     sc = scenarios["hardware"]
     reg = sc.regions["p1"]
     return sc.world, np.array([*reg.center, reg.theta])
-
-
-def facing_obstacles(world, n=16, gap=0.12):
-    """n poses `gap` m outside an inflated obstacle boundary, heading straight at the obstacle's centre."""
-    out = []
-    for o in world.obstacles():
-        b = o.boundary(32)
-        c = np.asarray(o.center)
-        for p in b[::8]:
-            d = (p - c) / np.linalg.norm(p - c)
-            q = p + gap * d
-            if world.is_free_np(q) and world.is_free_np(p + 2 * gap * d):
-                out.append([*q, np.arctan2(-d[1], -d[0])])
-    return np.asarray(out[:n])
 
 
 def test_gains_are_pytree_leaves_and_differentiable(hw):
@@ -163,24 +150,46 @@ def test_slide_filter_turns_a_head_on_field_along_the_face():
 
 def test_barrier_wall_measures_the_face_and_picks_the_lower_side(hw):
     """barrier_wall: (h − m, ∇h, side) with the barrier on, side the direction along the face where φ (the
-    public grid API) is lower 2 cm away; (1, 0, 0) with it off."""
-    from htjax.rollouts import SLIDE_PROBE, barrier_wall
+    public grid API) is lower 2 cm away, within the slide's layer (side 1 above it, where the slide does not
+    act); (1, 0, 0) with it off. barrier_walls_batch (tiled probes, skipped per tile) gives the same."""
+    from htjax.controller import SLIDE_LAYER
+    from htjax.rollouts import SLIDE_PROBE, barrier_wall, barrier_walls_batch, nearest_runs
 
     wall = jax.jit(barrier_wall)  # one compilation for both robots (their values are PyTree leaves)
     world, goal = hw
+    g = jnp.asarray(goal[:2])
     bounds = padded_boundaries(world)
     on, off = make_robot(barrier_rate=4.0), make_robot()
     starts = facing_obstacles(world)[:, :2]
-    for q in starts:
-        hm, n, side = (np.asarray(v) for v in wall(on, world, bounds, jnp.asarray(goal[:2]), jnp.asarray(q)))
+    near = []
+    for q in starts:  # a point 5 mm above the margin, straight towards the face from each start
+        hm, n, side = (np.asarray(v) for v in wall(on, world, bounds, g, jnp.asarray(q)))
+        assert abs(np.linalg.norm(n) - 1.0) < 1e-9
+        assert hm >= SLIDE_LAYER and side == 1.0
+        near.append(q - (hm - 0.005) * n)
+    near = np.array(near)
+    inside = 0
+    for q in near:
+        hm, n, side = (np.asarray(v) for v in wall(on, world, bounds, g, jnp.asarray(q)))
         assert abs(hm + on.barrier_margin - float(boundary_distance(bounds, jnp.asarray(q)))) < 1e-12
         assert abs(np.linalg.norm(n) - 1.0) < 1e-9 and side in (-1.0, 1.0)
-        t = side * np.array([-n[1], n[0]])
-        probes = np.stack([q + SLIDE_PROBE * t, q - SLIDE_PROBE * t])
-        ahead, behind = np.asarray(htjax.potential(world, goal[:2], probes))
-        assert ahead <= behind + 1e-12
-        hm, n, side = wall(off, world, bounds, jnp.asarray(goal[:2]), jnp.asarray(q))
+        if hm < SLIDE_LAYER:
+            inside += 1
+            t = side * np.array([-n[1], n[0]])
+            probes = np.stack([q + SLIDE_PROBE * t, q - SLIDE_PROBE * t])
+            free = np.asarray(htjax.is_free(world, probes))
+            ahead, behind = np.where(free, np.asarray(htjax.potential(world, goal[:2], probes)), 2.0)
+            assert ahead <= behind + 1e-12
+        hm, n, side = wall(off, world, bounds, g, jnp.asarray(q))
         assert float(hm) == 1.0 and not np.any(np.asarray(n)) and float(side) == 0.0
+    assert inside >= len(near) - 1
+    pts = jnp.asarray(np.concatenate([starts, near]))
+    runs = jax.vmap(lambda q: nearest_runs(bounds, q))(pts)
+    each = [[np.asarray(v) for v in wall(on, world, bounds, g, q)] for q in pts]
+    hm, n, side = jax.jit(barrier_walls_batch)(on, world, bounds, g, pts, runs)
+    np.testing.assert_allclose(np.asarray(hm), [e[0] for e in each], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(n), [e[1] for e in each], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(np.asarray(side), [e[2] for e in each])
 
 
 @pytest.mark.slow

@@ -7,7 +7,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import known_gap
+from conftest import facing_obstacles, known_gap
 
 from htjax.cli_rollout import random_free_poses
 from htjax.controller import make_robot
@@ -230,22 +230,31 @@ def test_boundary_distance_equals_the_distance_to_every_segment(scenarios, name)
     np.testing.assert_allclose(fast, exact, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["office", "cluttered"])
+@pytest.mark.parametrize("name", ["office", "cluttered", "office-barrier"])
 def test_tiled_rollout_agrees_with_the_robot_by_robot_loop(scenarios, name):
     """rollout(tiled=True) (the controller for the whole batch, Morton-sorted tiles that skip far leaves' purge
     steps) against tiled=False (robot by robot): the same closed loop to round-off over 40 steps. It runs one
     100-step chunk, so the tiled kernel is the thread-split test's; by step 100 the closed loop has amplified
-    round-off to 2 mm (office) and 5 cm (cluttered, near a wall), as for the sharded rollouts."""
-    sc = scenarios[name]
+    round-off to 2 mm (office) and 5 cm (cluttered, near a wall), as for the sharded rollouts.
+    ``office-barrier``: the clearance barrier and its face slide on (their tiled form:
+    htjax.rollouts.barrier_walls_batch), half the robots starting 12 cm from a face, heading into it."""
+
+    sc = scenarios[name.split("-")[0]]
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
-    poses = random_free_poses(sc.world, 64, 7)
-    a = rollout(sc.world, goal, poses, steps=100, tiled=False)
-    b = rollout(sc.world, goal, poses, steps=100, tiled=True)
+    poses, robot = random_free_poses(sc.world, 64, 7), None
+    if name == "office-barrier":
+        poses, robot = np.concatenate([poses[:32], facing_obstacles(sc.world, 32)]), make_robot(barrier_rate=4.0)
+    a = rollout(sc.world, goal, poses, steps=100, tiled=False, robot=robot)
+    b = rollout(sc.world, goal, poses, steps=100, tiled=True, robot=robot)
     assert np.abs(a.controls[:, 0] - b.controls[:, 0]).max() < 1e-12
     assert np.abs(a.poses[:, :21] - b.poses[:, :21]).max() < 1e-9
     assert np.abs(a.poses[:, :41] - b.poses[:, :41]).max() < 1e-6
     np.testing.assert_array_equal(a.metrics["collided"], b.metrics["collided"])
+    if robot is not None:  # the barrier acted: robots held near its 2 mm margin, none below it
+        low = a.metrics["min_clearance"]
+        print(f"{name}: min clearance {low.min() * 1e3:.2f} mm, {np.sum(low < 0.012)} robots within 1 cm")
+        assert low.min() >= robot.barrier_margin - 1e-9 and np.sum(low < 0.012) >= 4
 
 
 def test_step_guard_keeps_clear_of_measured_points(scenarios):
