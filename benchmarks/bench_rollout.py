@@ -1,7 +1,9 @@
 """Rollout throughput: robot-steps/s for batches of 1 to 4096 in each scenario (fixed horizon, no early stop).
 
 Usage: python benchmarks/bench_rollout.py [--quick] [--scenarios office hardware] [--steps 100] [--devices N]
-[--barrier 0 4] (``--barrier``: the clearance barrier's rates γ to time, htjax.controller; default 0, off)
+[--barrier 0 4] (``--barrier``: the clearance barrier's rates γ to time, htjax.controller; default: the
+scenario's rollout robot, what htjax rollout runs: office has the barrier, γ = 4, and α = 0.95, the others
+neither)
 ``--devices N`` splits the CPU into N XLA host devices (``--xla_force_host_platform_device_count``, set
 before JAX starts) and the robots are sharded over them, as on a multi-GPU host. Without it, one CPU
 device runs the batch in one slice per core from a thread pool (measured 2026-12-17, office, 1,024 robots
@@ -40,8 +42,9 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--devices", type=int, default=None,
                     help="XLA host devices to shard the robots over on a CPU (default: what JAX finds)")
-    ap.add_argument("--barrier", nargs="*", type=float, default=[0.0],
-                    help="barrier rates γ [1/s] to time (default 0: the clearance barrier off; e.g. 0 4)")
+    ap.add_argument("--barrier", nargs="*", type=float, default=None,
+                    help="barrier rates γ [1/s] to time, each on the scenario's rollout robot (default: that "
+                         "robot's own, as htjax rollout; e.g. 0 4)")
     args = ap.parse_args()
     if args.quick:
         args.scenarios, args.batches, args.steps, args.repeat = ["hardware"], [1, 64], 20, 1
@@ -55,16 +58,20 @@ def main() -> int:
         world = sc.rollout_world  # what htjax rollout runs (office: K = 30, office.yaml's rollout section)
         reg = next(iter(sc.regions.values()))
         goal = np.array([*reg.center, reg.theta])
-        for b, gamma in ((b, g) for b in args.batches for g in args.barrier):
+        own = sc.rollout_robot_params
+        rates = args.barrier if args.barrier is not None else [own.get("barrier_rate", 0.0)]
+        for b, gamma in ((b, g) for b in args.batches for g in rates):
             poses = random_free_poses(sc.world, b, 0)
+            robot = make_robot(**{**own, "barrier_rate": gamma})
             kw = dict(steps=args.steps, chunk=args.steps, stop_at_goal=False, record=False, compact=False,
-                      robot=make_robot(barrier_rate=gamma))
+                      robot=robot)
             t0 = time.perf_counter()
             rollout(world, goal, poses, **kw)
             first = time.perf_counter() - t0
             best = min(_timed(lambda: rollout(world, goal, poses, **kw)) for _ in range(args.repeat))
             rate = b * args.steps / best
             rows.append(dict(scenario=name, batch=b, steps=args.steps, barrier_rate=gamma, K=float(world.K),
+                             alignment=float(robot.alignment),
                              compile_and_first_s=first, run_s=best, robot_steps_per_s=rate,
                              device=f"{dev.platform}:{dev.device_kind}", devices=len(jax.local_devices())))
             print(f"{name:10s} {b:6d} {gamma:8g} {first:16.2f} {best:9.3f} {rate:14,.0f}")

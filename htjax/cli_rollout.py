@@ -28,14 +28,15 @@ def add_parser(sub) -> None:
                    help="the harmonic potential's K > N (default: the scenario file's rollout.K, else its K, "
                         "N + 1; office sets 30: one potential over a walled world needs a larger K than the "
                         "missions' tree segments, see htjax.scenario.Scenario.rollout_world)")
-    p.add_argument("--alignment", type=float, default=1.0,
-                   help="α ∈ [0, 1] of the controller's safety factor (default 1; 0.9 is safe with "
-                        "--barrier 4, which keeps a clearance, but stalls robots where the field's valleys "
-                        "hug a face: see htjax.controller)")
-    p.add_argument("--barrier", type=float, default=0.0,
-                   help="rate γ [1/s] of the step guard's clearance barrier (default 0: off; 4 keeps "
-                        "every robot ≥ 2 mm from the boundaries, or no nearer than its start, and turns "
-                        "a field that meets a face head-on along it: see htjax.controller)")
+    p.add_argument("--alignment", type=float, default=None,
+                   help="α ∈ [0, 1] of the controller's safety factor (default: the scenario file's "
+                        "rollout.robot.alignment, else 1; office sets 0.95 with its barrier: α < 1 is safe "
+                        "with the barrier, which keeps a clearance: see htjax.controller)")
+    p.add_argument("--barrier", type=float, default=None,
+                   help="rate γ [1/s] of the step guard's clearance barrier (default: the scenario file's "
+                        "rollout.robot.barrier_rate, else 0, off; office sets 4, which keeps every robot "
+                        "≥ 2 mm from the boundaries, or no nearer than its start, and turns a field that meets "
+                        "a face head-on along it: see htjax.controller)")
     p.add_argument("--json", default=None, help="write the JSON summary here (it is printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: rollout_<scenario>.png)")
     p.set_defaults(func=run_rollout)
@@ -89,7 +90,9 @@ def run_rollout(args) -> int:
     from htjax.rollouts import rollout
     from htjax.scenario import load_scenario
 
-    robot = make_robot(alignment=args.alignment, barrier_rate=args.barrier)  # ValueError naming the parameter
+    cli = (("alignment", args.alignment), ("barrier_rate", args.barrier))
+    given = {k: v for k, v in cli if v is not None}
+    make_robot(**given)  # ValueError naming the parameter, before the scenario is read
     if args.n < 1:
         raise ValueError(f"--n must be ≥ 1, got {args.n}")
     if args.steps < 1:
@@ -98,6 +101,14 @@ def run_rollout(args) -> int:
     world = sc.rollout_world if args.K is None else sc.build_world(K=args.K)
     from_file = args.K is None and "K" in sc.rollout_params
     print(f"K = {float(world.K):g}" + (" (the scenario's rollout.K)" if from_file else ""), file=sys.stderr)
+    settings = {**sc.rollout_robot_params, **given}
+    robot = sc.rollout_robot  # ValueError naming the file's setting
+    if given:
+        robot = make_robot(**settings)
+    if settings:
+        shown = ", ".join(f"{k} = {v:g}" + ("" if k in given else " (the scenario's rollout.robot)")
+                          for k, v in settings.items())
+        print(f"robot: {shown}", file=sys.stderr)
     if args.goal is not None:
         goal = np.asarray(args.goal, np.float64)
     elif sc.regions:

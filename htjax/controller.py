@@ -44,7 +44,9 @@ at K = 50 with α = 0.9 reaches 100%, 0 collisions, no clearance below the start
 without the barrier, 5.6 mm with it; tests/test_rollouts.py). It is off by default because it costs: the
 guard measures every candidate step end's clearance (office, 1,024 robots × 100 steps, back to back on a
 busy machine: 59–73k robot-steps/s off, 42–44k on; off, the same as before the barrier existed; with the
-face slide below, on a quiet machine: office 92.4k off, 38.4k on, hardware 143k and 51.9k).
+face slide below, on a quiet machine: office 92.4k off, 38.4k on, hardware 143k and 51.9k; since a rollout
+finds each pose's nearest boundary runs once per step and the slide's probes run tiled: office ~103k off,
+~70k on).
 Missions keep α = 1: along short tree segments α = 0.9 was slower (office oracle mission, without the
 barrier: 96 → 122 s; at K = 50, 384 s).
 
@@ -54,12 +56,24 @@ field does so 6–14 cm out: with the barrier alone 63% of office's robots reach
 the barrier on, the controller therefore turns the reference direction along the face where the robot is
 within SLIDE_LAYER (1 cm) of the margin and Υ points into the face within ~45° of its normal, to the side
 where φ is lower 2 cm along the face (:func:`slide_filter`, :func:`htjax.rollouts.barrier_wall`; n = ∇h by
-autodiff of the clearance). Measured 2026-12-23, 256 starts per region, 200 s, γ = 4, 0 collisions: office
-(K = 30, α = 0.95) p1 / p2 / d1 / d2 / d3 / u1 100 / 100 / 100 / 100 / 91.0 / 100% with it, 100 / 100 / 100 /
-100 / 62.9 / 87.5% without, 5th-percentile clearance ≥ 2.0 mm; cluttered (α = 1) d1 / d2 / d3 / d4 100 /
-94.1 / 100 / 29.3% with it, 100 / 94.1 / 100 / 23.8% without (d4's valleys hug faces all the way). Without
-the ~45° gate, turning every inward field, cluttered's d1 fell to 60%: robots shuttled along a face where φ's
-minimum along it is not the way on.
+autodiff of the clearance). Below half the layer the direction is lifted off the face (slope up to
+SLIDE_LIFT at the margin): along the bare tangent, robots crept with their heading ~0.01 rad into the face,
+and the barrier let them move ever less. A rollout latches the side while the robot stays on about the same
+face (:data:`htjax.rollouts.SLIDE_SAME_FACE`): where the two ways along a face are about as good, φ's
+comparison flipped from step to step and robots shuttled. Measured 2026-12-23, 256 starts per region, 200 s,
+γ = 4, 0 collisions, reach % per region:
+
+| setting | slide, lift and latch | slide alone | barrier alone |
+|---|---|---|---|
+| office p1 p2 d1 d2 d3 u1, K = 30, α = 0.95 | all 100 | 100 100 100 100 91.0 100 | 100 100 100 100 62.9 87.5 |
+| office, K = 30, α = 1 | 96.5 86.7 100 99.6 74.6 100 | 96.5 82.0 100 99.6 69.5 98.8 | |
+| cluttered d1 d2 d3 d4, α = 1 | 100 94.1 100 43.4 | 100 94.1 100 29.3 | 100 94.1 100 23.8 |
+| hardware p1 d1 d2 d3, α = 1 | 100 100 100 97.3 | 100 100 100 97.3 | 100 100 100 97.3 |
+
+The 5th-percentile clearance stays ≥ 2.0 mm throughout. Without the ~45° gate, turning every inward field,
+cluttered's d1 fell to 60%: robots shuttled along a face where φ's minimum along it is not the way on.
+office's scenario file sets this robot (the barrier, α = 0.95) for its rollouts
+(:attr:`htjax.scenario.Scenario.rollout_robot`).
 
 **Feed-forward limit.** Along walls the field turns sharply over millimetres (the conditioning problem of
 SPEC §2), and the term v·dθ_Υ/ds then alternates in sign at the ω limit, step after step (bang-bang
@@ -199,6 +213,7 @@ def track_control_batch(robot: Robot, world, goal_pose: Float[Array, "3"], poses
 
 
 SLIDE_LAYER = 0.01  # [m] above the barrier's margin: where a field that meets a face turns along it
+SLIDE_LIFT = 0.3  # outward slope of the slide's direction at the margin (~17°), fading to 0 at half the layer
 HEAD_ON = 0.7  # the slide starts where −n·Υ/‖Υ‖ > HEAD_ON (the field within ~45° of the face's inward normal)
 
 
@@ -215,7 +230,8 @@ def slide_filter(ups, j_theta, wall):
     u_hat = safe_unit(ups)
     near = jnp.clip(2.0 - 2.0 * hm / SLIDE_LAYER, 0.0, 1.0)
     lam = near * jnp.clip((-(n @ u_hat) - HEAD_ON) / 0.2, 0.0, 1.0)
-    t = side * jnp.stack([-n[1], n[0]])
+    lift = SLIDE_LIFT * jnp.clip(1.0 - 2.0 * hm / SLIDE_LAYER, 0.0, 1.0)
+    t = safe_unit(side * jnp.stack([-n[1], n[0]]) + lift * n)
     u = (1.0 - lam) * u_hat + lam * t
     du = (1.0 - lam) * j_theta / jnp.maximum(safe_norm(ups), 1e-300)
     on = lam > 0

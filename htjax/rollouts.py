@@ -221,6 +221,7 @@ class RobotState(eqx.Module):
     steps_run: Array  # steps integrated while not stopped
     runs_near: Array  # nearest_runs at pose: measured once per step, for the clearance and the next step's barrier
     runs_next: Array
+    slide_dir: Array  # (2,): the face slide's direction at the last step, 0 where none (barrier_wall's latch)
 
 
 def _initial_state(world, bounds, pose):
@@ -231,7 +232,7 @@ def _initial_state(world, bounds, pose):
     return RobotState(pose=pose, index=jnp.zeros((), jnp.int64), reached=no, collided=no,
                       time_to_reach=jnp.full((), jnp.nan, jnp.float64), path_length=z, min_clearance=clear,
                       reversals=z, last_sign=z, steps_run=jnp.zeros((), jnp.int64), runs_near=runs[0],
-                      runs_next=runs[1])
+                      runs_next=runs[1], slide_dir=jnp.zeros(2, jnp.float64))
 
 
 def _clearance(world, bounds, runs, q):
@@ -324,6 +325,7 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, 
 
 
 SLIDE_PROBE = 0.02  # [m] along a face: where the barrier's face slide compares φ to choose its side
+SLIDE_SAME_FACE = 0.5  # |cos| between two steps' face tangents above which the slide keeps its side (~60°)
 
 
 def _face(robot, bounds, q, runs):
@@ -347,36 +349,59 @@ def _wall_off(q):
     return jnp.ones((), q.dtype), jnp.zeros_like(q), jnp.zeros((), q.dtype)
 
 
-def barrier_wall(robot, world, bounds, goal_xy, q, runs=None):
+def _latched(hm, t, prev):
+    """(keep, side) of the face slide's latch: keep the previous step's slide direction ``prev`` (zero where
+    there was none) while within the layer and on about the same face (|t·prev| > SLIDE_SAME_FACE)."""
+    dot = t @ prev
+    return (hm < SLIDE_LAYER) & (jnp.abs(dot) > SLIDE_SAME_FACE), jnp.where(dot >= 0, 1.0, -1.0)
+
+
+def slide_direction(wall):
+    """The direction a robot slides along at ``wall`` = (h − m, n, side): side·(−n₂, n₁) within the slide's
+    layer, 0 elsewhere (what the next step's latch, :func:`barrier_wall`'s ``prev``, compares with)."""
+    hm, n, side = wall
+    way = jnp.where((hm < SLIDE_LAYER) & (side != 0), side, 0.0)
+    return way[..., None] * jnp.stack([-n[..., 1], n[..., 0]], -1)
+
+
+def barrier_wall(robot, world, bounds, goal_xy, q, runs=None, prev=None):
     """``wall`` = (h − m, n, side) at q for the barrier's face slide (:func:`htjax.controller.slide_filter`):
     the clearance h (:func:`boundary_distance`; ``runs``: :func:`nearest_runs` (bounds, q) when the caller has
-    them) above the margin m, n = ∇h by autodiff, and side = +1 where φ (goal ``goal_xy``) is no higher
-    SLIDE_PROBE metres along t = (−n₂, n₁) than as far the other way, else −1 (a probe off free space counts as
-    higher). The probes run only within the slide's layer, h − m < SLIDE_LAYER (side = 1 elsewhere, where the
-    slide does not act). (1, 0, 0) where the barrier is off: a real branch, as the robot is shared by the batch,
-    so the default path pays nothing."""
+    them) above the margin m, n = ∇h by autodiff, and side = ±1, the way along t = (−n₂, n₁) to slide.
+
+    side is chosen within the slide's layer (h − m < SLIDE_LAYER; 1 elsewhere, where the slide does not act):
+    the previous step's slide direction ``prev`` (:func:`slide_direction`; a rollout carries it) is kept while
+    the robot stays on about the same face (the latch: without it robots shuttled where the two ways along a
+    face are about as good, and φ's comparison flipped from step to step: office, d3); otherwise side = +1
+    where φ (goal ``goal_xy``) is no higher SLIDE_PROBE metres along t than as far the other way, else −1 (a
+    probe off free space counts as higher). (1, 0, 0) where the barrier is off: a real branch, as the robot is
+    shared by the batch, so the default path pays nothing."""
 
     def on(q):
         hm, n = _face(robot, bounds, q, nearest_runs(bounds, q) if runs is None else runs)
         t = jnp.stack([-n[1], n[0]])
+        keep, kept = _latched(hm, t, jnp.zeros_like(q) if prev is None else prev)
 
         def probes(_):
             return _side(_probe_phi(world, goal_xy, q + SLIDE_PROBE * t), _probe_phi(world, goal_xy, q - SLIDE_PROBE * t))
 
-        return hm, n, jax.lax.cond(hm < SLIDE_LAYER, probes, lambda _: jnp.ones((), q.dtype), None)
+        side = jax.lax.cond((hm < SLIDE_LAYER) & ~keep, probes, lambda _: jnp.ones((), q.dtype), None)
+        return hm, n, jnp.where(keep, kept, side)
 
     return jax.lax.cond(robot.barrier_rate > 0, on, _wall_off, q)
 
 
-def barrier_walls_batch(robot, world, bounds, goal_xy, qs, runs):
-    """:func:`barrier_wall` for a batch qs (B, 2) in Morton order with their runs: the face-slide probes run
-    as tiles of :data:`htjax.fields.TILE` robots in the tiled kernel (:func:`htjax.fields.navigation_batch`), and
-    a tile none of whose robots is within the slide's layer skips them. The same values to round-off."""
+def barrier_walls_batch(robot, world, bounds, goal_xy, qs, runs, prev):
+    """:func:`barrier_wall` for a batch qs (B, 2) in Morton order with their runs and previous slide
+    directions (B, 2): the face-slide probes run as tiles of :data:`htjax.fields.TILE` robots in the tiled
+    kernel (:func:`htjax.fields.navigation_batch`), and a tile none of whose robots needs them skips them. The
+    same values to round-off."""
 
     def on(qs):
         hm, n = jax.vmap(lambda q, r: _face(robot, bounds, q, r))(qs, runs)
         t = jnp.stack([-n[:, 1], n[:, 0]], -1)
-        need = hm < SLIDE_LAYER
+        keep, kept = jax.vmap(_latched)(hm, t, prev)
+        need = (hm < SLIDE_LAYER) & ~keep
         b = qs.shape[0]
         tile = min(TILE, b)
         n_tiles = -(-b // tile)
@@ -398,22 +423,26 @@ def barrier_walls_batch(robot, world, bounds, goal_xy, qs, runs):
             return jax.lax.cond(jnp.any(nd), run, lambda p: jnp.zeros(p.shape[0], p.dtype), p)
 
         phi = jax.lax.map(one_tile, (pts, padded(need, False).reshape(n_tiles, tile))).reshape(-1, 2)[:b]
-        return hm, n, jnp.where(need, _side(phi[:, 0], phi[:, 1]), 1.0)
+        return hm, n, jnp.where(keep, kept, jnp.where(need, _side(phi[:, 0], phi[:, 1]), 1.0))
 
     return jax.lax.cond(robot.barrier_rate > 0, on, jax.vmap(_wall_off), qs)
 
 
 def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, control=None):
-    """One step of one robot; ``control``: its (v, ω) when the caller computed them for the whole batch. The
+    """One step of one robot; ``control``: its (v, ω, slide direction) when the caller computed them for the
+    whole batch (:func:`slide_direction`). The
     runs of the pose (:func:`nearest_runs`), found once per step for the clearance after it, serve the next
     step's barrier (:func:`barrier_wall`, :func:`guarded_speed`)."""
     runs = (st.runs_near, st.runs_next)
     if control is None:
         goal_xy = waypoints[st.index, :2]
-        wall = None if bounds is None else barrier_wall(robot, world, bounds, goal_xy, st.pose[:2], runs)
+        wall = None
+        if bounds is not None:
+            wall = barrier_wall(robot, world, bounds, goal_xy, st.pose[:2], runs, st.slide_dir)
         v, w = waypoint_control(robot, world, waypoints, st.index, st.pose, wall=wall)
+        slide = st.slide_dir if wall is None else slide_direction(wall)
     else:
-        v, w = control
+        v, w, slide = control
     moving = active & ~st.reached & ~st.collided
     v, w = jnp.where(moving, v, 0.0), jnp.where(moving, w, 0.0)
     v = guarded_speed(robot, world, st.pose, v, w, cfg.dt, bounds=bounds, runs=runs)
@@ -444,6 +473,7 @@ def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, c
         steps_run=st.steps_run + moving.astype(jnp.int64),
         runs_near=runs_near,
         runs_next=runs_next,
+        slide_dir=jnp.where(moving, slide, st.slide_dir),
     )
     # without stop_at_goal, "reached" latches through time_to_reach (see _metrics)
     return new, (pose, jnp.stack([v, w]))
@@ -481,10 +511,11 @@ def _advance_tiled(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_s
         order = morton_order(sts.pose[:, :2], lo, hi)
         poses = sts.pose[order]
         runs = (sts.runs_near[order], sts.runs_next[order])
-        walls = barrier_walls_batch(robot, world, bounds, waypoints[0, :2], poses[:, :2], runs)
+        prev = sts.slide_dir[order]
+        walls = barrier_walls_batch(robot, world, bounds, waypoints[0, :2], poses[:, :2], runs, prev)
         v_s, w_s = track_control_batch(robot, world, waypoints[0], poses, walls)
         inverse = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0]))
-        controls = (v_s[inverse], w_s[inverse])
+        controls = (v_s[inverse], w_s[inverse], slide_direction(walls)[inverse])
         step = lambda st, c: _step(robot, world, bounds, waypoints, cfg, st, t0 + k * cfg.dt, k < n_left, c)  # noqa: E731
         new, out = jax.vmap(step)(sts, controls)
         return new, (out if record else None)

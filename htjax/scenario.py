@@ -13,7 +13,8 @@ Format (every field is checked, errors name the field and the value)::
       p1: {center: [0.5, 0.6], radius: 0.2, theta: 0.0}   # theta: default goal heading [rad]
     task: "F(p1 & F d1)"               # LTL over region names (optional)
     params: {lambda: 10, xi: [0.1, 0.1, 0.2], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional
-    rollout: {K: 30}                   # optional: params overrides for single-potential rollouts
+    rollout: {K: 30, robot: {alignment: 0.95, barrier_rate: 4}}  # optional: for single-potential rollouts,
+                                       # params overrides and robot settings (htjax.make_robot's arguments)
     events:                            # optional: contingent tasks requested during a mission (htjax run)
       - {time: 78.6, task: "F u1"}     # at 78.6 s of simulated time, serve "F u1" first
 
@@ -32,6 +33,9 @@ import yaml
 from htjax.shapes import Squircle, beta_np
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+# htjax.controller.make_robot's arguments (a test keeps the two in step; reading a file needs no jax)
+_ROBOT = ("k_v", "k_w", "v_max", "w_max", "eta_s", "k_s", "eps", "alignment", "ff_max", "guard",
+          "barrier_rate", "barrier_margin")
 _PARAMS = {"lambda": "lam", "xi": "xi", "delta": "delta", "K": "K", "mu": "mu", "capacity": "capacity", "E": "E",
            "rho0_factor": "rho0_factor"}
 
@@ -70,6 +74,7 @@ class Scenario:
     events: tuple[Event, ...] = ()
     source: str = ""
     rollout_params: dict = dataclasses.field(default_factory=dict)
+    rollout_robot_params: dict = dataclasses.field(default_factory=dict)
     _world: object = dataclasses.field(default=None, repr=False)
     _rollout_world: object = dataclasses.field(default=None, repr=False)
 
@@ -105,6 +110,19 @@ class Scenario:
             except ValueError as err:
                 raise ValueError(f"{self.name}: rollout={self.rollout_params}: {err}") from None
         return self._rollout_world
+
+    @property
+    def rollout_robot(self):
+        """The robot of single-potential rollouts (``htjax rollout``): :func:`htjax.make_robot` with the
+        file's ``rollout.robot`` settings (its defaults where there are none). office sets the clearance
+        barrier and α = 0.95, with which its rollouts reach every region from 100% of 256 starts (office.yaml);
+        missions keep the defaults (their segments are short, see :mod:`htjax.controller`)."""
+        from htjax.controller import make_robot
+
+        try:
+            return make_robot(**self.rollout_robot_params)
+        except ValueError as err:
+            raise ValueError(f"{self.name}: rollout.robot={self.rollout_robot_params}: {err}") from None
 
 
 def builtin_dir() -> Path:
@@ -250,7 +268,12 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
     if not isinstance(task, str):
         raise ValueError(f"task must be an LTL string, got task={task!r}")
     params = _params("params", data.get("params") or {}, len(obstacles))
-    rollout = _params("rollout", data.get("rollout") or {}, len(obstacles))
+    rollout_raw = data.get("rollout") or {}
+    robot = {}
+    if isinstance(rollout_raw, dict) and "robot" in rollout_raw:
+        rollout_raw = dict(rollout_raw)
+        robot = _robot("rollout.robot", rollout_raw.pop("robot"))
+    rollout = _params("rollout", rollout_raw, len(obstacles))
     if "capacity" in rollout:
         raise ValueError(f"rollout.capacity={rollout['capacity']!r}: rollouts keep the world's shapes (set "
                          "params.capacity instead)")
@@ -269,7 +292,21 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
         events=events,
         source=source,
         rollout_params=rollout,
+        rollout_robot_params=robot,
     )
+
+
+def _robot(field: str, raw) -> dict:
+    """Robot settings (names of :func:`htjax.make_robot`, finite numbers; make_robot checks their ranges when
+    the robot is made, :attr:`Scenario.rollout_robot`)."""
+    if not isinstance(raw, dict):
+        raise ValueError(f"{field} must be a mapping of make_robot arguments, got {field}={raw!r}")
+    out = {}
+    for k, v in raw.items():
+        if k not in _ROBOT:
+            raise ValueError(f"unknown {field}.{k}; known: {sorted(_ROBOT)}")
+        out[k] = _num(f"{field}.{k}", v)
+    return out
 
 
 def _params(field: str, raw, n_obstacles: int) -> dict:

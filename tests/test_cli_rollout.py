@@ -31,11 +31,18 @@ def test_rollout_cli_errors(capsys):
 
 
 def test_rollout_cli_runs_office_at_its_rollout_K(tmp_path, capsys):
-    """Without --K, ``htjax rollout office`` runs at office.yaml's ``rollout.K`` = 30 and says so; --K
-    wins."""
-    for extra, said in [([], "K = 30 (the scenario's rollout.K)\n"), (["--K", "7"], "K = 7\n")]:
+    """Without --K, ``htjax rollout office`` runs at office.yaml's ``rollout.K`` = 30 with its rollout robot
+    (the clearance barrier, α = 0.95) and says so; --K and --barrier win."""
+    cases = [([], "K = 30 (the scenario's rollout.K)\n",
+              "robot: alignment = 0.95 (the scenario's rollout.robot), barrier_rate = 4 (the scenario's "
+              "rollout.robot)\n"),
+             (["--K", "7", "--barrier", "0"], "K = 7\n",
+              "robot: alignment = 0.95 (the scenario's rollout.robot), barrier_rate = 0\n")]
+    for extra, said_k, said_robot in cases:
         js = tmp_path / "o.json"
         rc = main(["rollout", "office", "--n", "16", "--steps", "200", "--json", str(js),
                    "--out", str(tmp_path / "o.png"), *extra])
-        assert rc == 0 and said in capsys.readouterr().err
-        assert json.loads(js.read_text())["n"] == 16
+        err = capsys.readouterr().err
+        assert rc == 0 and said_k in err and said_robot in err
+        summary = json.loads(js.read_text())
+        assert summary["n"] == 16 and summary["collisions"] == 0

@@ -124,17 +124,19 @@ def test_clearance_barrier_keeps_the_margin(hw):
 def test_slide_filter_turns_a_head_on_field_along_the_face():
     """The barrier's face slide (htjax.controller.slide_filter): within the layer above the margin a field
     pointing into the face within ~45° of its normal turns onto the tangent of the chosen side (fully within
-    half the layer, the feed-forward faded out); an oblique or a distant field, and the barrier off, are
-    returned bit for bit."""
-    from htjax.controller import SLIDE_LAYER, slide_filter
+    half the layer, the feed-forward faded out), lifted off the face below half the layer (slope SLIDE_LIFT at
+    the margin); an oblique or a distant field, and the barrier off, are returned bit for bit."""
+    from htjax.controller import SLIDE_LAYER, SLIDE_LIFT, slide_filter
 
     n, j = jnp.array([0.0, 1.0]), jnp.array([0.3, 0.1])
     head_on = jnp.array([0.0, -2.0])
-    u, du = slide_filter(head_on, j, (jnp.asarray(0.001), n, jnp.asarray(1.0)))
+    u, du = slide_filter(head_on, j, (jnp.asarray(0.5 * SLIDE_LAYER), n, jnp.asarray(1.0)))
     np.testing.assert_allclose(np.asarray(u), [-1.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(np.asarray(du), 0.0, atol=1e-15)
-    u, _ = slide_filter(head_on, j, (jnp.asarray(0.001), n, jnp.asarray(-1.0)))
-    np.testing.assert_allclose(np.asarray(u), [1.0, 0.0], atol=1e-15)
+    for side in (1.0, -1.0):  # at the margin: the tangent lifted by SLIDE_LIFT
+        u, _ = slide_filter(head_on, j, (jnp.asarray(0.0), n, jnp.asarray(side)))
+        np.testing.assert_allclose(np.asarray(u), np.array([-side, SLIDE_LIFT]) / np.hypot(1.0, SLIDE_LIFT),
+                                   atol=1e-15)
     u, du = slide_filter(head_on, j, (jnp.asarray(0.75 * SLIDE_LAYER), n, jnp.asarray(1.0)))  # half blended
     np.testing.assert_allclose(np.asarray(u), [-0.5, -0.5], atol=1e-15)
     np.testing.assert_allclose(np.asarray(du), 0.5 * np.asarray(j) / 2.0, atol=1e-15)
@@ -151,7 +153,8 @@ def test_slide_filter_turns_a_head_on_field_along_the_face():
 def test_barrier_wall_measures_the_face_and_picks_the_lower_side(hw):
     """barrier_wall: (h − m, ∇h, side) with the barrier on, side the direction along the face where φ (the
     public grid API) is lower 2 cm away, within the slide's layer (side 1 above it, where the slide does not
-    act); (1, 0, 0) with it off. barrier_walls_batch (tiled probes, skipped per tile) gives the same."""
+    act), unless the latch keeps the previous step's side; (1, 0, 0) with it off. barrier_walls_batch (tiled
+    probes, skipped per tile) gives the same."""
     from htjax.controller import SLIDE_LAYER
     from htjax.rollouts import SLIDE_PROBE, barrier_wall, barrier_walls_batch, nearest_runs
 
@@ -183,10 +186,24 @@ def test_barrier_wall_measures_the_face_and_picks_the_lower_side(hw):
         hm, n, side = wall(off, world, bounds, g, jnp.asarray(q))
         assert float(hm) == 1.0 and not np.any(np.asarray(n)) and float(side) == 0.0
     assert inside >= len(near) - 1
+    # the latch: a previous slide direction on about the same face (|cos| > 0.5) keeps its side, even against
+    # phi's comparison; one across it (a new face) does not
+    rng = np.random.default_rng(0)
+    prevs = []
+    for q in near:
+        hm, n, side = (np.asarray(v) for v in wall(on, world, bounds, g, jnp.asarray(q)))
+        t = np.array([-n[1], n[0]])
+        against = -side * (0.8 * t + 0.6 * n)
+        assert float(wall(on, world, bounds, g, jnp.asarray(q), None, jnp.asarray(against))[2]) == (
+            -side if hm < SLIDE_LAYER else 1.0)
+        across = 0.3 * t + np.sqrt(1 - 0.09) * n
+        assert float(wall(on, world, bounds, g, jnp.asarray(q), None, jnp.asarray(across))[2]) == side
+        prevs.append(against if rng.random() < 0.5 else across)
     pts = jnp.asarray(np.concatenate([starts, near]))
+    prev = jnp.asarray(np.concatenate([np.zeros_like(starts), prevs]))
     runs = jax.vmap(lambda q: nearest_runs(bounds, q))(pts)
-    each = [[np.asarray(v) for v in wall(on, world, bounds, g, q)] for q in pts]
-    hm, n, side = jax.jit(barrier_walls_batch)(on, world, bounds, g, pts, runs)
+    each = [[np.asarray(v) for v in wall(on, world, bounds, g, q, None, p)] for q, p in zip(pts, prev)]
+    hm, n, side = jax.jit(barrier_walls_batch)(on, world, bounds, g, pts, runs, prev)
     np.testing.assert_allclose(np.asarray(hm), [e[0] for e in each], rtol=0, atol=1e-12)
     np.testing.assert_allclose(np.asarray(n), [e[1] for e in each], rtol=0, atol=1e-12)
     np.testing.assert_array_equal(np.asarray(side), [e[2] for e in each])

@@ -47,7 +47,13 @@ from htjax.rollouts import rollout
 # admissible cone (n·û ≥ −min(1, γ (h − m)/v), û on the cone's edge on the side of the field's tangential
 # part): d3 62.1 → 70.7% but p1 100 → 7.4%, p2 36.3%, d1 55.9% (K = 20, α = 0.9): the tangential part is
 # noise where the field meets a face head-on.
-REACH_FLOOR = {"office": 0.93}
+# Later still: d3's misses crept along the face with the heading ~0.01 rad into it, so the barrier let them
+# move ever less (v → 0 at the margin), or shuttled where φ's comparison along the face flipped from step to
+# step. With the slide's lift (its direction tilted up to ~17° off the face below half its layer) and its
+# latch (the side kept while on the same face), K = 30, α = 0.95: 100% at all six regions (seed 0), so
+# office.yaml's rollout robot has the barrier and α = 0.95 (the ``office`` case); α = 1 with the barrier:
+# 96.5 / 86.7 / 100 / 99.6 / 74.6 / 100%. ``office-plain``: α = 1 without the barrier, 96.1%.
+REACH_FLOOR = {"office-plain": 0.93}
 
 
 @pytest.fixture(scope="module")
@@ -59,11 +65,13 @@ def hardware_run(scenarios):
     return sc.world, goal, poses, rollout(sc.world, goal, poses, steps=4000, dt=0.05)
 
 
-def _check_reach(res, name):
+def _check_reach(res, name, robot=None):
     m = res.metrics
     print(f"{name}: reached {m['reached'].mean():.3f}, collisions {m['collided'].sum()}, oscillation median "
           f"{np.median(m['oscillation']):.2f}/m, time to reach median {np.nanmedian(m['time_to_reach']):.1f} s")
     assert m["collided"].sum() == 0
+    if robot is not None and float(robot.barrier_rate) > 0:  # the barrier keeps its margin
+        assert np.percentile(m["min_clearance"], 5) >= float(robot.barrier_margin) - 1e-9
     if name in REACH_FLOOR:
         known_gap(float(m["reached"].mean()), REACH_FLOOR[name], 0.97, f"{name}: rollouts reaching the goal", issue=3)
     assert m["reached"].mean() >= 0.97
@@ -75,21 +83,21 @@ def test_hardware_reach_and_no_collisions(hardware_run):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["office", "office-K50", "cluttered"])
+@pytest.mark.parametrize("name", ["office", "office-plain", "cluttered"])
 def test_reach_and_no_collisions(scenarios, name):
     """≥ 97% of 256 random free poses reach the first region's goal pose within 200 s, 0 collisions (issue #3).
     cluttered, measured 2026-12-18 (compact purge switch): 256/256, oscillation median 7.3 reversals/m.
-    ``office-K50``: office's world with K = 50 (the same shapes, so the rollout kernel is not compiled
-    again) and the safety factor's α = 0.9, safe with the clearance barrier (htjax.controller)."""
+    office: K = 30 and the clearance barrier with α = 0.95 (office.yaml's rollout section), as htjax rollout;
+    ``office-plain``: the same world with make_robot's defaults (α = 1, no barrier), a known gap."""
     sc = scenarios[name.split("-")[0]]
-    world, robot = sc.rollout_world, None  # office: K = 30 (office.yaml's rollout section), as htjax rollout
-    if name == "office-K50":
-        world, robot = sc.build_world(K=50.0), make_robot(alignment=0.9, barrier_rate=4.0)
+    world, robot = sc.rollout_world, sc.rollout_robot
+    if name == "office-plain":
+        robot = make_robot()
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
     # record=True, as hardware_run: the same kernels (the batch's slices, the compacted batch), not two more
     res = rollout(world, goal, random_free_poses(world, 256, seed=1), steps=4000, record=True, robot=robot)
-    _check_reach(res, name)
+    _check_reach(res, name, robot)
 
 
 @pytest.mark.slow

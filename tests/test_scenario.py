@@ -67,6 +67,34 @@ def test_rollout_overrides_change_values_not_shapes(scenarios):
         few.rollout_world  # noqa: B018
 
 
+def test_rollout_robot_settings(scenarios):
+    """``rollout.robot``: make_robot's arguments for single-potential rollouts (office: the clearance barrier,
+    α = 0.95); names and numbers are checked when the file is read, ranges when the robot is made; the
+    scenario format's list of names is make_robot's."""
+    import inspect
+
+    from htjax.controller import make_robot
+    from htjax.scenario import _ROBOT
+
+    assert _ROBOT == tuple(inspect.signature(make_robot).parameters)
+    office = scenarios["office"]
+    assert office.rollout_robot_params == {"alignment": 0.95, "barrier_rate": 4.0}
+    r = office.rollout_robot
+    assert float(r.alignment) == 0.95 and float(r.barrier_rate) == 4.0 and float(r.k_v) == 1.0
+    assert float(scenarios["hardware"].rollout_robot.barrier_rate) == 0.0  # no section: make_robot's defaults
+    for bad, match in [
+        ({"robot": {"speed": 1}}, r"unknown rollout\.robot\.speed"),
+        ({"robot": {"alignment": "x"}}, r"rollout\.robot\.alignment must be a number, got .*alignment='x'"),
+        ({"robot": [1]}, r"rollout\.robot must be a mapping of make_robot arguments, got .*robot=\[1\]"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            parse_scenario({**BASE, "rollout": bad})
+    far = parse_scenario({**BASE, "rollout": {"robot": {"alignment": 1.5}}})
+    match = r"rollout\.robot=\{'alignment': 1\.5\}: .*alignment must lie in \[0, 1\]"
+    with pytest.raises(ValueError, match=match):
+        far.rollout_robot  # noqa: B018
+
+
 @pytest.mark.parametrize(
     "path, value, match",
     [

@@ -49,4 +49,10 @@ params: {capacity: 32}
 # alpha = 1, 0 collisions: p1 / p2 / d1 / d2 / d3 / u1 reach 7.0 / 30.1 / 23.4 / 40.6 / 100 / 62.5% at K = 7,
 # 73.4 / 96.5 / 92.2 / 98.0 / 100 / 99.6% at 12, 95.7 / 84.8 / 99.2 / 99.6 / 100 / 100% at 20,
 # 96.5 / 91.8 / 100 / 99.6 / 100 / 100% at 30, 96.1 / 65.6 / 100 / 100 / 99.6 / 100% at 50.
-rollout: {K: 30}
+# Their robot: the clearance barrier (gamma = 4 /s, 2 mm margin, with its face slide) and alpha = 0.95
+# (htjax.controller). Measured 2026-12-23 as above at K = 30: 100% at every region, 0 collisions, the 5th
+# percentile of the minimum clearance 2.1-6.3 mm (without the barrier, alpha = 1: 0.01 mm at d3); barrier
+# with alpha = 1: 96.5 / 86.7 / 100 / 99.6 / 74.6 / 100%.
+rollout:
+  K: 30
+  robot: {alignment: 0.95, barrier_rate: 4}
