@@ -383,7 +383,8 @@ def barrier_wall(robot, world, bounds, goal_xy, q, runs=None, prev=None):
         keep, kept = _latched(hm, t, jnp.zeros_like(q) if prev is None else prev)
 
         def probes(_):
-            return _side(_probe_phi(world, goal_xy, q + SLIDE_PROBE * t), _probe_phi(world, goal_xy, q - SLIDE_PROBE * t))
+            ahead, behind = (_probe_phi(world, goal_xy, q + sign * SLIDE_PROBE * t) for sign in (1.0, -1.0))
+            return _side(ahead, behind)
 
         side = jax.lax.cond((hm < SLIDE_LAYER) & ~keep, probes, lambda _: jnp.ones((), q.dtype), None)
         return hm, n, jnp.where(keep, kept, side)
@@ -410,7 +411,7 @@ def barrier_walls_batch(robot, world, bounds, goal_xy, qs, runs, prev):
         def padded(x, fill):
             return jnp.concatenate([x, jnp.broadcast_to(fill, (pad,) + x.shape[1:]).astype(x.dtype)])
 
-        pts = jnp.stack([qs + SLIDE_PROBE * t, qs - SLIDE_PROBE * t], 1)  # (B, 2, 2): a robot's probes side by side
+        pts = jnp.stack([qs + SLIDE_PROBE * t, qs - SLIDE_PROBE * t], 1)  # (B, 2, 2): probes side by side
         pts = padded(pts, goal_xy).reshape(n_tiles, tile * 2, 2)
 
         def one_tile(args):
@@ -430,9 +431,8 @@ def barrier_walls_batch(robot, world, bounds, goal_xy, qs, runs, prev):
 
 def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, control=None):
     """One step of one robot; ``control``: its (v, ω, slide direction) when the caller computed them for the
-    whole batch (:func:`slide_direction`). The
-    runs of the pose (:func:`nearest_runs`), found once per step for the clearance after it, serve the next
-    step's barrier (:func:`barrier_wall`, :func:`guarded_speed`)."""
+    whole batch (:func:`slide_direction`). The runs of the pose (:func:`nearest_runs`), found once per step for
+    the clearance after it, serve the next step's barrier (:func:`barrier_wall`, :func:`guarded_speed`)."""
     runs = (st.runs_near, st.runs_next)
     if control is None:
         goal_xy = waypoints[st.index, :2]
