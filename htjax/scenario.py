@@ -99,8 +99,8 @@ class Scenario:
 
         They exist because one potential serves a whole walled world badly at the mission's K = N + 1:
         office's rollouts to its six regions reach 7–100% of 256 starts at K = 7, 92–100% at K = 30
-        (office.yaml), while missions, which follow short tree segments, are slower at a larger K
-        (:func:`htjax.world.default_K`).
+        (office.yaml; cluttered.yaml sets K = 20), while missions, which follow short tree segments, are slower
+        at a larger K (:func:`htjax.world.default_K`).
         The overrides change values only, so the rollout kernels are not compiled again."""
         if not self.rollout_params:
             return self.world

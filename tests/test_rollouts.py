@@ -86,7 +86,8 @@ def test_hardware_reach_and_no_collisions(hardware_run):
 @pytest.mark.parametrize("name", ["office", "office-plain", "cluttered"])
 def test_reach_and_no_collisions(scenarios, name):
     """≥ 97% of 256 random free poses reach the first region's goal pose within 200 s, 0 collisions (issue #3).
-    cluttered, measured 2026-12-18 (compact purge switch): 256/256, oscillation median 7.3 reversals/m.
+    cluttered, measured 2026-12-18 (compact purge switch): 256/256, oscillation median 7.3 reversals/m; at its
+    rollout K = 20 (cluttered.yaml, 2026-12-23): 256/256, 5.4 reversals/m.
     office: K = 30 and the clearance barrier with α = 0.95 (office.yaml's rollout section), as htjax rollout;
     ``office-plain``: the same world with make_robot's defaults (α = 1, no barrier), a known gap."""
     sc = scenarios[name.split("-")[0]]

@@ -35,3 +35,10 @@ task: "G F d1 & G F d2 & G F d3 & G F d4"
 # 32 obstacle slots, as in hardware.yaml and in the missions' worlds (htjax.mission.default_capacity): the
 # built-ins then have the same shapes, and share every compiled kernel
 params: {capacity: 32}
+# single-potential rollouts (htjax rollout) at K = 20 instead of the missions' N + 1 = 8. Measured 2026-12-23,
+# 256 random starts (seed 0), 200 s, each region's goal pose, the default robot, 0 collisions: d1 / d2 / d3 /
+# d4 reach 100 / 94.1 / 100 / 64.5% at K = 8, 100 / 95.3 / 100 / 67.6% at 10, 100 / 100 / 100 / 64.8% at 20,
+# 100 / 100 / 100 / 64.8% at 40 (d2's misses stalled in a notch of the tree on the left; d4's in the notch
+# between obstacles 2.28, 2.45 and 2.55, 1.92, where the valley along the upper face ends). With the clearance
+# barrier (alpha = 1, K = 8): 100 / 94.1 / 100 / 43.4%, so the robot stays the default.
+rollout: {K: 20}
