@@ -299,24 +299,23 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
 def _robot(field: str, raw) -> dict:
     """Robot settings (names of :func:`htjax.make_robot`, finite numbers; make_robot checks their ranges when
     the robot is made, :attr:`Scenario.rollout_robot`)."""
+    return {k: _num(f"{field}.{k}", v) for k, v in _known_items(field, raw, _ROBOT, "of make_robot arguments")}
+
+
+def _known_items(field: str, raw, known, what: str = "") -> list:
+    """The items of the mapping ``raw`` (field ``field``), every key one of ``known``; ValueError otherwise."""
     if not isinstance(raw, dict):
-        raise ValueError(f"{field} must be a mapping of make_robot arguments, got {field}={raw!r}")
-    out = {}
-    for k, v in raw.items():
-        if k not in _ROBOT:
-            raise ValueError(f"unknown {field}.{k}; known: {sorted(_ROBOT)}")
-        out[k] = _num(f"{field}.{k}", v)
-    return out
+        raise ValueError(f"{field} must be a mapping{' ' + what if what else ''}, got {field}={raw!r}")
+    for k in raw:
+        if k not in known:
+            raise ValueError(f"unknown {field}.{k}; known: {sorted(known)}")
+    return list(raw.items())
 
 
 def _params(field: str, raw, n_obstacles: int) -> dict:
     """World.build keyword arguments from a ``params``-like mapping (``params``, ``rollout``), checked."""
-    if not isinstance(raw, dict):
-        raise ValueError(f"{field} must be a mapping, got {field}={raw!r}")
     params = {}
-    for k, v in raw.items():
-        if k not in _PARAMS:
-            raise ValueError(f"unknown {field}.{k}; known: {sorted(_PARAMS)}")
+    for k, v in _known_items(field, raw, _PARAMS):
         if k == "xi" and isinstance(v, list):
             params["xi"] = [_num(f"{field}.xi[{j}]", x, lo=0.0, lo_open=True) for j, x in enumerate(v)]
         elif k == "capacity":
