@@ -103,6 +103,20 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # (half-widths 3–13 mm) and the ends gather at wall tips and corners: −∇φ points into the tip's face at its
 # corner by the door (0.80, 0.95), where the way into the room hugs the faces of the wall purged into the
 # boundary (its whole perimeter maps next to its base arc, which lies next to the goal's room).
+# Measured 2026-12-24 (same starts): every office goal is far from the target, not only p1: p1 / p2 / d1 /
+# d2 / d3 / u1 5.4 / 9.2 / 8.0 / 7.0 / 56.4 / 15.2%. At K = 7 the star world's potential falls towards the
+# workspace boundary almost everywhere: along x = 4.7, φ drops 0.993 → 0.813 from y = 2 to 5 cm off the
+# bottom side, then rises (K = 12: its low 0.984 at 10 cm; K = 30: flat to 0.001). Descents go to the
+# boundary and along it, into the walls' faces. ρ₀ = 3 × (λ = 20, as hardware): p1 / d3 5.4 / 56.4% (at
+# K = 30: 7.2 / 61.2%). The smallest world that shows the walls' part is benchmarks/scenarios/one_wall.yaml
+# (its notes: no descent from beyond the wall reaches a goal low on its other side). Tried there and in
+# office, not kept: a boundary-sliding map of the star world after the purge, (ϑ, g) ↦ (ϑ + w(g) u(ϑ), g) in
+# the workspace's polar gauge coordinates (w = 1 on the boundary, 0 below g₁; u of 48-96 harmonics equalises
+# the boundary's length between the workspace and the star world, the walls' base arcs spread 10-13x):
+# one_wall's goal at (0.4, 0.4) 45% → 99% (far side 0 → 99.6%) at g₁ = 0.6, but 73% at g₁ = 0.3 and 42% at
+# 0.85, its goal "low" unchanged (the descents still end 10 cm off the face: the layer does not reach the
+# fan's inside), office's p1 / d3 unchanged at K = 7 and at K = 15 and 30 (ends at the walls' faces and
+# tips).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 

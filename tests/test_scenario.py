@@ -149,3 +149,17 @@ def test_reading_a_scenario_does_not_import_jax():
     code = "import sys, htjax; htjax.load_scenario('office'); print('jax' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_benchmark_scenarios_load():
+    """The diagnostic worlds under benchmarks/scenarios stay valid scenario files: one_wall's wall is a child of
+    the workspace (a wall, purged into the boundary), its regions lie in free space on either side of it."""
+    import pathlib
+
+    from htjax.forest import WORKSPACE
+
+    path = pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml"
+    sc = htjax.load_scenario(path)
+    assert int(np.asarray(sc.world.parent)[0]) == WORKSPACE and sc.world.n_obstacles == 1
+    assert set(sc.regions) == {"low", "high"}
+    assert all(sc.world.is_free_np(r.center) for r in sc.regions.values())
