@@ -117,6 +117,11 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # 0.85, its goal "low" unchanged (the descents still end 10 cm off the face: the layer does not reach the
 # fan's inside), office's p1 / d3 unchanged at K = 7 and at K = 15 and 30 (ends at the walls' faces and
 # tips).
+# Then (same day) benchmarks/prespread_prototype.py: the same spread applied before the purge (walls become
+# tents in its coordinates, β_i read through Ξ⁻¹) takes one_wall's "low" 45.8% → 100% (500 starts), (0.4,
+# 0.4) 46% → 100%, but (1.5, 0.8) by the wall's face 46% → 47.5%, two walls 31-33% → 44-46%, and it moves a
+# piece of the workspace's boundary inside (the strict xfail below); office untried (its roots lie in the
+# layer).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
@@ -184,3 +189,65 @@ def test_plain_descent_in_random_forests():
     rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
+
+
+
+@functools.lru_cache(maxsize=1)
+def _prespread():
+    """benchmarks/prespread_prototype.py's (module, world, Ξ, Ξ⁻¹, Φ_{F→S}) in one_wall (64 harmonics,
+    g₁ = 0.1)."""
+    import importlib.util
+    import pathlib
+
+    from htjax.scenario import load_scenario
+
+    root = pathlib.Path(__file__).parents[1]
+    path = root / "benchmarks" / "prespread_prototype.py"
+    spec = importlib.util.spec_from_file_location("prespread_prototype", path)
+    pp = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pp)
+    w = load_scenario(root / "benchmarks" / "scenarios" / "one_wall.yaml").world
+    a, b, k, (dmin, dmax) = pp.spread_harmonics(w, 64)
+    assert 0 < dmin < 1 < 5 < dmax  # the base arc is spread, the rest of the boundary squeezed, nothing folds
+    return (pp, w) + tuple(pp.spread_purge(w, a, b, k, 0.1))
+
+
+def test_prespread_prototype_purges_the_wall_exactly_without_folds():
+    """The prototype of issue #2's boundary spreading (not the engine) keeps what its measured rates rest on,
+    in one_wall: Ξ⁻¹ inverts Ξ, the wall's boundary goes onto the workspace's, and the map's Jacobian is
+    positive and finite on free points, at and next to the wall's faces."""
+    import jax
+
+    from htjax.transforms._betas import workspace_gauge
+
+    pp, w, xi, xi_inv, f2s = _prespread()
+    q = jnp.asarray(free_samples(w, 200, seed=3))
+    assert float(jnp.max(jnp.abs(jax.vmap(lambda p: xi_inv(xi(p)))(q) - q))) < 1e-12
+    wall = pp._boundary(w, w.centers[0], w.half[0], w.rot[0], w.kappa[0], 400)
+    wall = wall[np.asarray(jax.vmap(lambda p: workspace_gauge(w, p))(jnp.asarray(wall))) < 1]
+    assert len(wall) > 100
+    g0 = jax.vmap(lambda p: workspace_gauge(w, f2s(w, p)))(jnp.asarray(wall))
+    np.testing.assert_allclose(np.asarray(g0), 1.0, atol=1e-9)
+    faces = [[2.2 + d, y] for d in (1e-6, 1e-3, 0.05) for y in (0.3, 1.0, 1.7)]
+    pts = jnp.concatenate([q, jnp.asarray(faces)])
+    J = jax.vmap(jax.jacfwd(lambda p: f2s(w, p)))(pts)
+    det = np.asarray(J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0])
+    assert np.all(np.isfinite(det)) and np.all(det > 0), det.min()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the prototype's spread slides the bottom side's points next to the wall (x 1.34-1.78 m) round "
+    "the corner, where rays from p_i do not enter: they map up to 1.6 cm inside",
+)
+def test_prespread_prototype_keeps_the_workspace_boundary():
+    """The workspace's own boundary (outside the wall) stays on it under the prototype's Φ_{F→S}."""
+    import jax
+
+    from htjax.transforms._betas import workspace_gauge
+
+    pp, w, xi, xi_inv, f2s = _prespread()
+    ws = pp._boundary(w, w.ws_center, w.ws_half, w.ws_rot, w.ws_kappa, 400)
+    ws = ws[w.is_free_np(0.999 * ws + 0.001 * np.asarray(w.ws_center))]
+    g0 = jax.vmap(lambda p: workspace_gauge(w, f2s(w, p)))(jnp.asarray(ws))
+    np.testing.assert_allclose(np.asarray(g0), 1.0, atol=1e-9)

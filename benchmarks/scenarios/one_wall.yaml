@@ -9,7 +9,8 @@
 # right face, in a valley whose floor rises towards the tip: the purge maps the face's whole neighbourhood
 # into the star world's fan above the wall's 0.4 m base, where the star-world flow passes at 0.3-0.5 m; the
 # face direction is compressed there by (1 - σ) ~ 0.1-0.3 against a stretch of ~3-5 across it (see
-# tests/test_descent.py, plain descents).
+# tests/test_descent.py, plain descents). benchmarks/prespread_prototype.py, which slides the boundary apart
+# round the wall's base before the purge, takes "low" to 100% (its notes: not exact yet, and goal-dependent).
 name: one_wall
 description: 4 m x 3 m room with one 1.8 m wall from its bottom side (a diagnostic world for issue 2)
 workspace: {center: [2.0, 1.5], size: [4.0, 3.0], theta: 0.0, s: 0.99}
