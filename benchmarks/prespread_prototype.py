@@ -34,14 +34,15 @@ next to the wall (x 1.34-1.78 m in one_wall) round the corner, where rays from p
 workspace, and the wall's purge maps them up to 1.6 cm inside (tests/test_descent.py holds this as a strict
 xfail); at 0.5 or 0.75 of u the boundary stays exact to 1e-10 but "low" falls back to 47.5% (200 starts),
 and shrinking the wall's support (D = 0.4 or 0.25 m, default 0.8) to keep it off the corner gives 48.5 /
-49.5%. A spread confined to the part of the boundary that rays from p_i enter through is the next thing to
-try.
+49.5%. Nor does the base's spread alone give the gain: a spread confined to the bottom side (the identity
+beyond x = 0.6 and 3.4 m, the 0.4 m base spread to 1.7 or 2.1 m, the boundary exact to 1e-15) leaves "low"
+at 47.5%, none from beyond the wall (200 starts). Which part of the full spread does it (the goal's room
+squeezed into the corner, the sides moved, or the defect) is the next question.
 
 On one_wall's free points of a 1 cm grid (97,330) the prototype's Φ_{F→S} has no fold and no NaN; the
 condition number of its Jacobian is 1.8 / 94 at the median / 99th percentile (the engine's purge: 1.0 /
-117): it does not condition the faces' neighbourhood better, it changes where the star world's flow runs
-(over a base arc as long as the wall's perimeter, so its preimage no longer hugs the faces). Its descents
-cost ~13x the engine's (Ξ⁻¹ by 10 Newton steps on 64 harmonics in every purge step).
+117): it does not condition the faces' neighbourhood better; what it changes is where the star world's flow
+runs. Its descents cost ~13x the engine's (Ξ⁻¹ by 10 Newton steps on 64 harmonics in every purge step).
 
     python benchmarks/prespread_prototype.py benchmarks/scenarios/one_wall.yaml --g1 0.1
 """

@@ -121,7 +121,8 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # tents in its coordinates, β_i read through Ξ⁻¹) takes one_wall's "low" 45.8% → 100% (500 starts), (0.4,
 # 0.4) 46% → 100%, but (1.5, 0.8) by the wall's face 46% → 47.5%, two walls 31-33% → 44-46%, and it moves a
 # piece of the workspace's boundary inside (the strict xfail below); office untried (its roots lie in the
-# layer).
+# layer). A spread confined to the bottom side (boundary exact) leaves "low" at 47.5%: the gain is not the
+# base's spread alone.
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
