@@ -1,7 +1,10 @@
 """Shared fixtures: float64, the built-in scenarios and their worlds (built once per session)."""
 
 import functools
+import importlib.util
 import os
+import pathlib
+import sys
 import tempfile
 
 import jax
@@ -165,3 +168,14 @@ def pytest_collection_modifyitems(config, items):
     cost = {i: -FILE_SECONDS.get(item.path.name, 0) for i, item in enumerate(items)}
     order = sorted(range(len(items)), key=lambda i: (cost[i], i))  # stable: tests keep their order in a file
     items[:] = [items[i] for i in order]
+
+
+def benchmark_module(name: str):
+    """The script benchmarks/<name>.py, imported as the module ``name`` (registered in sys.modules, since its
+    dataclasses look their module up)."""
+    path = pathlib.Path(__file__).parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod

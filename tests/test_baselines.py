@@ -2,13 +2,11 @@
 the known world and re-plans around new obstacles; a clear error without OMPL; the table's row schema."""
 
 import builtins
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import benchmark_module
 
 from htjax import mission as M
 from htjax.shapes import Squircle
@@ -17,14 +15,6 @@ from htjax.world import World
 WS = Squircle((2.0, 2.0), (4.0, 4.0), 0.0, 0.99)
 WALL = Squircle((2.0, 2.0), (0.5, 2.6), 0.0, 0.9)  # across the straight line y = 2
 START, GOAL = (0.6, 2.0, 0.0), (3.4, 2.0, 0.0)
-
-
-def _module(path: Path, name: str):
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # its dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -133,7 +123,7 @@ def test_rrtstar_without_ompl_says_how_to_install(monkeypatch):
 
 
 def test_table_rows_and_summary():
-    t1 = _module(Path(__file__).parents[1] / "benchmarks" / "table1.py", "table1")
+    t1 = benchmark_module("table1")
     metrics = dict(task_satisfied=True, trace=["a"], distance_m=10.0, execution_s=50.0, planning_s=1.5, replans=2,
                    collisions=0, min_clearance_m=0.05, oscillation=0.4, finished=True, known_obstacles=7,
                    update_ms_median=12.0, failure=None)

@@ -8,7 +8,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import SCENARIOS, free_samples, goal_of, known_gap
+from conftest import SCENARIOS, benchmark_module, free_samples, goal_of, known_gap
 
 from htjax.descent import descend
 from htjax.generate import random_forest
@@ -192,22 +192,16 @@ def test_plain_descent_in_random_forests():
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
 
 
-
 @functools.lru_cache(maxsize=1)
 def _prespread():
     """benchmarks/prespread_prototype.py's (module, world, Ξ, Ξ⁻¹, Φ_{F→S}) in one_wall (64 harmonics,
     g₁ = 0.1)."""
-    import importlib.util
     import pathlib
 
     from htjax.scenario import load_scenario
 
-    root = pathlib.Path(__file__).parents[1]
-    path = root / "benchmarks" / "prespread_prototype.py"
-    spec = importlib.util.spec_from_file_location("prespread_prototype", path)
-    pp = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pp)
-    w = load_scenario(root / "benchmarks" / "scenarios" / "one_wall.yaml").world
+    pp = benchmark_module("prespread_prototype")
+    w = load_scenario(pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml").world
     a, b, k, (dmin, dmax) = pp.spread_harmonics(w, 64)
     assert 0 < dmin < 1 < 5 < dmax  # the base arc is spread, the rest of the boundary squeezed, nothing folds
     return (pp, w) + tuple(pp.spread_purge(w, a, b, k, 0.1))
