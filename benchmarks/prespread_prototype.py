@@ -44,6 +44,12 @@ condition number of its Jacobian is 1.8 / 94 at the median / 99th percentile (th
 117): it does not condition the faces' neighbourhood better; what it changes is where the star world's flow
 runs. Its descents cost ~13x the engine's (Ξ⁻¹ by 10 Newton steps on 64 harmonics in every purge step).
 
+Read the one_wall figures with care: they were measured at h = 2 cm, where the engine's own failures there are
+mostly the step (2-cycles where the valley along the right face turns round the tip's sharp corners). At
+h = 5 mm (12,000 steps, the same 60 m of path, 200 starts) the engine alone reaches "low" from 100% and (1.5,
+0.8) from 100%; (0.4, 0.4) stays at 47%. In two_walls (benchmarks/scenarios/two_walls.yaml, 100 starts, 5 mm)
+the prototype reaches "low" / "far" from 49% / 42%, the engine from 30% / 31% (the same at 2 cm).
+
     python benchmarks/prespread_prototype.py benchmarks/scenarios/one_wall.yaml --g1 0.1
 """
 

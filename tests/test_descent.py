@@ -123,6 +123,14 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # piece of the workspace's boundary inside (the strict xfail below); office untried (its roots lie in the
 # layer). A spread confined to the bottom side (boundary exact) leaves "low" at 47.5%: the gain is not the
 # base's spread alone.
+# Later (same day), the step: with h = 5 mm (12,000 steps, the same 60 m of path) one_wall's "low" reaches
+# 100% with the engine (47.5% at 2 cm, 200 starts), and (1.5, 0.8) 100%, but (0.4, 0.4) stays at 47%:
+# one_wall's 2 cm failures were mostly 2-cycles where the valley along a face turns round the tip's sharp
+# (s = 0.99) corners, so the prototype's gain there does not show that a spread conditions the map better.
+# Not so in office: p1 6.5% at 2 cm (200 starts), 6.5% at 5 mm (12,000 steps), 11.5% at 1 mm (30,000
+# steps); nor in benchmarks/scenarios/two_walls.yaml (30% / 30%). Obstacles inflated with s = 0.9 (and
+# 2.4-3.8 cm more, so that each still contains its Minkowski sum with the robot's disk): office p1 5.4%,
+# d3 56.4% → 89.4% (s = 0.8: 77.0%).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
@@ -186,10 +194,30 @@ def test_plain_descent_in_random_forests():
     of the tree from the goal (the purge squeezes a leaf's perimeter into its parent's arc inside it). Later
     that day: purge supports at 0.6 / 0.95 of the touching growth (default 0.8) 94.45 / 95.1%, forests 11 and
     14 unchanged (78 / 77%); roots at each tree's graph centre instead of its largest obstacle 94.2%
-    (forest 16 87 → 100%, forest 6 96 → 80%; 7 of the 20 forests then have depth 1)."""
+    (forest 16 87 → 100%, forest 6 96 → 80%; 7 of the 20 forests then have depth 1). Measured 2026-12-24
+    with smaller steps over the same 16 m of path: h = 5 mm (3,200 steps) 98.0%, h = 2 mm (8,000) 98.5%;
+    every forest but 11 then reaches 96–100% (14: 77 → 96 / 98%), and forest 11 stays at 79 / 78%: its
+    failures end 1.3-3.4 cm under the long face of leaf 2 (0.76 m x 0.2 m, purged into the end of leaf 1,
+    itself a leaf of root 0), where the purges' Jacobian has singular values 5-33 and 0.006-0.05 and the
+    plain descent's direction is orthogonal to the model-space flow's (cos 0.00-0.02). Rooting that tree at
+    leaf 1 (so 2 is a leaf of depth 1) leaves forest 11 at 78%."""
     rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
+
+
+def test_descent_atlas_takes_the_step_and_the_region():
+    """benchmarks/descent_atlas.py descends towards the region it is given, in steps of the h it is given (no
+    descent travels further than steps·h), and names the scenario's regions when given another."""
+    import pathlib
+
+    atlas = benchmark_module("descent_atlas").atlas
+    path = str(pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml")
+    row = atlas(path, {}, n=4, steps=32, mode="plain", seed=5, region="high", h=0.005)
+    assert row["region"] == "high" and row["goal"] == [1.0, 2.5] and row["h"] == 0.005
+    assert 0.0 < row["max_travel"] <= 32 * 0.005 + 1e-9
+    with pytest.raises(SystemExit, match=r"one_wall has regions \['high', 'low'\]"):
+        atlas(path, {}, n=2, steps=16, mode="plain", seed=5, region="nope")
 
 
 @functools.lru_cache(maxsize=1)

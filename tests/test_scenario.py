@@ -151,15 +151,19 @@ def test_reading_a_scenario_does_not_import_jax():
     assert out.stdout.strip() == "False"
 
 
-def test_benchmark_scenarios_load():
-    """The diagnostic worlds under benchmarks/scenarios stay valid scenario files: one_wall's wall is a child of
-    the workspace (a wall, purged into the boundary), its regions lie in free space on either side of it."""
+@pytest.mark.parametrize(
+    "name, n_walls, regions", [("one_wall", 1, {"low", "high"}), ("two_walls", 2, {"low", "far"})]
+)
+def test_benchmark_scenarios_load(name, n_walls, regions):
+    """The diagnostic worlds under benchmarks/scenarios stay valid scenario files: their walls are children of
+    the workspace (purged into the boundary), their regions lie in free space."""
     import pathlib
 
     from htjax.forest import WORKSPACE
 
-    path = pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml"
+    path = pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / f"{name}.yaml"
     sc = htjax.load_scenario(path)
-    assert int(np.asarray(sc.world.parent)[0]) == WORKSPACE and sc.world.n_obstacles == 1
-    assert set(sc.regions) == {"low", "high"}
+    assert sc.world.n_obstacles == n_walls
+    assert np.all(np.asarray(sc.world.parent)[:n_walls] == WORKSPACE)
+    assert set(sc.regions) == regions
     assert all(sc.world.is_free_np(r.center) for r in sc.regions.values())

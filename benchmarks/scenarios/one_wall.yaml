@@ -11,6 +11,11 @@
 # face direction is compressed there by (1 - σ) ~ 0.1-0.3 against a stretch of ~3-5 across it (see
 # tests/test_descent.py, plain descents). benchmarks/prespread_prototype.py, which slides the boundary apart
 # round the wall's base before the purge, takes "low" to 100% (its notes: not exact yet, and goal-dependent).
+# Later that day: most of that is the step, not the map. With h = 5 mm (12,000 steps: the same 60 m of path,
+# 200 starts) the engine takes "low" 47.5% -> 100%, (1.5, 0.8) 46% -> 100%, (0.6, 1.2) 100%, but (0.4, 0.4),
+# in the room's corner, 46% -> 47%. At 2 cm the descents 2-cycle where the valley along the right face turns
+# round the tip's sharp corners (s = 0.99): a wall of s = 0.9 / 0.6 / 0.3 gives "low" 62.6 / 73.8 / 75.0% at
+# 2 cm. benchmarks/scenarios/two_walls.yaml keeps failing at 5 mm (30%).
 name: one_wall
 description: 4 m x 3 m room with one 1.8 m wall from its bottom side (a diagnostic world for issue 2)
 workspace: {center: [2.0, 1.5], size: [4.0, 3.0], theta: 0.0, s: 0.99}
