@@ -169,3 +169,44 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     np.testing.assert_array_equal(np.asarray(w3.parent), np.asarray(rebuilt.parent))
     assert float(w3.support[leaf]) <= float(w2.support[leaf])
     np.testing.assert_allclose(np.asarray(w3.support), np.asarray(rebuilt.support), rtol=1e-12)
+
+
+def _unit_normals(sq: Squircle, p: np.ndarray) -> np.ndarray:
+    """Outward unit normals of sq at boundary points p (central differences of β)."""
+    e = 1e-7
+    n = np.stack([sq.beta(p + [e, 0.0]) - sq.beta(p - [e, 0.0]), sq.beta(p + [0.0, e]) - sq.beta(p - [0.0, e])], -1)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def _outward_distance(sq: Squircle, q: np.ndarray) -> np.ndarray:
+    """β(q)/‖∇β(q)‖ (central differences): the signed distance outside sq to first order."""
+    e = 1e-7
+    gx = (sq.beta(q + [e, 0.0]) - sq.beta(q - [e, 0.0])) / (2 * e)
+    gy = (sq.beta(q + [0.0, e]) - sq.beta(q - [0.0, e])) / (2 * e)
+    return sq.beta(q) / np.hypot(gx, gy)
+
+
+# Measured 2026-12-24: how far the robot's disk can reach into a raw obstacle from the free side, because the
+# inflated squircle (half-widths a + r, the same s) misses part of the obstacle's Minkowski sum with the disk
+# along the sides of elongated obstacles (cluttered's s ≈ 0.55 ones most).
+INFLATION_GAP = {"office": 0.36e-3, "cluttered": 4.38e-3, "hardware": 0.17e-3}
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered", "hardware"])
+def test_inflated_obstacles_contain_the_robots_reach(scenarios, name):
+    """Every centre at distance r from a raw obstacle (the boundary of its Minkowski sum with the robot's disk)
+    should lie inside or on the inflated obstacle, and the deflated workspace inside the raw one by r. The
+    workspace holds; the obstacles miss by up to INFLATION_GAP (a known gap: fails if it grows by 20%, xfails
+    while it is over 1 µm)."""
+    w = scenarios[name].world
+    r = float(w.robot_radius)
+    gap = 0.0
+    for raw, grown in zip(w.raw_obstacles(), w.obstacles()):
+        p = raw.boundary(4096)
+        gap = max(gap, float(_outward_distance(grown, p + r * _unit_normals(raw, p)).max()))
+    ws = w.raw_workspace()
+    p = ws.boundary(8192)
+    assert _outward_distance(w.workspace(), p - r * _unit_normals(ws, p)).min() >= -1e-9
+    assert gap <= 1.2 * INFLATION_GAP[name], f"{name}: the disk reaches {gap * 1e3:.2f} mm into an obstacle"
+    if gap > 1e-6:
+        pytest.xfail(f"{name}: the robot's disk reaches {gap * 1e3:.2f} mm into an obstacle (inflation a + r)")
