@@ -921,12 +921,12 @@ def fit_into_forest(
 
     r = float(robot_radius)
     ws = workspace.inflated(-r)
-    grown = [o.inflated(r) for o in others]
+    grown = [o.grown(r) for o in others]
     comp = _components(grown, ws)
     n = len(grown)
 
     def links(s: Squircle) -> list[int]:
-        g = s.inflated(r)
+        g = s.grown(r)
         out = [i for i in range(n) if _overlap_cached(grown[i], g)]
         return out + [n] if _crosses_cached(g, ws) else out
 
@@ -936,7 +936,7 @@ def fit_into_forest(
 
     def valid(s: Squircle) -> bool:
         try:
-            f = build_forest([*grown, s.inflated(r)], ws)
+            f = build_forest([*grown, s.grown(r)], ws)
         except ValueError:
             return False
         return depth_capacity is None or int(f.depth.max()) < depth_capacity
@@ -949,9 +949,9 @@ def fit_into_forest(
     best, best_area = None, -1.0
     for keep in hits[:max_tries]:
         # one side at a time, against each obstacle (and the boundary) it must only touch
-        tests = [lambda s, i=i: _overlap_cached(grown[i], s.inflated(r)) for i in hits if i != keep and i < n]
+        tests = [lambda s, i=i: _overlap_cached(grown[i], s.grown(r)) for i in hits if i != keep and i < n]
         if keep != n and n in hits:
-            tests.append(lambda s: _crosses_cached(s.inflated(r), ws))
+            tests.append(lambda s: _crosses_cached(s.grown(r), ws))
         cand = sq
         for test in tests:
             if cand is not None and test(cand):

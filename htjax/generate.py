@@ -48,9 +48,9 @@ def random_forest(
     def fits(sq: Squircle, parent: int | None, tree: int) -> bool:
         if not inside(sq):
             return False
-        sq = sq.inflated(inflate)
+        sq = sq.grown(inflate)
         for j, o in enumerate(obs):
-            o = o.inflated(inflate)
+            o = o.grown(inflate)
             if j == parent:
                 if not overlaps(sq, o) or beta_np(np.asarray(sq.center), o) < 0:
                     return False

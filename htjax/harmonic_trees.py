@@ -238,7 +238,7 @@ def revise_trees(ht: HarmonicTrees, obstacle, generator: T.Generator = T.corner_
     """
     before = set(ht.trees.infeasible_regions())
     world = ht.world.add_obstacle(obstacle)
-    inflated = as_squircle(obstacle).inflated(float(world.robot_radius))
+    inflated = as_squircle(obstacle).grown(float(world.robot_radius))
     rev = T.revise(ht.graph, inflated.boundary(256), generator)
     og = T.OrientedGraph(rev.graph, ht.oriented.thetas)
     pts, goals = og.requests()

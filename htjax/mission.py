@@ -315,7 +315,7 @@ class TreeNavigator:
         else:
             r = float(world.robot_radius)
             for sq in new:
-                self.vg = T.revise(self.vg, sq.inflated(r).boundary(256)).graph
+                self.vg = T.revise(self.vg, sq.grown(r).boundary(256)).graph
             self.og = self._costed(self.vg)
         self.trees = T.RegionTrees(self.og)
         self.infeasible = self.trees.infeasible_regions() if self.headings == "field" else []

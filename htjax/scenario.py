@@ -228,7 +228,7 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
     ws_in = ws.inflated(-r) if min(ws.size) > 2 * r else None
     if ws_in is None:
         raise ValueError(f"robot_radius={r} leaves no workspace of size {list(ws.size)}")
-    inflated = [o.inflated(r) for o in obstacles]
+    inflated = [o.grown(r) for o in obstacles]
 
     def clearance(q) -> float:
         """Signed free margin: min over β (≥ 0 means free), NumPy."""

@@ -142,7 +142,8 @@ class World(eqx.Module):
             workspace: the outer boundary (a Squircle).
             obstacles: the obstacles; overlapping ones form trees, those reaching outside the
                 workspace become walls (SPEC §2).
-            robot_radius: r_r [m] ≥ 0; obstacles are inflated and the workspace deflated by it.
+            robot_radius: r_r [m] ≥ 0; obstacles are inflated (:meth:`Squircle.grown`: by r_r and the least
+                more that holds every point within r_r of them) and the workspace deflated by r_r.
             capacity: obstacle slots (default: the count plus 8 of head-room).
             depth_capacity: number of ξ levels (static); trees may be at most this deep − 1.
             lam: λ of the star→sphere switches (default 10, SPEC §3).
@@ -170,7 +171,7 @@ class World(eqx.Module):
         if not isinstance(depth_capacity, int) or depth_capacity < 2:
             raise ValueError(f"depth_capacity must be an int ≥ 2, got {depth_capacity!r}")
         ws_in = workspace.inflated(-r)
-        obs_in = [o.inflated(r) for o in obstacles]
+        obs_in = [o.grown(r) for o in obstacles]
         lam_v = DEFAULT_LAMBDA if lam is None else _pos("lam", lam)
         if xi is None:
             xi_v = default_xi(depth_capacity)
@@ -231,7 +232,7 @@ class World(eqx.Module):
     def raw_obstacles(self) -> list[Squircle]:
         """The obstacles before inflation by the robot radius."""
         r = float(self.robot_radius)
-        return [o.inflated(-r) for o in self.obstacles()]
+        return [o.ungrown(r) for o in self.obstacles()]
 
     def raw_workspace(self) -> Squircle:
         """The workspace before deflation."""
@@ -256,10 +257,10 @@ class World(eqx.Module):
         if self.n_obstacles >= self.capacity:
             raise ValueError(f"world is full: capacity={self.capacity}; build it with a larger capacity")
         r = float(self.robot_radius)
-        fast = _add_fast(self, sq.inflated(r))
+        fast = _add_fast(self, sq.grown(r))
         if fast is not None:
             return fast
-        obs = self.obstacles() + [sq.inflated(r)]
+        obs = self.obstacles() + [sq.grown(r)]
         return _assemble(
             self.workspace(),
             obs,

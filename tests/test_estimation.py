@@ -175,7 +175,7 @@ def test_an_estimate_closing_an_overlap_cycle_is_cut_back_to_touch():
     b = Squircle((2.0, 2.0), (0.1, 1.0), 0.0, 0.99)
     c = Squircle((1.5, 2.6), (1.2, 0.1), 0.0, 0.99)
     n = Squircle((1.5, 2.0), (1.2, 0.1), 0.0, 0.99)
-    grown = lambda sqs: [o.inflated(r) for o in sqs]  # noqa: E731
+    grown = lambda sqs: [o.grown(r) for o in sqs]  # noqa: E731  (as World.build and fit_into_forest grow them)
     build_forest(grown([a, b, c]), ws.inflated(-r))  # a tree
     with pytest.raises(ValueError, match="cycle"):
         build_forest(grown([a, b, c, n]), ws.inflated(-r))
@@ -185,9 +185,9 @@ def test_an_estimate_closing_an_overlap_cycle_is_cut_back_to_touch():
     # only cut back (the squircle's corner rounding changes with its aspect: < 1 cm)
     assert np.all(_distance_np(cut.boundary(256), n) < 0.01)
     assert cut.size[0] * cut.size[1] < n.size[0] * n.size[1]
-    assert overlaps(cut.inflated(r), a.inflated(r)) != overlaps(cut.inflated(r), b.inflated(r))
-    far = b if overlaps(cut.inflated(r), a.inflated(r)) else a
-    assert overlaps(cut.inflated(r + 2e-3), far.inflated(r))  # touching: no passage between them
+    assert overlaps(cut.grown(r), a.grown(r)) != overlaps(cut.grown(r), b.grown(r))
+    far = b if overlaps(cut.grown(r), a.grown(r)) else a
+    assert overlaps(cut.grown(r + 2e-3), far.grown(r))  # touching: no passage between them
     # an estimate that closes no cycle is kept as it is
     assert fit_into_forest(c, [a, b], ws, r) == c
 

@@ -186,18 +186,12 @@ def _outward_distance(sq: Squircle, q: np.ndarray) -> np.ndarray:
     return sq.beta(q) / np.hypot(gx, gy)
 
 
-# Measured 2026-12-24: how far the robot's disk can reach into a raw obstacle from the free side, because the
-# inflated squircle (half-widths a + r, the same s) misses part of the obstacle's Minkowski sum with the disk
-# along the sides of elongated obstacles (cluttered's s ≈ 0.55 ones most).
-INFLATION_GAP = {"office": 0.36e-3, "cluttered": 4.38e-3, "hardware": 0.17e-3}
-
-
 @pytest.mark.parametrize("name", ["office", "cluttered", "hardware"])
 def test_inflated_obstacles_contain_the_robots_reach(scenarios, name):
     """Every centre at distance r from a raw obstacle (the boundary of its Minkowski sum with the robot's disk)
-    should lie inside or on the inflated obstacle, and the deflated workspace inside the raw one by r. The
-    workspace holds; the obstacles miss by up to INFLATION_GAP (a known gap: fails if it grows by 20%, xfails
-    while it is over 1 µm)."""
+    lies inside or on the inflated obstacle, and the deflated workspace lies inside the raw one by r.
+    Half-widths a + r alone (:meth:`Squircle.inflated`, used until 2026-12-24) missed the sum along the sides
+    of elongated obstacles by up to 0.36 mm (office), 4.38 mm (cluttered, s ≈ 0.55) and 0.17 mm (hardware)."""
     w = scenarios[name].world
     r = float(w.robot_radius)
     gap = 0.0
@@ -207,6 +201,18 @@ def test_inflated_obstacles_contain_the_robots_reach(scenarios, name):
     ws = w.raw_workspace()
     p = ws.boundary(8192)
     assert _outward_distance(w.workspace(), p - r * _unit_normals(ws, p)).min() >= -1e-9
-    assert gap <= 1.2 * INFLATION_GAP[name], f"{name}: the disk reaches {gap * 1e3:.2f} mm into an obstacle"
-    if gap > 1e-6:
-        pytest.xfail(f"{name}: the robot's disk reaches {gap * 1e3:.2f} mm into an obstacle (inflation a + r)")
+    assert gap <= 1e-6, f"{name}: the robot's disk reaches {gap * 1e3:.3f} mm into an obstacle"
+
+
+def test_grown_inverts_and_holds_the_reach():
+    """Squircle.grown(r) ⊇ the Minkowski sum (checked on 4,096 samples, finer than its own 1,024), ungrown
+    inverts it, r = 0 is the identity, and a negative reach is refused."""
+    sq = Squircle((0.3, -0.2), (0.77, 0.24), 1.65, 0.55)
+    g = sq.grown(0.1)
+    p = sq.boundary(4096)
+    assert _outward_distance(g, p + 0.1 * _unit_normals(sq, p)).max() <= 1e-8
+    assert g.size[0] - sq.size[0] - 0.2 > 1e-3  # more than a + r here (4.5 mm on each side)
+    assert max(abs(a - b) for a, b in zip(g.ungrown(0.1).size, sq.size)) < 1e-12
+    assert sq.grown(0.0) == sq
+    with pytest.raises(ValueError, match="r=-0.1"):
+        sq.grown(-0.1)
