@@ -72,7 +72,8 @@ def check_mission(res):
     """The must-show of issue 8 for one mission result: no collision and positive clearance against the
     true obstacles, the task finished, and its trace (prefix, cycle) satisfying the formula (and every
     contingent task) by the LTL evaluator; in ``office`` the urgent u1 (requested at 78.6 s) is the next
-    region reached after the request."""
+    region reached after the request (a mission done before 78.6 s never gets the request: office estimate
+    seed 4 finished at 72.5 s on 2026-12-24)."""
     from htjax.planning.ltl_eval import satisfies
 
     m = res.metrics
@@ -81,9 +82,11 @@ def check_mission(res):
     formula = m["task"] if len(m["tasks"]) == 1 else " & ".join(f"({t})" for t in m["tasks"])
     letters = lambda regions: [frozenset({r}) for r in regions]  # noqa: E731
     assert satisfies(formula, letters(m["trace_prefix"]), letters(m["trace_cycle"]))
-    if m["scenario"] == "office":
+    if m["scenario"] == "office" and m["execution_s"] > 78.6:
         after = [r for t, r in res.visits if t > 78.6]
-        assert after[0] == "u1", res.visits
+        assert after and after[0] == "u1", res.visits
+    elif m["scenario"] == "office":  # done before the request: the urgent task never joined
+        assert len(m["tasks"]) == 1, (m["execution_s"], m["tasks"])
 
 
 def known_gap(measured: float, floor: float, target: float, what: str, issue: int = 2) -> None:

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import check_mission
 
 from htjax import mission as M
 from htjax.planning.ltl_eval import satisfies
@@ -232,15 +233,7 @@ MATRIX = ([("hardware", mode, seed) for mode in ("oracle", "estimate") for seed 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, mode, seed", MATRIX)
 def test_mission_matrix(name, mode, seed):
-    res = M.run_mission(name, config=M.MissionConfig(mode=mode, seed=seed, max_time=400.0))
-    m = res.metrics
-    assert m["collisions"] == 0 and m["min_clearance_m"] > 0, m
-    assert m["finished"] and m["task_satisfied"], m
-    formula = m["task"] if len(m["tasks"]) == 1 else " & ".join(f"({t})" for t in m["tasks"])
-    assert satisfies(formula, _letters(m["trace_prefix"]), _letters(m["trace_cycle"]))
-    if name == "office":  # the urgent u1 (requested at 78.6 s) is the next region reached after the request
-        after = [r for t, r in res.visits if t > 78.6]
-        assert after[0] == "u1", res.visits
+    check_mission(M.run_mission(name, config=M.MissionConfig(mode=mode, seed=seed, max_time=400.0)))
 
 
 def test_cli_run_writes_metrics_figure_and_animation(tmp_path, capsys, hardware_run):

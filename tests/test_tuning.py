@@ -46,6 +46,18 @@ def _poses_near(world, goal, n, seed, radius):
     return np.asarray(out)
 
 
+def _pose_batch_near(world, goal, n, seed, radius):
+    """As :func:`_poses_near`, but the first n free poses of one fixed batch of candidates: a small change of
+    the geometry then drops or adds a pose instead of moving every later one (as rejection one at a time
+    does)."""
+    rng = np.random.default_rng(seed)
+    cand = np.concatenate([goal[:2] + rng.uniform(-radius, radius, (40 * n, 2)),
+                           rng.uniform(-np.pi, np.pi, (40 * n, 1))], 1)
+    ok = (np.hypot(*(cand[:, :2] - goal[:2]).T) > 0.3) & world.is_free_np(cand[:, :2])
+    assert ok.sum() >= n, f"only {ok.sum()} free poses of {40 * n} candidates"
+    return cand[ok][:n]
+
+
 def _pose_in_a_leaf_support(world, goal):
     """A free pose inside the purge support of the depth-1 leaf nearest the goal (0.3 D_i past the leaf's
     boundary along its centre ray), heading for the goal: the compact purge switch, and so ξ, acts only there."""
@@ -121,11 +133,14 @@ def test_gradients_agree_with_central_differences(worlds):
 def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
     world, goal = worlds[name]
     traces, vtraces = tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]
-    # 16 training and 32 held-out poses: with 8 and 8 the held-out mean was decided by one or two 3-s rollouts, and
-    # it flipped (5.21 -> 5.75) when the purge's second derivatives became exact; with these sets, measured
-    # 2026-12-18: train 9.29 -> 7.78, held-out 7.13 -> 6.83, 0 collisions
-    train = _poses_near(world, goal, 4 * B, seed=10, radius=1.5)  # four kernel calls per step
-    held = _poses_near(world, goal, 8 * B, seed=20, radius=1.5)
+    # 64 training and 64 held-out poses. With 8 and 8 the held-out mean was decided by one or two 3-s
+    # rollouts, and it flipped (5.21 -> 5.75) when the purge's second derivatives became exact; with 16 and 32
+    # it flipped again (7.26 -> 7.58) when the obstacles were grown by the robot's whole reach (2026-12-24),
+    # and over the seed pairs (10, 20), (11, 21), (12, 22) it fell in one, rose in one and stayed in one.
+    # With 64 and 64 (2026-12-24, those three pairs): held-out 8.20 -> 7.78, 7.62 -> 7.32, 8.02 -> 7.86,
+    # no collisions
+    train = _pose_batch_near(world, goal, 16 * B, seed=10, radius=1.5)  # sixteen kernel calls per step
+    held = _pose_batch_near(world, goal, 16 * B, seed=20, radius=1.5)
     res = tune(world, goal, train, params="lambda,xi,kv,kw", steps=6, learning_rate=0.05, horizon=T, batch=B)
     problem = make_problem(world, goal, horizon=T, batch=B)
     before, after = evaluate(problem, res.params_before, held), evaluate(problem, res.params_after, held)
