@@ -200,7 +200,15 @@ def test_plain_descent_in_random_forests():
     failures end 1.3-3.4 cm under the long face of leaf 2 (0.76 m x 0.2 m, purged into the end of leaf 1,
     itself a leaf of root 0), where the purges' Jacobian has singular values 5-33 and 0.006-0.05 and the
     plain descent's direction is orthogonal to the model-space flow's (cos 0.00-0.02). Rooting that tree at
-    leaf 1 (so 2 is a leaf of depth 1) leaves forest 11 at 78%."""
+    leaf 1 (so 2 is a leaf of depth 1) leaves forest 11 at 78%. Later that day, forests 11 / 14 (2 cm, 800
+    steps; default 78 / 77%), not kept: supports with one extent per side in the leaf's frame (each grown
+    until it touches a kept boundary, then × 0.8; leaf 2 of forest 11 gets 0.1 / 1.0 / 0.1 / 0.2 m for −x / +x
+    / −y / +y against a uniform 0.075 m) 79 / 75%, the failures then gather at leaf 2's far tip (purge
+    singular values 4.7 and 0.05); the purge step blended geometrically along its ray, ‖f_i − p_i‖ = r^(1−σ)
+    T_r^σ (exact and fold-free as the arithmetic blend is; no fold on a 2 cm grid) 78 / 76%, and with a gain ε
+    on β_i inside T_i (ε = 0.1 / 0.01) 76.5 / 76%; both (ε = 0.1) 78 / 73%, at 5 mm 79 / 87% (default 79 /
+    96%). A purge along rays from p_i must squeeze the leaf's perimeter into the parent's arc (about 1.7 m
+    into 0.2 m for leaf 2, whatever p_i); these radial profiles only move where the squeeze sits."""
     rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")

@@ -6,6 +6,11 @@
 # 30.0% at h = 5 mm (12,000 steps); "far" 31.0% and 31.0%. The failures climb the first wall's right face and
 # stall 3-5 cm off it at y = 1.35-1.8 m, or at its tip's left corner: the purge squeezes each face into the
 # wall's 0.4 m base arc (one_wall's 2 cm failures were, by contrast, mostly the step: see its notes).
+# Measured later that day (60 starts, 6,000 steps of 5 mm: 20% reach "low"): the ends are not minima. |∇φ| is
+# 0.3-2.1 there and φ falls by 0.4-3e-3 within 2 mm, up the face; restarted with h = 0.5 mm they creep
+# 0.10-0.25 m in 6,000 steps (none reaches). The chain's Jacobian there has singular values 88-240 and
+# 0.11-0.23; by stage: purge 2.1-3.8 and 0.03-0.08, star->sphere 5-6 and 1.0, sphere->point 1 and 1, Psi 8-10
+# and 2.8-3.2.
 name: two_walls
 description: 6 m x 3 m room, one 1.8 m wall up from the bottom and one down from the top (issue 2 diagnostic)
 workspace: {center: [3.0, 1.5], size: [6.0, 3.0], theta: 0.0, s: 0.99}
