@@ -9,6 +9,7 @@ descents stall). Prints a table when given several values of one parameter.
     python benchmarks/descent_atlas.py office --K 7 14 35
     python benchmarks/descent_atlas.py cluttered --rho0-factor 1.05 3 --out benchmarks/results/atlas.png
     python benchmarks/descent_atlas.py benchmarks/scenarios/one_wall.yaml --h 0.02 0.005 --steps 12000
+    python benchmarks/descent_atlas.py benchmarks/scenarios/two_walls.yaml --recentre both --steps 3000
 
 The step matters: a valley narrower than h is 2-cycled across, not followed (one_wall's goal "low": 47.5% at
 h = 2 cm, 100% at 5 mm, the same 60 m of path); run a smaller h before reading a low rate as conditioning.
@@ -68,7 +69,8 @@ def atlas(name: str, params: dict, n: int, steps: int, mode: str, seed: int, ax=
         label = ", ".join(f"{k}={v}" for k, v in {**params, "h": h}.items())
         ax.set_title(f"{sc.name} {mode} ({label}): {reached.mean():.0%} reached", fontsize=9)
     return dict(scenario=sc.name, region=region, goal=goal.tolist(), mode=mode,
-                params={k: float(v) for k, v in params.items()}, K=float(world.K), rho0=float(world.rho0),
+                params={k: v if isinstance(v, bool) else float(v) for k, v in params.items()},
+                recentre=bool(world.recentre), K=float(world.K), rho0=float(world.rho0),
                 n=n, steps=steps, h=h, seed=seed, reached=float(reached.mean()), max_travel=float(travel.max()),
                 stalled_within_2cm_of_a_boundary=float(stalled_near.mean()), wall_s=wall)
 
@@ -78,6 +80,8 @@ def main(argv=None):
     ap.add_argument("scenario")
     ap.add_argument("--K", type=float, nargs="*", default=None, help="values of K (default: the world's)")
     ap.add_argument("--rho0-factor", type=float, nargs="*", default=None, help="values of rho0_factor")
+    ap.add_argument("--recentre", choices=["off", "on", "both"], default=None,
+                    help="World.build(recentre=...) (default: the scenario's; both: one run each)")
     ap.add_argument("--mode", choices=["plain", "model"], default="plain")
     ap.add_argument("--h", type=float, nargs="*", default=None,
                     help="values of the step h [m] (default 0.02; the valleys along faces can be narrower)")
@@ -93,6 +97,9 @@ def main(argv=None):
         variants = [{**v, "K": k} for v in variants for k in args.K]
     if args.rho0_factor:
         variants = [{**v, "rho0_factor": f} for v in variants for f in args.rho0_factor]
+    if args.recentre:
+        flags = {"off": [False], "on": [True], "both": [False, True]}[args.recentre]
+        variants = [{**v, "recentre": f} for v in variants for f in flags]
     variants = [(v, h) for v in variants for h in (args.h or [0.02])]
     fig, axes = plt.subplots(1, len(variants), figsize=(6.5 * len(variants), 4.5), squeeze=False)
     rows = [atlas(args.scenario, v, args.n, args.steps, args.mode, args.seed, ax, args.region, h)
@@ -102,10 +109,11 @@ def main(argv=None):
     fig.savefig(args.out, dpi=90)
     with open(args.json, "w") as f:
         json.dump(rows, f, indent=1)
-    print(f"{'scenario':10s} {'mode':6s} {'K':>6s} {'rho0':>6s} {'h':>6s} {'reached':>8s} "
+    print(f"{'scenario':10s} {'mode':6s} {'recentre':>8s} {'K':>6s} {'rho0':>6s} {'h':>6s} {'reached':>8s} "
           f"{'stalled <2cm':>13s} {'wall':>6s}")
     for r in rows:
-        print(f"{r['scenario']:10s} {r['mode']:6s} {r['K']:6.1f} {r['rho0']:6.2f} {r['h']:6.3f} "
+        print(f"{r['scenario']:10s} {r['mode']:6s} {str(r['recentre']):>8s} {r['K']:6.1f} {r['rho0']:6.2f} "
+              f"{r['h']:6.3f} "
               f"{r['reached']:8.1%} {r['stalled_within_2cm_of_a_boundary']:13.1%} {r['wall_s']:5.0f}s")
     print(f"figure: {args.out}\njson: {args.json}")
 

@@ -18,10 +18,18 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from htjax.fields import free_margin, goal_point, harmonic_log_potential, model_map, navigation_function
+from htjax.fields import (
+    free_margin,
+    goal_point,
+    goal_star,
+    harmonic_log_potential,
+    model_alpha,
+    model_map,
+    navigation_function,
+    obstacle_points,
+)
 from htjax.forest import ROOT
 from htjax.numerics import safe_norm
-from htjax.transforms import point_to_unbounded
 
 
 def _first_accepted(accept, q, dq, tries: int):
@@ -64,9 +72,10 @@ def _model_step(world, q_goal, q, h):
     φ-decrease test there halved every step to < 1e-4 m and stalled 80% of ``office``'s descents.
     Measured (500 starts, 600 steps): ``cluttered`` 98.6% → 100%, ``office`` 18.2% → 41% (K = 7).
     """
-    x_goal = goal_point(world, q_goal)
+    g_star = goal_star(world, q_goal)
+    x_goal, alpha = goal_point(world, q_goal, g_star), model_alpha(world, g_star)
     J, x = jax.jacfwd(lambda p: (model_map(world, p, q_goal),) * 2, has_aux=True)(q)
-    gx = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal))(x)
+    gx = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal, alpha))(x)
     det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
     dq = -jnp.linalg.solve(jnp.where(jnp.abs(det) > 1e-300, J, jnp.eye(2)), gx)
     dq = dq / jnp.maximum(safe_norm(dq), 1e-300)
@@ -75,22 +84,22 @@ def _model_step(world, q_goal, q, h):
     return _first_accepted(lambda c: free_margin(world, c) > 0, q, step * dq, 30)
 
 
-def _point_charges(world, x_goal):
+def _point_charges(world, x_goal, alpha=None):
     """The singular points of φ_P (P_G, then P_i for every star slot; other slots at +∞) (M + 1, 2)."""
     stars = world.active & (world.parent == ROOT)
-    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
+    p_obs = obstacle_points(world, alpha)
     return jnp.concatenate([x_goal[None], jnp.where(stars[:, None], p_obs, jnp.inf)])
 
 
-def _point_world_descent(world, x_goal, x0, n_steps: int, h_rel: float):
+def _point_world_descent(world, x_goal, x0, n_steps: int, h_rel: float, alpha=None):
     """n_steps of x ← x − h_rel r(x) ∇φ_P/‖∇φ_P‖ in the unbounded point world, r(x) = the distance to the
     nearest singular point of φ_P: the step follows the flow line's curvature (~r) and closes in on P_G
     geometrically (by 1 − h_rel per step at the end), from images near the workspace boundary (‖x‖ ~ 1e6)
     as well as from near the goal."""
-    charges = _point_charges(world, x_goal)
+    charges = _point_charges(world, x_goal, alpha)
 
     def step(_, x):
-        g = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal))(x)
+        g = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal, alpha))(x)
         r = jnp.min(safe_norm(x[None] - charges, axis=-1))
         d = -g / jnp.maximum(safe_norm(g), 1e-300)
         return jnp.where(jnp.all(jnp.isfinite(d)), x + h_rel * r * d, x)
@@ -128,11 +137,13 @@ def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: st
             and reads ``h`` as the step relative to the distance to the nearest singular point of φ_P.
     """
     if mode == "point":
-        x_goal = goal_point(world, q_goal)
+        g_star = goal_star(world, q_goal)
+        x_goal, alpha = goal_point(world, q_goal, g_star), model_alpha(world, g_star)
 
         def one_point(q0):
             x0 = model_map(world, q0, q_goal)
-            return _invert_near_goal(world, q_goal, _point_world_descent(world, x_goal, x0, n_steps, h))
+            x_end = _point_world_descent(world, x_goal, x0, n_steps, h, alpha)
+            return _invert_near_goal(world, q_goal, x_end)
 
         return jax.vmap(one_point)(starts)
     step = {"plain": _plain_step, "model": _model_step}[mode]

@@ -5,7 +5,8 @@
     φ_T(q) = μ / (1 + exp(−φ_P(Φ_T(q))))  =  μ G/(G + Π^{1/K})  ∈ [0, μ)
 
 with P_G = Φ_T(q_G) and P_i = Ψ(c_i^M), the sphere-world centres of the N trees (SPEC §5: Φ_T(c_i)
-itself is undefined). Point functions take one q (2,); the public API in :mod:`htjax.api` vmaps and jits.
+itself is undefined). ``World.build(recentre=True)`` puts a Möbius map of the disk before Ψ
+(:func:`model_alpha`). Point functions take one q (2,); the public API in :mod:`htjax.api` vmaps and jits.
 """
 
 import jax
@@ -29,7 +30,7 @@ def chain(world, q, q_goal, g_star=None):
     q_star = forest_to_star(world, q)
     q_sphere = star_to_sphere_stars_only(world, q_star, g_star)
     x_bounded = sphere_to_point_stars_only(world, q_sphere)
-    return q_star, q_sphere, x_bounded, point_to_unbounded(world, x_bounded)
+    return q_star, q_sphere, x_bounded, point_to_unbounded(world, x_bounded, model_alpha(world, g_star))
 
 
 def goal_star(world, q_goal):
@@ -37,10 +38,32 @@ def goal_star(world, q_goal):
     return forest_to_star(world, q_goal)
 
 
+def model_alpha(world, g_star):
+    """α of the bounded point world's recentring (:func:`htjax.transforms.sphere_to_point.disk_recentre`): the
+    goal's bounded image relative to the disk, (Φ_{M→P̄}(g*) − c₀)/ρ₀, where ``world.recentre``, else 0 (the
+    identity, the paper's chain). Not in the paper.
+
+    With it P_G = c₀, and with no star obstacles φ_P ∘ Ψ is a function of the disk's hyperbolic distance to
+    the goal. Measured 2026-12-24 (plain descents, 3,000 steps of 2 cm, 100-200 starts): the two walls of
+    benchmarks/scenarios/two_walls.yaml 27 / 28% → 100 / 100%; office's 15 walls alone (its stars removed)
+    p1 6.5% → 69% (5 mm: 96.5%), d3 95% → 95%; one_wall's "low" 47.5% → 47.5%. With star obstacles it
+    crowds the ones far from the goal against the disk's boundary, where Ψ is anisotropic: office p1 / d3
+    6.5 / 56% → 23.5 / 36.5%, cluttered d1 97.5% → 39%, the 20 random forests 94.75% → 86%. Hence off by
+    default.
+    """
+    x_b = sphere_to_point(world, g_star)
+    return jnp.where(world.recentre, (x_b - world.ws_center) / world.rho0, 0.0)
+
+
 def goal_point(world, q_goal, g_star=None):
-    """P_G = Φ_T(q_G) in the unbounded point world (star→sphere fixes its own goal)."""
+    """P_G = Φ_T(q_G) in the unbounded point world (star→sphere fixes its own goal; c₀ when recentred)."""
     g_star = goal_star(world, q_goal) if g_star is None else g_star
-    return point_to_unbounded(world, sphere_to_point(world, g_star))
+    return point_to_unbounded(world, sphere_to_point(world, g_star), model_alpha(world, g_star))
+
+
+def obstacle_points(world, alpha=None):
+    """P_i = Ψ(M_α(c_i)) per slot (C, 2): the star obstacles' point charges in the unbounded point world."""
+    return jax.vmap(lambda c: point_to_unbounded(world, c, alpha))(world.centers)
 
 
 def model_map(world, q, q_goal):
@@ -54,10 +77,11 @@ def free_margin(world, q):
     return jnp.minimum(workspace_beta(world, q), jnp.min(betas))
 
 
-def harmonic_log_potential(world, x, x_goal):
-    """φ_P(x) of eq. [2] (may be −∞ at the goal; see :func:`navigation_function`)."""
+def harmonic_log_potential(world, x, x_goal, alpha=None):
+    """φ_P(x) of eq. [2] (may be −∞ at the goal; see :func:`navigation_function`); ``alpha``:
+    :func:`model_alpha` of the goal."""
     stars = world.active & (world.parent == ROOT)
-    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
+    p_obs = obstacle_points(world, alpha)
     d2 = (x[0] - p_obs[:, 0]) ** 2 + (x[1] - p_obs[:, 1]) ** 2
     log_pi = jnp.sum(jnp.where(stars, safe_log(d2), 0.0))
     return safe_log(jnp.sum((x - x_goal) ** 2)) - log_pi / world.K
@@ -78,9 +102,11 @@ def _navigation_from_star(world, q_star, q_goal, g_star):
     rollouts of 1,024 robots in office 38k → 56k robot-steps/s.
     """
     stars = world.active & (world.parent == ROOT)
-    x = point_to_unbounded(world, sphere_to_point_stars_only(world, star_to_sphere_stars_only(world, q_star, g_star)))
+    alpha = model_alpha(world, g_star)
+    x_b = sphere_to_point_stars_only(world, star_to_sphere_stars_only(world, q_star, g_star))
+    x = point_to_unbounded(world, x_b, alpha)
     x_goal = goal_point(world, q_goal, g_star)
-    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
+    p_obs = obstacle_points(world, alpha)
 
     def add(i, acc):
         d2 = (x[0] - p_obs[i, 0]) ** 2 + (x[1] - p_obs[i, 1]) ** 2

@@ -59,7 +59,7 @@ import numpy as np
 
 import htjax._config  # noqa: F401
 from htjax.api import CHUNK, _goal, check_world, points_array
-from htjax.fields import free_margin, goal_point
+from htjax.fields import free_margin, goal_point, goal_star, model_alpha, obstacle_points
 from htjax.forest import ROOT
 from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_unit, sigmoid
 from htjax.shapes import Squircle
@@ -117,14 +117,14 @@ def _new_star_terms(world, q, k):
     return log_rescaled(beta_rot(q, c, h, rot, ka)), disp
 
 
-def _assemble_point(world, x_goal, p_obs, c: Cache) -> jax.Array:
+def _assemble_point(world, x_goal, alpha, p_obs, c: Cache) -> jax.Array:
     """φ at one point from its cached star-stage terms: switches by log-sums, sphere → point → potential."""
     stars = world.active & (world.parent == ROOT)
     base = c.log_gamma - jnp.log(world.lam)
     sigma = jnp.where(stars, sigmoid(base + c.total - 2.0 * c.log_b), 0.0)
     sigma0 = sigmoid(workspace_logit(base, c.total, c.log_b0))
     q_sphere = c.q_star + jnp.sum(sigma[:, None] * c.disp, axis=0) + sigma0 * c.disp0
-    x = point_to_unbounded(world, sphere_to_point(world, q_sphere))
+    x = point_to_unbounded(world, sphere_to_point(world, q_sphere), alpha)
     d2 = jnp.sum((x[None, :] - p_obs) ** 2, axis=-1)
     log_pi_k = jnp.sum(jnp.where(stars, safe_log(d2), 0.0)) / world.K
     G = jnp.sum((x - x_goal) ** 2)
@@ -136,9 +136,10 @@ def _assemble_point(world, x_goal, p_obs, c: Cache) -> jax.Array:
 
 def _assemble(world, q_goal, c: Cache) -> jax.Array:
     """φ on all cached points (in chunks of ``CHUNK`` points: cache-sized intermediates)."""
-    x_goal = goal_point(world, q_goal)
-    p_obs = jax.vmap(point_to_unbounded, in_axes=(None, 0))(world, world.centers)
-    return _map(lambda ci: _assemble_point(world, x_goal, p_obs, ci), c)
+    g_star = goal_star(world, q_goal)
+    x_goal, alpha = goal_point(world, q_goal, g_star), model_alpha(world, g_star)
+    p_obs = obstacle_points(world, alpha)
+    return _map(lambda ci: _assemble_point(world, x_goal, alpha, p_obs, ci), c)
 
 
 def _map(f, xs):

@@ -12,7 +12,8 @@ Format (every field is checked, errors name the field and the value)::
     regions:                           # name -> disk; the centre must be free with clearance ≥ radius
       p1: {center: [0.5, 0.6], radius: 0.2, theta: 0.0}   # theta: default goal heading [rad]
     task: "F(p1 & F d1)"               # LTL over region names (optional)
-    params: {lambda: 10, xi: [0.1, 0.1, 0.2], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional
+    params: {lambda: 10, xi: [0.1, 0.1, 0.2], delta: 0.1, K: 7, mu: 1.0, capacity: 30}  # optional; also
+                                       # E, rho0_factor, recentre: true|false (World.build's arguments)
     rollout: {K: 30, robot: {alignment: 0.95, barrier_rate: 4}}  # optional: for single-potential rollouts,
                                        # params overrides and robot settings (htjax.make_robot's arguments)
     events:                            # optional: contingent tasks requested during a mission (htjax run)
@@ -37,7 +38,7 @@ _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _ROBOT = ("k_v", "k_w", "v_max", "w_max", "eta_s", "k_s", "eps", "alignment", "ff_max", "guard",
           "barrier_rate", "barrier_margin")
 _PARAMS = {"lambda": "lam", "xi": "xi", "delta": "delta", "K": "K", "mu": "mu", "capacity": "capacity", "E": "E",
-           "rho0_factor": "rho0_factor"}
+           "rho0_factor": "rho0_factor", "recentre": "recentre"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -323,6 +324,10 @@ def _params(field: str, raw, n_obstacles: int) -> dict:
                 raise ValueError(f"{field}.capacity must be an int ≥ {n_obstacles}, "
                                  f"got {field}.capacity={v!r}")
             params["capacity"] = v
+        elif k == "recentre":
+            if not isinstance(v, bool):
+                raise ValueError(f"{field}.recentre must be true or false, got {field}.recentre={v!r}")
+            params["recentre"] = v
         else:
             params[_PARAMS[k]] = _num(f"{field}.{k}", v, lo=0.0, lo_open=True)
     return params

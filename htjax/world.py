@@ -116,6 +116,7 @@ class World(eqx.Module):
     robot_radius: Float[Array, ""]
     auto_delta: Bool[Array, ""]
     auto_K: Bool[Array, ""]
+    recentre: Bool[Array, ""]  # the bounded point world recentred on the goal (htjax.fields.model_alpha)
 
     # ------------------------------------------------------------------ construction
 
@@ -135,6 +136,7 @@ class World(eqx.Module):
         mu: float = 1.0,
         E: float = DEFAULT_E,
         rho0_factor: float = DEFAULT_RHO0_FACTOR,
+        recentre: bool = False,
     ) -> "World":
         """Build a world from raw (un-inflated) squircles.
 
@@ -154,6 +156,10 @@ class World(eqx.Module):
             E: the purging margin E_i.
             rho0_factor: ρ₀ of the sphere world as a multiple (≥ 1.05, SPEC §3) of the workspace's
                 largest ray length.
+            recentre: move the goal's image to the centre of the bounded point world by a Möbius map of its
+                disk before Ψ (not in the paper; :func:`htjax.fields.model_alpha`): plain descents in worlds
+                of walls and no other obstacles then reach the goal far more often; with other obstacles
+                less.
 
         Raises:
             ValueError: with the field and value, for any invalid input.
@@ -189,7 +195,11 @@ class World(eqx.Module):
         f = _pos("rho0_factor", rho0_factor)
         if f < 1.05:
             raise ValueError(f"rho0_factor must be ≥ 1.05 (smaller folds the map, SPEC §3), got rho0_factor={rho0_factor!r}")
-        return _assemble(ws_in, obs_in, r, int(capacity), lam_v, xi_v, delta_v, K_v, mu_v, E_v, f)
+        if not isinstance(recentre, bool | np.bool_):
+            raise ValueError(f"recentre must be True or False, got recentre={recentre!r}")
+        return _assemble(
+            ws_in, obs_in, r, int(capacity), lam_v, xi_v, delta_v, K_v, mu_v, E_v, f, bool(recentre)
+        )
 
     # ------------------------------------------------------------------ queries (Python side)
 
@@ -274,6 +284,7 @@ class World(eqx.Module):
             float(self.mu),
             float(np.asarray(self.E)[0]) if self.capacity else DEFAULT_E,
             float(self.rho0) / max_ray_np(self.workspace()),
+            bool(self.recentre),
         )
 
     def is_free_np(self, q) -> np.ndarray:
@@ -484,7 +495,7 @@ def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], paren
     return out
 
 
-def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor) -> World:
+def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor, recentre=False) -> World:
     n = len(obs)
     if n > capacity:
         raise ValueError(f"{n} obstacles exceed capacity={capacity}")
@@ -546,6 +557,7 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor) -> Wo
         robot_radius=f64(r),
         auto_delta=jnp.asarray(delta is None),
         auto_K=jnp.asarray(K is None),
+        recentre=jnp.asarray(recentre),
     )
 
 

@@ -131,6 +131,10 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # steps); nor in benchmarks/scenarios/two_walls.yaml (30% / 30%). Obstacles inflated with s = 0.9 (and
 # 2.4-3.8 cm more, so that each still contains its Minkowski sum with the robot's disk): office p1 5.4%,
 # d3 56.4% → 89.4% (s = 0.8: 77.0%).
+# Recentred (World.build(recentre=True), htjax.fields.model_alpha; measured 2026-12-24, 200 starts): office p1
+# / d3 23.5 / 36.5% with the Möbius map (K = 14: 41 / 63%, K = 50: 36 / 56%); a radial Ψ about the goal's
+# image with a hyperbolic blow-up instead: p1 / p2 / d1 / d2 / d3 / u1 21.5 / 17 / 27.5 / 18 / 32.5 / 7.5%;
+# office's 15 walls without its 6 stars p1 6.5% → 69% (5 mm: 96.5%), d3 95% → 95%; cluttered d1 97.5% → 39%.
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
@@ -282,3 +286,23 @@ def test_prespread_prototype_keeps_the_workspace_boundary():
     ws = ws[w.is_free_np(0.999 * ws + 0.001 * np.asarray(w.ws_center))]
     g0 = jax.vmap(lambda p: workspace_gauge(w, f2s(w, p)))(jnp.asarray(ws))
     np.testing.assert_allclose(np.asarray(g0), 1.0, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_recentring_conditions_plain_descents_between_walls():
+    """World.build(recentre=True) (htjax.fields.model_alpha) in benchmarks/scenarios/two_walls.yaml, 64
+    starts, 3,000 steps of 2 cm: plain descents reach both goals from ≥ 95% (measured 100 / 100%) where the
+    paper's chain reaches 23 / 34%, and the point-world descent still reaches the goal from every start."""
+    from conftest import two_walls
+
+    for recentre, lo, hi in ((True, 0.95, 1.0), (False, 0.0, 0.5)):
+        sc, w = two_walls(recentre)
+        starts = jnp.asarray(free_samples(w, 64, seed=5))
+        for region in ("low", "far"):
+            g = np.asarray(sc.regions[region].center)
+            out = np.asarray(descend(w, jnp.asarray(g), starts, n_steps=3000, h=0.02, mode="plain"))
+            rate = np.mean(np.linalg.norm(out - g, axis=1) < 0.02)
+            assert lo <= rate <= hi, (recentre, region, rate)
+    sc, w = two_walls(True)
+    out = np.asarray(descend(w, jnp.asarray(g), starts, n_steps=1000, h=0.05, mode="point"))
+    assert np.all(np.linalg.norm(out - g, axis=1) < 0.02)

@@ -121,3 +121,45 @@ def test_grid_api_returns_points_in_the_callers_order(scenarios, name):
     np.testing.assert_array_equal(np.asarray(htjax.potential(w, g, q[perm])), np.asarray(htjax.potential(w, g, q))[perm])
     ref = np.asarray(_phi(w, jnp.asarray(q), jnp.asarray(g)))
     np.testing.assert_allclose(phi, ref, rtol=1e-11, atol=1e-14)
+
+
+def test_recentred_field_keeps_the_navigation_properties():
+    """World.build(recentre=True) in two_walls (walls only; htjax.fields.model_alpha): P_G = c₀, φ(goal) <
+    1e-6 with a zero gradient there, φ ∈ [0, 1) and finite with ∇φ on a 2 cm grid and within 1e-6 m of the
+    goal and the walls' p_i, φ rising monotonically to 1 at every boundary, jax.grad against central
+    differences; and φ differs from the paper's chain (the recentring acts)."""
+    from conftest import two_walls
+
+    from htjax.fields import goal_point
+
+    sc, w = two_walls(True)
+    g = np.asarray(sc.regions["low"].center)
+    np.testing.assert_allclose(np.asarray(goal_point(w, jnp.asarray(g))), np.asarray(w.ws_center), atol=1e-12)
+    assert float(htjax.potential(w, g, g)) < 1e-6
+    np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, g)), 0.0, atol=1e-12)
+    ws = w.workspace()
+    lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
+    axes = [np.arange(lo[k] + 0.01, hi[k], 0.02) for k in range(2)]
+    pts = np.stack(np.meshgrid(*axes), -1)
+    pts = pts.reshape(-1, 2)[w.is_free_np(pts.reshape(-1, 2))]
+    rng = np.random.default_rng(2)
+    specials = [g, *np.asarray(w.p)[: w.n_obstacles]]
+    near = np.concatenate([s + rng.normal(0, 1e-6, (8, 2)) for s in specials])
+    pts = np.concatenate([pts, near[w.is_free_np(near)]])
+    phi, grad = (np.asarray(v) for v in htjax.potential_and_gradient(w, g, pts))
+    assert np.all(np.isfinite(phi)) and np.all(np.isfinite(grad)) and phi.min() >= 0.0 and phi.max() < 1.0
+    _, plain = two_walls(False)
+    assert np.max(np.abs(phi - np.asarray(htjax.potential(plain, g, pts)))) > 0.05
+    b, nrm = _boundary_probes(w)
+    phis = np.stack([np.asarray(htjax.potential(w, g, b + s * nrm)) for s in (1e-2, 1e-4, 1e-6, 1e-9)], 1)
+    d = np.diff(phis, axis=1)
+    assert np.all(np.all((d > 0) | (phis[:, 1:] >= 1.0 - 1e-15), axis=1) & (phis[:, -1] > phis[:, 0]))
+    q = free_samples(w, 32, seed=3)
+    q = q[w.is_free_np(q + 1e-3) & w.is_free_np(q - 1e-3)]
+    ad = np.asarray(_grad(w, jnp.asarray(q), jnp.asarray(g)))
+    def at(p):
+        return np.asarray(_phi(w, jnp.asarray(p), jnp.asarray(g)))
+
+    fd = np.stack([(at(q + 1e-6 * e) - at(q - 1e-6 * e)) / 2e-6 for e in np.eye(2)], axis=1)
+    rel = np.abs(ad - fd) / np.maximum(np.linalg.norm(ad, axis=1, keepdims=True), 1e-12)
+    assert np.all(rel < 1e-5), f"worst relative error {rel.max():.2e}"

@@ -44,6 +44,14 @@ def test_build_world_applies_overrides_to_the_scenario_params(scenarios):
     assert office.build_world().capacity == office.world.capacity
 
 
+def test_params_recentre_reaches_the_world():
+    """``params: {recentre: true}`` builds the world with World.build(recentre=True); the default is False."""
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    assert not bool(parse_scenario(data).world.recentre)
+    data["params"] = {"recentre": True}
+    assert bool(parse_scenario(data).world.recentre)
+
+
 def test_rollout_overrides_change_values_not_shapes(scenarios):
     """office.yaml's ``rollout: {K: 30}``: the world of single-potential rollouts differs from the scenario's
     only in K (so no rollout kernel is compiled again); a scenario without the section rolls out in its own
@@ -105,6 +113,7 @@ def test_rollout_robot_settings(scenarios):
         (("regions", "a", "radius"), -1, r"regions\.a\.radius must be > 0"),
         (("robot_radius",), "big", r"robot_radius must be a number, got robot_radius='big'"),
         (("workspace", "center"), [1.0], r"workspace\.center must be a list of 2 numbers"),
+        (("params",), {"recentre": 1}, r"params\.recentre must be true or false, got params\.recentre=1"),
     ],
 )
 def test_bad_fields_are_named(path, value, match):

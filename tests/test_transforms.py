@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import SCENARIOS, free_samples, goal_of
+from conftest import SCENARIOS, free_samples, goal_of, two_walls
 
 from htjax.fields import model_map
 from htjax.forest import ROOT, WORKSPACE
@@ -226,3 +226,42 @@ def test_no_fold_between_a_star_and_the_outer_boundary(scenarios):
     det = np.linalg.det(np.asarray(J))
     assert free.sum() > 3000
     assert np.all(det > 0), f"{np.sum(det <= 0)} of {free.sum()} folded, min det {det.min():.3g}"
+
+
+def test_disk_recentre_is_a_conformal_automorphism_of_the_disk():
+    """M_α (htjax.transforms.sphere_to_point.disk_recentre): takes c₀ + ρ₀α to c₀, the disk's circle onto
+    itself and its inside into the disk, is conformal (J Jᵀ = s² I, det J > 0), M_{−α} inverts it; α = 0, or a
+    world without ``recentre``, leaves Ψ's input bit for bit."""
+    import equinox as eqx
+
+    from htjax.transforms.sphere_to_point import disk_recentre, point_to_unbounded
+
+    sc, w = two_walls(True)
+    c0, rho0 = np.asarray(w.ws_center), float(w.rho0)
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0, 2 * np.pi, 64)
+    circle = c0 + rho0 * np.stack([np.cos(t), np.sin(t)], 1)
+    radii = rho0 * np.sqrt(rng.uniform(0, 0.999, 64))[:, None]
+    inside = c0 + radii * np.stack([np.cos(t[::-1]), np.sin(t[::-1])], 1)
+    m = jax.jit(jax.vmap(lambda x, a: disk_recentre(w, x, a), in_axes=(0, None)))
+    jac = jax.jit(jax.vmap(jax.jacfwd(lambda x, a: disk_recentre(w, x, a)), in_axes=(0, None)))
+    for alpha in (np.array([0.3, -0.2]), np.array([-0.85, 0.4]), np.array([0.0, 0.97])):
+        a = jnp.asarray(alpha)
+        centre = np.asarray(m(jnp.asarray((c0 + rho0 * alpha)[None]), a))[0]
+        np.testing.assert_allclose(centre, c0, atol=1e-12)
+        on_circle = np.linalg.norm(np.asarray(m(jnp.asarray(circle), a)) - c0, axis=1)
+        np.testing.assert_allclose(on_circle, rho0, rtol=1e-12)
+        assert np.all(np.linalg.norm(np.asarray(m(jnp.asarray(inside), a)) - c0, axis=1) < rho0)
+        back = np.asarray(m(m(jnp.asarray(inside), a), -a))
+        np.testing.assert_allclose(back, inside, atol=1e-9)
+        J = np.asarray(jac(jnp.asarray(inside), a))
+        JJt = J @ np.swapaxes(J, 1, 2)
+        s2 = JJt[:, 0, 0][:, None, None]
+        np.testing.assert_allclose(JJt, s2 * np.eye(2), rtol=1e-9, atol=1e-12 * s2.max())
+        assert np.all(np.linalg.det(J) > 0)
+    zero = np.asarray(m(jnp.asarray(inside), jnp.zeros(2)))
+    np.testing.assert_allclose(zero, inside, rtol=1e-15, atol=1e-15)
+    plain = eqx.tree_at(lambda v: v.recentre, w, jnp.asarray(False))
+    psi = jax.vmap(lambda x: point_to_unbounded(plain, x))(jnp.asarray(inside))
+    psi_a = jax.vmap(lambda x: point_to_unbounded(plain, x, jnp.asarray([0.5, 0.1])))(jnp.asarray(inside))
+    assert np.array_equal(np.asarray(psi), np.asarray(psi_a))

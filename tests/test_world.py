@@ -33,6 +33,12 @@ def test_add_obstacle_keeps_shapes_and_does_not_recompile():
         assert all(a.shape == b.shape for a, b in zip(jax.tree_util.tree_leaves(ww), jax.tree_util.tree_leaves(w), strict=True))
         out = phi(ww, goal, pts)
         assert np.all(np.isfinite(np.asarray(out)))
+    # recentring is a value too: same kernel, other values, kept by add_obstacle (fast path and rebuild)
+    wr = htjax.World.build(WS, OBS, robot_radius=0.1, capacity=6, recentre=True)
+    out_r = np.asarray(phi(wr, goal, pts))
+    assert np.all(np.isfinite(out_r)) and np.max(np.abs(out_r - np.asarray(phi(w, goal, pts)))) > 1e-3
+    assert bool(wr.add_obstacle(Squircle((2.5, 4.0), (0.3, 0.9), 0.0, 0.9)).recentre)
+    assert bool(wr.add_obstacle(Squircle((2.0, 1.5), (1.2, 0.3), 0.0, 0.9)).recentre)
     assert len(traces) == 1
     assert w4.n_obstacles == 5 and w2.n_trees == 3 and float(w2.K) == 4.0
     assert int(np.asarray(w4.parent)[4]) == -2 and int(np.asarray(w3.parent)[3]) >= 0
@@ -82,6 +88,7 @@ def test_world_full():
         (dict(K=1.0), "K must exceed"),
         (dict(mu=float("nan")), "mu"),
         (dict(rho0_factor=1.0), "rho0_factor must be ≥ 1.05"),
+        (dict(recentre="yes"), "recentre must be True or False, got recentre='yes'"),
     ],
 )
 def test_bad_world_arguments(kwargs, match):

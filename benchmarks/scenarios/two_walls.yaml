@@ -11,6 +11,9 @@
 # 0.10-0.25 m in 6,000 steps (none reaches). The chain's Jacobian there has singular values 88-240 and
 # 0.11-0.23; by stage: purge 2.1-3.8 and 0.03-0.08, star->sphere 5-6 and 1.0, sphere->point 1 and 1, Psi 8-10
 # and 2.8-3.2.
+# Recentred (World.build(recentre=True), htjax.fields.model_alpha: the bounded point world's disk moved by
+# the Moebius map that takes the goal to its centre), 100 starts, 3,000 steps of 2 cm: low / far 27 / 28% ->
+# 100 / 100%; descent_atlas.py --recentre both draws both.
 name: two_walls
 description: 6 m x 3 m room, one 1.8 m wall up from the bottom and one down from the top (issue 2 diagnostic)
 workspace: {center: [3.0, 1.5], size: [6.0, 3.0], theta: 0.0, s: 0.99}

@@ -5,6 +5,10 @@
 
 Every disk collapses to its centre; the map is the identity beyond distance δ from every disk.
 Ψ sends the workspace disk's boundary to infinity.
+
+Not in the paper: with ``World.build(recentre=True)`` the bounded point world is first moved by the disk's
+Möbius automorphism that takes the goal's image to c₀ (:func:`disk_recentre`), so that P_G = c₀ (see
+:func:`htjax.fields.model_alpha` for when it helps).
 """
 
 import jax
@@ -12,6 +16,19 @@ import jax.numpy as jnp
 
 from htjax.forest import ROOT
 from htjax.numerics import safe_norm, safe_norm_xy, smooth_switch
+
+
+def disk_recentre(world, x, alpha):
+    """M_α(x) = c₀ + ρ₀ (z − α)/(1 − ᾱ z), z = (x − c₀)/ρ₀ (complex arithmetic on (2,) vectors): the conformal
+    automorphism of the disk ‖x − c₀‖ < ρ₀ that takes c₀ + ρ₀ α to c₀ (‖α‖ < 1). α = 0 is the identity,
+    exactly. The denominator is ≥ (1 − ‖α‖)² > 0 on the disk."""
+    z = (x - world.ws_center) / world.rho0
+    num = z - alpha
+    den_re = 1.0 - (alpha[0] * z[0] + alpha[1] * z[1])
+    den_im = alpha[1] * z[0] - alpha[0] * z[1]
+    d2 = den_re**2 + den_im**2
+    w = jnp.stack([num[0] * den_re + num[1] * den_im, num[1] * den_re - num[0] * den_im]) / d2
+    return world.ws_center + world.rho0 * w
 
 
 def sphere_to_point(world, q):
@@ -40,8 +57,11 @@ def sphere_to_point_stars_only(world, q):
     return q + jax.lax.fori_loop(0, world.capacity, add, 0.0 * q)
 
 
-def point_to_unbounded(world, x):
-    """Ψ(x): the bounded point world (disk of radius ρ₀ about c₀) onto the plane."""
+def point_to_unbounded(world, x, alpha=None):
+    """Ψ(x): the bounded point world (disk of radius ρ₀ about c₀) onto the plane; Ψ(M_α(x)) given α
+    (:func:`disk_recentre`) where ``world.recentre`` (elsewhere x passes bit for bit)."""
+    if alpha is not None:
+        x = jnp.where(world.recentre, disk_recentre(world, x, alpha), x)
     d = x - world.ws_center
     gap = jnp.maximum(world.rho0 - safe_norm(d), 1e-300)
     return world.rho0 / gap * d + world.ws_center
