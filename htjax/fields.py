@@ -40,8 +40,8 @@ def goal_star(world, q_goal):
 
 def model_alpha(world, g_star):
     """α of the bounded point world's recentring (:func:`htjax.transforms.sphere_to_point.disk_recentre`): the
-    goal's bounded image relative to the disk, (Φ_{M→P̄}(g*) − c₀)/ρ₀, where ``world.recentre``, else 0 (the
-    identity, the paper's chain). Not in the paper.
+    goal's bounded image relative to the disk, (Φ_{M→P̄}(g*) − c₀)/ρ₀, where ``world.recentre`` (static), else
+    None: the paper's chain, traced exactly as before the option existed. Not in the paper.
 
     With it P_G = c₀, and with no star obstacles φ_P ∘ Ψ is a function of the disk's hyperbolic distance to
     the goal. Measured 2026-12-24 (plain descents, 3,000 steps of 2 cm, 100-200 starts): the two walls of
@@ -51,8 +51,9 @@ def model_alpha(world, g_star):
     6.5 / 56% → 23.5 / 36.5%, cluttered d1 97.5% → 39%, the 20 random forests 94.75% → 86%. Hence off by
     default.
     """
-    x_b = sphere_to_point(world, g_star)
-    return jnp.where(world.recentre, (x_b - world.ws_center) / world.rho0, 0.0)
+    if not world.recentre:
+        return None
+    return (sphere_to_point(world, g_star) - world.ws_center) / world.rho0
 
 
 def goal_point(world, q_goal, g_star=None):

@@ -116,7 +116,9 @@ class World(eqx.Module):
     robot_radius: Float[Array, ""]
     auto_delta: Bool[Array, ""]
     auto_K: Bool[Array, ""]
-    recentre: Bool[Array, ""]  # the bounded point world recentred on the goal (htjax.fields.model_alpha)
+    # the bounded point world recentred on the goal (htjax.fields.model_alpha): static, a choice of model made
+    # when the world is built (add_obstacle keeps it), so the default chain compiles to exactly the paper's
+    recentre: bool = eqx.field(static=True, default=False)
 
     # ------------------------------------------------------------------ construction
 
@@ -557,7 +559,7 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor, recen
         robot_radius=f64(r),
         auto_delta=jnp.asarray(delta is None),
         auto_K=jnp.asarray(K is None),
-        recentre=jnp.asarray(recentre),
+        recentre=bool(recentre),
     )
 
 

@@ -186,9 +186,7 @@ def benchmark_module(name: str):
 
 @functools.lru_cache(maxsize=2)
 def two_walls(recentre: bool):
-    """benchmarks/scenarios/two_walls.yaml (walls only, no stars) with its world built with ``recentre``."""
-    import equinox as eqx
-
+    """benchmarks/scenarios/two_walls.yaml (walls only, no stars) and its world built with ``recentre``."""
     path = pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "two_walls.yaml"
     sc = htjax.load_scenario(path)
-    return sc, eqx.tree_at(lambda w: w.recentre, sc.world, jax.numpy.asarray(recentre))
+    return sc, sc.build_world(recentre=recentre)

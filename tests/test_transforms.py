@@ -230,10 +230,9 @@ def test_no_fold_between_a_star_and_the_outer_boundary(scenarios):
 
 def test_disk_recentre_is_a_conformal_automorphism_of_the_disk():
     """M_α (htjax.transforms.sphere_to_point.disk_recentre): takes c₀ + ρ₀α to c₀, the disk's circle onto
-    itself and its inside into the disk, is conformal (J Jᵀ = s² I, det J > 0), M_{−α} inverts it; α = 0, or a
-    world without ``recentre``, leaves Ψ's input bit for bit."""
-    import equinox as eqx
-
+    itself and its inside into the disk, is conformal (J Jᵀ = s² I, det J > 0), M_{−α} inverts it, α = 0
+    leaves its input bit for bit; a recentred world's Ψ reads M_α(x), a world without ``recentre`` has no α."""
+    from htjax.fields import goal_star, model_alpha
     from htjax.transforms.sphere_to_point import disk_recentre, point_to_unbounded
 
     sc, w = two_walls(True)
@@ -261,7 +260,10 @@ def test_disk_recentre_is_a_conformal_automorphism_of_the_disk():
         assert np.all(np.linalg.det(J) > 0)
     zero = np.asarray(m(jnp.asarray(inside), jnp.zeros(2)))
     np.testing.assert_allclose(zero, inside, rtol=1e-15, atol=1e-15)
-    plain = eqx.tree_at(lambda v: v.recentre, w, jnp.asarray(False))
-    psi = jax.vmap(lambda x: point_to_unbounded(plain, x))(jnp.asarray(inside))
-    psi_a = jax.vmap(lambda x: point_to_unbounded(plain, x, jnp.asarray([0.5, 0.1])))(jnp.asarray(inside))
-    assert np.array_equal(np.asarray(psi), np.asarray(psi_a))
+    # recentred, Ψ's input is M_α(x) with α the goal's bounded image; without the flag α is None: Ψ alone
+    g_star = goal_star(w, jnp.asarray(sc.regions["low"].center))
+    alpha = model_alpha(w, g_star)
+    psi = jax.vmap(lambda x: point_to_unbounded(w, x, alpha))(jnp.asarray(inside))
+    psi_m = jax.vmap(lambda x: point_to_unbounded(w, disk_recentre(w, x, alpha)))(jnp.asarray(inside))
+    assert np.array_equal(np.asarray(psi), np.asarray(psi_m)) and 0.5 < float(jnp.linalg.norm(alpha)) < 1.0
+    assert model_alpha(two_walls(False)[1], g_star) is None

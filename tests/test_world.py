@@ -33,13 +33,15 @@ def test_add_obstacle_keeps_shapes_and_does_not_recompile():
         assert all(a.shape == b.shape for a, b in zip(jax.tree_util.tree_leaves(ww), jax.tree_util.tree_leaves(w), strict=True))
         out = phi(ww, goal, pts)
         assert np.all(np.isfinite(np.asarray(out)))
-    # recentring is a value too: same kernel, other values, kept by add_obstacle (fast path and rebuild)
+    assert len(traces) == 1
+    # recentring is a choice of model (static): its own kernel, kept by add_obstacle (fast path and rebuild)
     wr = htjax.World.build(WS, OBS, robot_radius=0.1, capacity=6, recentre=True)
     out_r = np.asarray(phi(wr, goal, pts))
     assert np.all(np.isfinite(out_r)) and np.max(np.abs(out_r - np.asarray(phi(w, goal, pts)))) > 1e-3
-    assert bool(wr.add_obstacle(Squircle((2.5, 4.0), (0.3, 0.9), 0.0, 0.9)).recentre)
-    assert bool(wr.add_obstacle(Squircle((2.0, 1.5), (1.2, 0.3), 0.0, 0.9)).recentre)
-    assert len(traces) == 1
+    for new in (Squircle((2.5, 4.0), (0.3, 0.9), 0.0, 0.9), Squircle((2.0, 1.5), (1.2, 0.3), 0.0, 0.9)):
+        w_new = wr.add_obstacle(new)
+        assert w_new.recentre and np.all(np.isfinite(np.asarray(phi(w_new, goal, pts))))
+    assert len(traces) == 2
     assert w4.n_obstacles == 5 and w2.n_trees == 3 and float(w2.K) == 4.0
     assert int(np.asarray(w4.parent)[4]) == -2 and int(np.asarray(w3.parent)[3]) >= 0
     # the public API's jitted kernels are shared too

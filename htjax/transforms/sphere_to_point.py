@@ -59,9 +59,9 @@ def sphere_to_point_stars_only(world, q):
 
 def point_to_unbounded(world, x, alpha=None):
     """Ψ(x): the bounded point world (disk of radius ρ₀ about c₀) onto the plane; Ψ(M_α(x)) given α
-    (:func:`disk_recentre`) where ``world.recentre`` (elsewhere x passes bit for bit)."""
+    (:func:`disk_recentre`; ``alpha`` is None unless ``world.recentre``, a static flag)."""
     if alpha is not None:
-        x = jnp.where(world.recentre, disk_recentre(world, x, alpha), x)
+        x = disk_recentre(world, x, alpha)
     d = x - world.ws_center
     gap = jnp.maximum(world.rho0 - safe_norm(d), 1e-300)
     return world.rho0 / gap * d + world.ws_center
