@@ -67,6 +67,22 @@ def test_overlapping_forest_equals_from_scratch_without_recompiling():
     assert field.world.n_trees == full.n_trees
 
 
+def test_recentred_world_equals_from_scratch():
+    """World.build(recentre=True) (htjax.fields.model_alpha): walls, then a star and its leaf, added one by one
+    to a wall of two_walls' room; the cached φ equals the from-scratch φ (the goal's α is read afresh)."""
+    ws = Squircle((3.0, 1.5), (6.0, 3.0), 0.0, 0.99)
+    world = World.build(ws, [Squircle((2.0, 0.7), (0.2, 2.2), 0.0, 0.99)], robot_radius=0.1, capacity=8,
+                        recentre=True)
+    pts = grid(ws)
+    field = IncrementalField.build(world, (1.0, 0.5), pts)
+    for sq in (Squircle((4.0, 2.3), (0.2, 2.2), 0.0, 0.99), Squircle((4.5, 1.0), (0.4, 0.4), 0.0, 0.9),
+               Squircle((4.75, 1.0), (0.4, 0.2), 0.0, 0.9)):
+        field = field.add_obstacle(sq)
+        assert field.world.recentre
+        assert rel_diff(field.phi, _potential_batch(field.world, field.goal, np.asarray(pts))) < 1e-9
+    assert field.world.n_trees == 1 and field.world.n_obstacles == 4
+
+
 def test_validation():
     ws, obs = random_stars(0, 2)
     w = World.build(ws, obs[:1], robot_radius=0.1, capacity=CAP)  # the shapes of the tests above: no compile
