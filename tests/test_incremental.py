@@ -68,8 +68,8 @@ def test_overlapping_forest_equals_from_scratch_without_recompiling():
 
 
 def test_recentred_world_equals_from_scratch():
-    """World.build(recentre=True) (htjax.fields.model_alpha): walls, then a star and its leaf, added one by one
-    to a wall of two_walls' room; the cached φ equals the from-scratch φ (the goal's α is read afresh)."""
+    """World.build(recentre=True) (htjax.fields.model_alpha): a wall, then a star and its leaf, added one by
+    one to a wall of two_walls' room; the cached φ equals the from-scratch φ (the goal's α is read afresh)."""
     ws = Squircle((3.0, 1.5), (6.0, 3.0), 0.0, 0.99)
     world = World.build(ws, [Squircle((2.0, 0.7), (0.2, 2.2), 0.0, 0.99)], robot_radius=0.1, capacity=8,
                         recentre=True)
