@@ -20,10 +20,8 @@ import jax.numpy as jnp
 
 from htjax.fields import (
     free_margin,
-    goal_point,
-    goal_star,
+    goal_frame,
     harmonic_log_potential,
-    model_alpha,
     model_map,
     navigation_function,
     obstacle_points,
@@ -72,8 +70,7 @@ def _model_step(world, q_goal, q, h):
     φ-decrease test there halved every step to < 1e-4 m and stalled 80% of ``office``'s descents.
     Measured (500 starts, 600 steps): ``cluttered`` 98.6% → 100%, ``office`` 18.2% → 41% (K = 7).
     """
-    g_star = goal_star(world, q_goal)
-    x_goal, alpha = goal_point(world, q_goal, g_star), model_alpha(world, g_star)
+    x_goal, alpha = goal_frame(world, q_goal)
     J, x = jax.jacfwd(lambda p: (model_map(world, p, q_goal),) * 2, has_aux=True)(q)
     gx = jax.grad(lambda y: harmonic_log_potential(world, y, x_goal, alpha))(x)
     det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
@@ -137,8 +134,7 @@ def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: st
             and reads ``h`` as the step relative to the distance to the nearest singular point of φ_P.
     """
     if mode == "point":
-        g_star = goal_star(world, q_goal)
-        x_goal, alpha = goal_point(world, q_goal, g_star), model_alpha(world, g_star)
+        x_goal, alpha = goal_frame(world, q_goal)
 
         def one_point(q0):
             x0 = model_map(world, q0, q_goal)

@@ -41,7 +41,7 @@ def goal_star(world, q_goal):
 def model_alpha(world, g_star):
     """α of the bounded point world's recentring (:func:`htjax.transforms.sphere_to_point.disk_recentre`): the
     goal's bounded image relative to the disk, (Φ_{M→P̄}(g*) − c₀)/ρ₀, where ``world.recentre`` (static), else
-    None: the paper's chain, traced exactly as before the option existed. Not in the paper.
+    None (nothing computed): the paper's chain, traced exactly as before the option existed. Not in the paper.
 
     With it P_G = c₀, and with no star obstacles φ_P ∘ Ψ is a function of the disk's hyperbolic distance to
     the goal. Measured 2026-12-24 (plain descents, 3,000 steps of 2 cm, 100-200 starts): the two walls of
@@ -51,15 +51,25 @@ def model_alpha(world, g_star):
     6.5 / 56% → 23.5 / 36.5%, cluttered d1 97.5% → 39%, the 20 random forests 94.75% → 86%. Hence off by
     default.
     """
-    if not world.recentre:
-        return None
-    return (sphere_to_point(world, g_star) - world.ws_center) / world.rho0
+    return _alpha(world, sphere_to_point(world, g_star)) if world.recentre else None
+
+
+def _alpha(world, x_b):
+    return (x_b - world.ws_center) / world.rho0 if world.recentre else None
+
+
+def goal_frame(world, q_goal, g_star=None):
+    """(P_G, α): P_G = Φ_T(q_G) in the unbounded point world (star→sphere fixes its own goal; c₀ when
+    recentred) and :func:`model_alpha`, from one image of the goal in the bounded point world."""
+    g_star = goal_star(world, q_goal) if g_star is None else g_star
+    x_b = sphere_to_point(world, g_star)
+    alpha = _alpha(world, x_b)
+    return point_to_unbounded(world, x_b, alpha), alpha
 
 
 def goal_point(world, q_goal, g_star=None):
-    """P_G = Φ_T(q_G) in the unbounded point world (star→sphere fixes its own goal; c₀ when recentred)."""
-    g_star = goal_star(world, q_goal) if g_star is None else g_star
-    return point_to_unbounded(world, sphere_to_point(world, g_star), model_alpha(world, g_star))
+    """P_G = Φ_T(q_G) in the unbounded point world (:func:`goal_frame`)."""
+    return goal_frame(world, q_goal, g_star)[0]
 
 
 def obstacle_points(world, alpha=None):
@@ -103,10 +113,9 @@ def _navigation_from_star(world, q_star, q_goal, g_star):
     rollouts of 1,024 robots in office 38k → 56k robot-steps/s.
     """
     stars = world.active & (world.parent == ROOT)
-    alpha = model_alpha(world, g_star)
+    x_goal, alpha = goal_frame(world, q_goal, g_star)
     x_b = sphere_to_point_stars_only(world, star_to_sphere_stars_only(world, q_star, g_star))
     x = point_to_unbounded(world, x_b, alpha)
-    x_goal = goal_point(world, q_goal, g_star)
     p_obs = obstacle_points(world, alpha)
 
     def add(i, acc):

@@ -59,7 +59,7 @@ import numpy as np
 
 import htjax._config  # noqa: F401
 from htjax.api import CHUNK, _goal, check_world, points_array
-from htjax.fields import free_margin, goal_point, goal_star, model_alpha, obstacle_points
+from htjax.fields import free_margin, goal_frame, obstacle_points
 from htjax.forest import ROOT
 from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_unit, sigmoid
 from htjax.shapes import Squircle
@@ -136,8 +136,7 @@ def _assemble_point(world, x_goal, alpha, p_obs, c: Cache) -> jax.Array:
 
 def _assemble(world, q_goal, c: Cache) -> jax.Array:
     """φ on all cached points (in chunks of ``CHUNK`` points: cache-sized intermediates)."""
-    g_star = goal_star(world, q_goal)
-    x_goal, alpha = goal_point(world, q_goal, g_star), model_alpha(world, g_star)
+    x_goal, alpha = goal_frame(world, q_goal)
     p_obs = obstacle_points(world, alpha)
     return _map(lambda ci: _assemble_point(world, x_goal, alpha, p_obs, ci), c)
 
