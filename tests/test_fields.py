@@ -68,10 +68,13 @@ def _boundary_probes(world, n_per=24):
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_phi_rises_to_one_at_every_boundary(scenarios, name):
     sc = scenarios[name]
-    w = sc.world
+    _check_rises_to_one(sc.world, goal_of(sc))
+
+
+def _check_rises_to_one(w, goal):
     b, nrm = _boundary_probes(w)
     dists = [1e-2, 1e-4, 1e-6, 1e-9]
-    phis = np.stack([np.asarray(htjax.potential(w, goal_of(sc), b + d * nrm)) for d in dists], axis=1)
+    phis = np.stack([np.asarray(htjax.potential(w, goal, b + d * nrm)) for d in dists], axis=1)
     assert np.all(np.isfinite(phis))
     assert np.all(phis <= 1.0) and np.all(phis[:, 0] < 1.0)
     d = np.diff(phis, axis=1)
@@ -88,8 +91,16 @@ _phi = jax.jit(jax.vmap(navigation_function, in_axes=(None, 0, None)))
 def test_grad_matches_central_differences(scenarios, name):
     sc = scenarios[name]
     w = sc.world
-    g = jnp.asarray(goal_of(sc))
-    q = free_samples(w, 64, seed=3)
+    q, ad = _check_grad_against_differences(w, goal_of(sc), free_samples(w, 64, seed=3))
+    # forward mode (potential_and_gradient) equals reverse mode (gradient)
+    fwd = np.asarray(htjax.potential_and_gradient(w, goal_of(sc), q)[1])
+    np.testing.assert_allclose(fwd, ad, rtol=1e-9, atol=1e-13)
+
+
+def _check_grad_against_differences(w, goal, q):
+    """jax.grad against central differences (h = 1e-6) at the free points q whose ±1e-3 shifts are free;
+    returns (those points, jax.grad there)."""
+    g = jnp.asarray(goal)
     q = q[w.is_free_np(q + 1e-3) & w.is_free_np(q - 1e-3)]
     ad = np.asarray(_grad(w, jnp.asarray(q), g))
     h = 1e-6
@@ -101,9 +112,7 @@ def test_grad_matches_central_differences(scenarios, name):
     rel = np.abs(ad - fd) / np.maximum(scale, 1e-12)
     assert np.median(rel) < 1e-7
     assert np.all(rel < 1e-5), f"worst relative error {rel.max():.2e}"
-    # forward mode (potential_and_gradient) equals reverse mode (gradient)
-    fwd = np.asarray(htjax.potential_and_gradient(w, goal_of(sc), q)[1])
-    np.testing.assert_allclose(fwd, ad, rtol=1e-9, atol=1e-13)
+    return q, ad
 
 
 @pytest.mark.parametrize("name", ["office", "cluttered"])
@@ -150,16 +159,5 @@ def test_recentred_field_keeps_the_navigation_properties():
     assert np.all(np.isfinite(phi)) and np.all(np.isfinite(grad)) and phi.min() >= 0.0 and phi.max() < 1.0
     _, plain = two_walls(False)
     assert np.max(np.abs(phi - np.asarray(htjax.potential(plain, g, pts)))) > 0.05
-    b, nrm = _boundary_probes(w)
-    phis = np.stack([np.asarray(htjax.potential(w, g, b + s * nrm)) for s in (1e-2, 1e-4, 1e-6, 1e-9)], 1)
-    d = np.diff(phis, axis=1)
-    assert np.all(np.all((d > 0) | (phis[:, 1:] >= 1.0 - 1e-15), axis=1) & (phis[:, -1] > phis[:, 0]))
-    q = free_samples(w, 32, seed=3)
-    q = q[w.is_free_np(q + 1e-3) & w.is_free_np(q - 1e-3)]
-    ad = np.asarray(_grad(w, jnp.asarray(q), jnp.asarray(g)))
-    def at(p):
-        return np.asarray(_phi(w, jnp.asarray(p), jnp.asarray(g)))
-
-    fd = np.stack([(at(q + 1e-6 * e) - at(q - 1e-6 * e)) / 2e-6 for e in np.eye(2)], axis=1)
-    rel = np.abs(ad - fd) / np.maximum(np.linalg.norm(ad, axis=1, keepdims=True), 1e-12)
-    assert np.all(rel < 1e-5), f"worst relative error {rel.max():.2e}"
+    _check_rises_to_one(w, g)
+    _check_grad_against_differences(w, g, free_samples(w, 32, seed=3))
