@@ -63,7 +63,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import htjax.fields as fields
-from htjax.descent import descend
+from htjax.descent import descend, free_starts
 from htjax.forest import WORKSPACE
 from htjax.numerics import safe_unit, smooth_switch
 from htjax.scenario import load_scenario
@@ -208,18 +208,6 @@ def install(w, a, b, k, g1: float):
     return xi, xi_inv
 
 
-def free_samples(world, n: int, seed: int) -> np.ndarray:
-    """n uniform random free points (the tests' sampler, tests/conftest.py, so the rates compare)."""
-    rng = np.random.default_rng(seed)
-    ws = world.workspace()
-    lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
-    pts = np.zeros((0, 2))
-    while len(pts) < n:
-        cand = rng.uniform(lo, hi, (4 * n, 2))
-        pts = np.concatenate([pts, cand[world.is_free_np(cand)]])
-    return pts[:n]
-
-
 def reach(world, goal, starts, steps):
     out = descend(world, jnp.asarray(goal), jnp.asarray(starts), n_steps=steps, h=0.02, mode="plain")
     out = np.asarray(out)
@@ -238,7 +226,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     sc = load_scenario(args.scenario)
     w = sc.world
-    starts = free_samples(w, args.n, args.seed)
+    starts = free_starts(w, args.n, args.seed)
     t0 = time.perf_counter()
     base = {name: reach(w, np.asarray(r.center), starts, args.steps) for name, r in sc.regions.items()}
     a, b, k, (dmin, dmax) = spread_harmonics(w, args.harmonics)

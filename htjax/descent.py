@@ -17,6 +17,7 @@ the model-space (preconditioned) flow — the two checks of a single minimum (SP
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from htjax.fields import (
     free_margin,
@@ -28,6 +29,20 @@ from htjax.fields import (
 )
 from htjax.forest import ROOT
 from htjax.numerics import safe_norm
+
+
+def free_starts(world, n: int, seed: int = 0) -> np.ndarray:
+    """n uniform random free points of a world (n, 2): rejection sampling in the workspace's bounding box with
+    ``numpy.random.default_rng(seed)``. The starts of the descent tests and of the benchmarks that compare
+    with them (descent rates quoted in the notes are over these points)."""
+    rng = np.random.default_rng(seed)
+    ws = world.workspace()
+    lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
+    pts = np.zeros((0, 2))
+    while len(pts) < n:
+        cand = rng.uniform(lo, hi, (4 * n, 2))
+        pts = np.concatenate([pts, cand[world.is_free_np(cand)]])
+    return pts[:n]
 
 
 def _first_accepted(accept, q, dq, tries: int):

@@ -21,6 +21,7 @@ if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
 jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 import htjax  # noqa: E402
+from htjax.descent import free_starts  # noqa: E402
 
 SCENARIOS = ["office", "cluttered", "hardware"]
 
@@ -37,16 +38,8 @@ def scenarios():
 
 
 def free_samples(world, n, seed=0):
-    """n uniform random free points of a world."""
-    rng = np.random.default_rng(seed)
-    ws = world.workspace()
-    lo = np.asarray(ws.center) - np.asarray(ws.half)
-    hi = np.asarray(ws.center) + np.asarray(ws.half)
-    pts = np.zeros((0, 2))
-    while len(pts) < n:
-        cand = rng.uniform(lo, hi, (4 * n, 2))
-        pts = np.concatenate([pts, cand[world.is_free_np(cand)]])
-    return pts[:n]
+    """n uniform random free points of a world (:func:`htjax.descent.free_starts`)."""
+    return free_starts(world, n, seed)
 
 
 def facing_obstacles(world, n=16, gap=0.12):

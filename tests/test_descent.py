@@ -135,6 +135,24 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # / d3 23.5 / 36.5% with the Möbius map (K = 14: 41 / 63%, K = 50: 36 / 56%); a radial Ψ about the goal's
 # image with a hyperbolic blow-up instead: p1 / p2 / d1 / d2 / d3 / u1 21.5 / 17 / 27.5 / 18 / 32.5 / 7.5%;
 # office's 15 walls without its 6 stars p1 6.5% → 69% (5 mm: 96.5%), d3 95% → 95%; cluttered d1 97.5% → 39%.
+# An upper bound, benchmarks/harmonic_oracle.py (2026-12-24; 200 starts, seed 5, 3,000 steps of 2 cm): a
+# function harmonic in the workspace itself (v = 1 at the goal, 0 on every boundary, a 1 cm grid) takes the
+# same plain descents to every goal of office, cluttered, hardware, one_wall and two_walls from 100% of the
+# starts, where the engine reaches office p1 / p2 / d1 / d2 / d3 / u1 6.5 / 7.5 / 10.5 / 4 / 56 / 13.5%,
+# cluttered d1-d4 97.5 / 96.5 / 82 / 57.5%, hardware 100%, one_wall 47.5 / 100%, two_walls 30 / 31%. So the
+# 2 cm step is not what fails: the chain's anisotropy is (the oracle's own descents stalled on 13% of
+# office's starts when it was solved for 1 − v, which rounds to 1 in the far rooms). The angle between −∇φ_T
+# and the oracle's ∇v on office's free points (goal p1): median 116° (90th percentile 170°) at K = 7: the
+# engine's flow runs towards the workspace boundary nearly everywhere; 42° at K = 50, 43° recentred. Tried
+# the same day, not kept: the disk's Green functions in the bounded point world instead of Ψ, V = ln ρ(z,
+# g)² − Σ c_i ln ρ(z, p_i)² − ε ln(1 − ρ(z, g)²) (ρ the pseudo-hyperbolic distance, so Möbius-invariant and
+# with no star crowded against a circle; c_i = 1/K, or c_i = κ(1 − r_i)/(N(1 + r_i)) with r_i = ρ(p_i, g), κ
+# = 0.5, so that the Poisson kernels keep the boundary repelling, SPEC §5's K > N in the disk): office p1
+# 6.5% → 21% (K = 7), 38% (K = 150), 37.5% (Poisson weights; ε = 0.2 / 3: 35 / 38%; 5 mm: 42.5%), its angle
+# median 28°, d3 56 → 56.5%; but cluttered d1 97.5% → 54% (Poisson), 63.5 / 55.5 / 40.5% (K = 8 / 30 / 150),
+# angle median 66° → 28°: the angle is not the reach. Its failures 2-cycle 0.4 m from any obstacle (office
+# (6.06, 1.36), (1.12, 2.17)), not at minima: valleys narrower than 2 cm that the purge's squeeze makes
+# whatever the model's level sets.
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
@@ -306,3 +324,44 @@ def test_recentring_conditions_plain_descents_between_walls():
     sc, w = two_walls(True)
     out = np.asarray(descend(w, jnp.asarray(g), starts, n_steps=1000, h=0.05, mode="point"))
     assert np.all(np.linalg.norm(out - g, axis=1) < 0.02)
+
+
+@functools.lru_cache(maxsize=1)
+def _oracle_office():
+    """benchmarks/harmonic_oracle.py's module and its oracle for office's p1 on a 1 cm grid."""
+    from htjax.scenario import load_scenario
+
+    ho = benchmark_module("harmonic_oracle")
+    sc = load_scenario("office")
+    return ho, sc, ho.Oracle(sc.world, np.asarray(sc.regions["p1"].center), res=0.01)
+
+
+def test_harmonic_oracle_is_harmonic_to_relative_precision_behind_doors():
+    """The oracle's v (benchmarks/harmonic_oracle.py) satisfies the 5-point Laplace equation relative to v
+    itself, 1e-10, at every free cell of office, including the far rooms where v < 1e-13 (there a solve for
+    u = 1 − v would have rounded u to 1); every free cell is reached (office's free space is connected at
+    1 cm), and v < 1 off the goal's disk (no interior maximum)."""
+    ho, sc, o = _oracle_office()
+    lv, free = o.log_v, o.free
+    assert np.array_equal(np.isfinite(lv), free)
+    goal = lv == 0.0
+    inner = free & ~goal
+    inner[[0, -1], :] = inner[:, [0, -1]] = False
+    i, j = np.nonzero(inner)
+    stencil = sum(np.exp(lv[i + di, j + dj] - lv[i, j]) for di, dj in ho.NEIGHBOURS)  # Σ v_nb / v
+    assert np.max(np.abs(stencil - 4.0)) < 1e-10
+    assert np.sum(lv[inner] < np.log(1e-13)) > 1000  # far rooms: only a relative check says anything there
+    assert np.all(lv[inner] < 0.0)
+
+
+def test_harmonic_oracle_descends_to_the_goal_round_the_walls():
+    """Plain descents on the oracle's interpolant follow it round office's walls: from 24 starts across the
+    office (3,000 steps of 2 cm) every one ends within 2 cm of p1, which the engine's φ_T reaches from the
+    starts in p1's own room only (the notes above)."""
+    ho, sc, o = _oracle_office()
+    starts = free_samples(sc.world, 24, seed=5)
+    d = o.ascent_direction(starts)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+    ends = o.descend(starts, n_steps=3000, h=0.02)
+    assert np.all(np.linalg.norm(ends - o.goal, axis=1) < 0.02)
+    assert np.sum(starts[:, 0] > 1.3) >= 12  # most start outside p1's room (x < 0.8, y < 1.3)
