@@ -153,7 +153,7 @@ def run_notebook(path) -> tuple[str, int]:
 # --durations=0`, summed per file; rollouts, oriented, controller lowered for the kernels they share since);
 # files not listed keep their collection order after these.
 FILE_SECONDS = {
-    "test_mission_estimate.py": 934, "test_mission.py": 605, "test_descent.py": 411, "test_rollouts.py": 260,
+    "test_mission_estimate.py": 934, "test_mission.py": 605, "test_descent.py": 500, "test_rollouts.py": 260,
     "test_oriented.py": 240, "test_tuning.py": 231, "test_transforms.py": 179, "test_controller.py": 130,
     "test_fields.py": 106, "test_harmonic_trees.py": 87, "test_world.py": 42, "test_estimation.py": 42,
     "test_trees.py": 39, "test_cli.py": 38, "test_buchi.py": 33,

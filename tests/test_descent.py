@@ -166,6 +166,33 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
     assert rate >= 0.95, f"{rate:.1%} reached"
 
 
+# The test above descends to each scenario's first region; the others, measured 2026-12-24 (100 starts, seed
+# 5, 3,000 steps of 2 cm): office p2 / d1 / d2 / d3 / u1 9 / 9 / 4 / 55 / 17%, cluttered d2 / d3 / d4
+# 95 / 77 / 60%, hardware d1 / d2 / d3 100%. benchmarks/harmonic_oracle.py's workspace-harmonic function
+# reaches every one of them from 100%. Floors: the measured rate less 4-7 points.
+OTHER_REGION_FLOOR = {
+    ("office", "p2"): 0.05, ("office", "d1"): 0.05, ("office", "d2"): 0.01, ("office", "d3"): 0.48,
+    ("office", "u1"): 0.11, ("cluttered", "d2"): 0.90, ("cluttered", "d3"): 0.70, ("cluttered", "d4"): 0.53,
+}
+OTHER_REGIONS = [("office", r) for r in ("p2", "d1", "d2", "d3", "u1")] + [
+    ("cluttered", r) for r in ("d2", "d3", "d4")] + [("hardware", r) for r in ("d1", "d2", "d3")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,region", OTHER_REGIONS)
+def test_plain_descent_to_the_other_regions(scenarios, name, region):
+    """Plain descents to the scenario's other regions (the issue's 95% holds for every goal, not only the
+    first): ≥ 95% of 100 starts, or the recorded gap (conftest.known_gap)."""
+    sc = scenarios[name]
+    g = np.asarray(sc.regions[region].center)
+    starts = free_samples(sc.world, 100, seed=5)
+    out = np.asarray(descend(sc.world, jnp.asarray(g), jnp.asarray(starts), n_steps=3000, h=0.02, mode="plain"))
+    rate = float(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
+    if (name, region) in OTHER_REGION_FLOOR:
+        known_gap(rate, OTHER_REGION_FLOOR[name, region], 0.95, f"{name} {region}: plain descents reaching it")
+    assert rate >= 0.95, f"{rate:.1%} reached"
+
+
 @functools.lru_cache(maxsize=1)
 def _forests():
     """The 20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls): (world, goal, 100 starts)."""
