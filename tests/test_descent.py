@@ -392,3 +392,34 @@ def test_harmonic_oracle_descends_to_the_goal_round_the_walls():
     ends = o.descend(starts, n_steps=3000, h=0.02)
     assert np.all(np.linalg.norm(ends - o.goal, axis=1) < 0.02)
     assert np.sum(starts[:, 0] > 1.3) >= 12  # most start outside p1's room (x < 0.8, y < 1.3)
+
+
+def test_chain_conditioning_stages_compose_to_the_chain():
+    """benchmarks/chain_conditioning.py in one_wall (no stars), 20 free points: the product of its four stage
+    Jacobians is htjax.fields.model_map's Jacobian, its plain direction is −∇φ_T's (htjax.gradient), and
+    sphere→point, the identity without stars, has condition number 1 and tilts nothing."""
+    import pathlib
+
+    import jax
+
+    import htjax
+    from htjax.fields import model_map
+    from htjax.scenario import load_scenario
+
+    cc = benchmark_module("chain_conditioning")
+    sc = load_scenario(pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml")
+    w, g = sc.world, np.asarray(sc.regions["low"].center)
+    pts = free_samples(w, 20, seed=7)
+    f = jax.jit(lambda q: cc.point_report(w, jnp.asarray(g), q))
+    jac = jax.jit(jax.jacfwd(lambda p: model_map(w, p, jnp.asarray(g))))
+    grads = np.asarray(htjax.gradient(w, g, pts))
+    for q, grad in zip(pts, grads):
+        conds, tilts, _, plain, _, J_chain, product = (np.asarray(a) for a in f(jnp.asarray(q)))
+        J_ref = np.asarray(jac(jnp.asarray(q)))
+        np.testing.assert_allclose(product, J_ref, rtol=1e-9, atol=1e-9 * np.abs(J_ref).max())
+        np.testing.assert_allclose(J_chain, J_ref, rtol=1e-12, atol=1e-12 * np.abs(J_ref).max())
+        cos = plain @ -grad / (np.linalg.norm(plain) * np.linalg.norm(grad))
+        assert cos > 1 - 1e-9, (q, cos)
+        assert conds[2] == 1.0 and tilts[2] < 1e-5, (conds, tilts)  # arccos near 1: ~1e-6°
+    row = cc.report(w, g, pts[:8])
+    assert set(row["stages"]) == set(cc.STAGES) and row["points"] == 8
