@@ -153,6 +153,15 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # angle median 66° → 28°: the angle is not the reach. Its failures 2-cycle 0.4 m from any obstacle (office
 # (6.06, 1.36), (1.12, 2.17)), not at minima: valleys narrower than 2 cm that the purge's squeeze makes
 # whatever the model's level sets.
+# Mixed forms (200 starts), not kept: the paper's goal term with the disk-Green obstacle terms: office p1
+# 6.5%, cluttered d1 83% (K = 30: 6.5 / 65%); the goal-frame goal term (ε = 2 / 3) with the paper's point
+# charges: office 20 / 21.5%, cluttered 77.5 / 61%; recentred with Ψ's profile (ρ₀/(ρ₀ − ρ))^p, p = 0.5 /
+# 0.25: office 12.5 / 12.5%, cluttered 40 / 43% (not recentred, office p1 6.5% at p = 1, 0.5 and 0.25);
+# recentred with the slower blow-up m = 4 / 8: office 13 / 12.5%, cluttered 44 / 45%. What office's walls
+# need, the goal at the disk's hyperbolic centre, is what cluttered's stars do not want.
+# benchmarks/chain_conditioning.py (office p1): the purge and Ψ tilt the plain direction from the model flow
+# by > 45° on 26% and 35% of the free points, star→sphere on 9%; the model flow itself runs at a median 96°
+# from the oracle's direction (K = 50: 70°).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
@@ -170,6 +179,17 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 # 5, 3,000 steps of 2 cm): office p2 / d1 / d2 / d3 / u1 9 / 9 / 4 / 55 / 17%, cluttered d2 / d3 / d4
 # 95 / 77 / 60%, hardware d1 / d2 / d3 100%. benchmarks/harmonic_oracle.py's workspace-harmonic function
 # reaches every one of them from 100%. Floors: the measured rate less 4-7 points.
+# Tried the same day, not kept: a leaf's support avoiding only the free part of the boundaries it keeps (the
+# samples outside every obstacle not yet purged when the leaf is). It is sound: the support is convex and
+# contains p_i, so a free point's segment to p_i leaves the union of obstacles through the leaf or its
+# parent, and the purge moves it along that free segment only. cluttered's tiny supports grow (leaf 17 under
+# its grandparent 5: 7 mm → 58 mm; leaf 16: 9.5 → 131 mm; leaf 2: 43 → 87 mm), and of 500 starts d1 / d2 /
+# d3 / d4 go 95.8 / 96.4 / 81.8 / 60.2% → 94.6 / 98.6 / 84.4 / 86.8% (the mean 83.6 → 91.1%). Leaf 17's
+# alone gives d1 95.8%, d4 85.2%; leaves 2 and 16 alone d1 93.6%, d4 61.8%. office (p1 / d3 / u1) and
+# hardware are unchanged, the 20 random forests 94.75 → 94.65%. Not kept yet because d1, the tested goal,
+# drops below 95% and the incremental update of the supports (htjax.world._supports_after_add, a min over
+# the new boundary) would no longer equal the full recomputation: a new obstacle can cover kept samples and
+# so enlarge a support.
 OTHER_REGION_FLOOR = {
     ("office", "p2"): 0.05, ("office", "d1"): 0.05, ("office", "d2"): 0.01, ("office", "d3"): 0.48,
     ("office", "u1"): 0.11, ("cluttered", "d2"): 0.90, ("cluttered", "d3"): 0.70, ("cluttered", "d4"): 0.53,
@@ -186,10 +206,11 @@ def test_plain_descent_to_the_other_regions(scenarios, name, region):
     sc = scenarios[name]
     g = np.asarray(sc.regions[region].center)
     starts = free_samples(sc.world, 100, seed=5)
-    out = np.asarray(descend(sc.world, jnp.asarray(g), jnp.asarray(starts), n_steps=3000, h=0.02, mode="plain"))
-    rate = float(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
+    out = descend(sc.world, jnp.asarray(g), jnp.asarray(starts), n_steps=3000, h=0.02, mode="plain")
+    rate = float(np.mean(np.linalg.norm(np.asarray(out) - g, axis=1) < 0.02))
     if (name, region) in OTHER_REGION_FLOOR:
-        known_gap(rate, OTHER_REGION_FLOOR[name, region], 0.95, f"{name} {region}: plain descents reaching it")
+        floor = OTHER_REGION_FLOOR[name, region]
+        known_gap(rate, floor, 0.95, f"{name} {region}: plain descents reaching it")
     assert rate >= 0.95, f"{rate:.1%} reached"
 
 
