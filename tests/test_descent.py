@@ -185,11 +185,12 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 # parent, and the purge moves it along that free segment only. cluttered's tiny supports grow (leaf 17 under
 # its grandparent 5: 7 mm → 58 mm; leaf 16: 9.5 → 131 mm; leaf 2: 43 → 87 mm), and of 500 starts d1 / d2 /
 # d3 / d4 go 95.8 / 96.4 / 81.8 / 60.2% → 94.6 / 98.6 / 84.4 / 86.8% (the mean 83.6 → 91.1%). Leaf 17's
-# alone gives d1 95.8%, d4 85.2%; leaves 2 and 16 alone d1 93.6%, d4 61.8%. office (p1 / d3 / u1) and
-# hardware are unchanged, the 20 random forests 94.75 → 94.65%. Not kept yet because d1, the tested goal,
-# drops below 95% and the incremental update of the supports (htjax.world._supports_after_add, a min over
-# the new boundary) would no longer equal the full recomputation: a new obstacle can cover kept samples and
-# so enlarge a support.
+# alone gives d1 95.8%, d4 85.2%; leaves 2 and 16 alone d1 93.6%, d4 61.8%. With it the support fraction 0.6
+# / 0.9 (default 0.8) gives d1 93.6 / 94.0%, d4 62 / 87.6%. office (p1 / d3 / u1) and hardware are
+# unchanged, the 20 random forests 94.75 → 94.65%. Not kept yet because d1, the tested goal, drops below 95%
+# and the incremental update of the supports (htjax.world._supports_after_add, a min over the new boundary)
+# would no longer equal the full recomputation: a new obstacle can cover kept samples and so enlarge a
+# support.
 OTHER_REGION_FLOOR = {
     ("office", "p2"): 0.05, ("office", "d1"): 0.05, ("office", "d2"): 0.01, ("office", "d3"): 0.48,
     ("office", "u1"): 0.11, ("cluttered", "d2"): 0.90, ("cluttered", "d3"): 0.70, ("cluttered", "d4"): 0.53,
