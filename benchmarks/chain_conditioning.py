@@ -99,6 +99,7 @@ def compose(maps, q):
 
 
 def free_grid(world, q_goal, res):
+    """The free points of a grid of spacing res over the workspace's box, less those within 2 res of the goal."""
     ws = world.workspace()
     lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
     x, y = np.arange(lo[0] + res / 2, hi[0], res), np.arange(lo[1] + res / 2, hi[1], res)

@@ -4,12 +4,13 @@ The engine's φ_T is harmonic in the model space, and the chain Φ_T is not conf
 gradient follows valleys that the chain squeezes (SPEC §2, walls). What would a navigation function that is
 harmonic in the workspace itself give? This script solves Laplace's equation on a grid of the free space,
 
-    Δv = 0 on F minus a disk of radius ``--goal-radius`` about the goal,  v = 1 on that disk,  v = 0 on ∂F,
+    Δv = 0 on F minus a disk of radius r₀ about the goal,  v = 1 on that disk,  v = 0 on ∂F,
 
-(v is the harmonic measure of the goal's disk: no interior extremum, so −ln v has a single minimum and rises
-to +∞ at every boundary), and runs the tests' plain normalised descent, q ← q + h ∇v/‖∇v‖ (h capped by the
-distance to the goal, halved only to stay free), on the bilinear interpolant, from the tests' random starts.
-Optionally the engine's plain descents (htjax.descent) from the same starts, for comparison.
+(r₀ = 1 cm, and at least the grid point nearest the goal; v is the harmonic measure of the disk: no interior
+extremum, so −ln v has its minimum on the disk and rises to +∞ at every boundary), and runs the tests' plain
+normalised descent, q ← q + h ∇v/‖∇v‖ (h capped by the distance to the goal, halved only to stay free), on the
+bilinear interpolant, from the tests' random starts. Optionally the engine's plain descents (htjax.descent)
+from the same starts, for comparison.
 
 v decays exponentially into rooms behind doors (office, 1 cm grid: ~1e-14 in the far rooms). It is solved for
 v itself, which keeps its relative precision there (solving for u = 1 − v rounds u to 1 and stalled 13% of
