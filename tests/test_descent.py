@@ -162,6 +162,13 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # benchmarks/chain_conditioning.py (office p1): the purge and Ψ tilt the plain direction from the model flow
 # by > 45° on 26% and 35% of the free points, star→sphere on 9%; the model flow itself runs at a median 96°
 # from the oracle's direction (K = 50: 70°).
+# Where this points: the oracle is harmonic in the workspace, and each radial construction tried (purge
+# profiles, spreads, Ψ profiles, frames) moves the squeeze rather than removing it. A near-conformal wall
+# map would remove it: in the wall's frame F(z) = √(z² + L²) takes the half-plane minus a slit onto the
+# half-plane and the slit's faces onto a base 2L long (the thick wall becomes a low bump, which a radial
+# purge flattens with a squeeze ~1). But F − z ~ L²/(2|z|) is 0.84 m at 1.5 m from one_wall's 1.8 m wall,
+# where the room's sides must stay put, so a blend to the identity folds: it needs a global conformal map of
+# the room (Schwarz–Christoffel for polygonal rooms), a change of design.
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
