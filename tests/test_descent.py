@@ -250,6 +250,8 @@ def test_model_space_descent_in_random_forests():
     assert np.all(rates == 1.0), np.round(rates, 3).tolist()
 
 
+# benchmarks/harmonic_oracle.py's Oracle in the 20 forests below (the test's goals and 100 starts each, 800
+# steps of 2 cm, 1 cm grid; 2026-12-24): 100% in every forest, against the engine's 94.75%.
 @pytest.mark.slow
 def test_plain_descent_in_random_forests():
     """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls), 100 starts each (issue #2
