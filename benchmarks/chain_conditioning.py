@@ -98,13 +98,22 @@ def compose(maps, q):
     return q
 
 
+def harmonic_oracle():
+    """benchmarks/harmonic_oracle.py as a module (loaded by path: this script runs from anywhere)."""
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "harmonic_oracle.py")
+    spec = importlib.util.spec_from_file_location("harmonic_oracle", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def free_grid(world, q_goal, res):
-    """The free points of a grid of spacing res over the workspace's box, less those within 2 res of the goal."""
-    ws = world.workspace()
-    lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
-    x, y = np.arange(lo[0] + res / 2, hi[0], res), np.arange(lo[1] + res / 2, hi[1], res)
-    pts = np.stack(np.meshgrid(x, y), -1).reshape(-1, 2)
-    return pts[world.is_free_np(pts) & (np.linalg.norm(pts - q_goal, axis=1) > 2 * res)]
+    """The free cell centres of a grid of spacing res, less those within 2 res of the goal
+    (harmonic_oracle.cell_centres)."""
+    _, _, pts, free = harmonic_oracle().cell_centres(world, q_goal, res)
+    return pts[free]
 
 
 def report(world, q_goal, pts, oracle=None):
@@ -151,13 +160,7 @@ def main(argv=None):
     goal = np.asarray(sc.regions[region].center)
     oracle = None
     if args.oracle:
-        import importlib.util
-
-        spec = importlib.util.spec_from_file_location(
-            "harmonic_oracle", os.path.join(os.path.dirname(os.path.abspath(__file__)), "harmonic_oracle.py"))
-        ho = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(ho)
-        oracle = ho.Oracle(world, goal)
+        oracle = harmonic_oracle().Oracle(world, goal)
     res = report(world, goal, free_grid(world, goal, args.res), oracle)
     res.update(scenario=sc.name, region=region, res=args.res, K=float(world.K), recentre=bool(world.recentre))
     print(f"{sc.name}, goal {region}, K = {float(world.K):g}, {res['points']} free points ({args.res} m)")

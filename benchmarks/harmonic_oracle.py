@@ -131,6 +131,16 @@ class Oracle:
         return q
 
 
+def cell_centres(world, q_goal, res):
+    """((lo, hi), (x, y), pts, free) of a grid of spacing res over the workspace's box: its corners, its axes,
+    its cell centres pts (ny·nx, 2) and which of them are free and more than 2 res from the goal."""
+    ws = world.workspace()
+    lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
+    x, y = np.arange(lo[0] + res / 2, hi[0], res), np.arange(lo[1] + res / 2, hi[1], res)
+    pts = np.stack(np.meshgrid(x, y), -1).reshape(-1, 2)
+    return (lo, hi), (x, y), pts, world.is_free_np(pts) & (np.linalg.norm(pts - q_goal, axis=1) > 2 * res)
+
+
 def direction_error_figure(path, sc, region, oracle, res=0.02):
     """Where the engine's descent direction −∇φ_T departs from the oracle's ∇v: the angle between them on the
     free points of a grid (degrees), the scenario drawn over it; returns the median and 90th percentile."""
@@ -142,11 +152,7 @@ def direction_error_figure(path, sc, region, oracle, res=0.02):
     import htjax
     from htjax.plotting import draw_world
 
-    ws = sc.world.workspace()
-    lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
-    x, y = np.arange(lo[0] + res / 2, hi[0], res), np.arange(lo[1] + res / 2, hi[1], res)
-    pts = np.stack(np.meshgrid(x, y), -1).reshape(-1, 2)
-    free = sc.world.is_free_np(pts) & (np.linalg.norm(pts - oracle.goal, axis=1) > 2 * res)
+    (lo, hi), (x, y), pts, free = cell_centres(sc.world, oracle.goal, res)
     grad = np.asarray(htjax.gradient(sc.world, oracle.goal, pts[free]))
     d_eng = -grad / np.maximum(np.linalg.norm(grad, axis=1, keepdims=True), 1e-300)
     cos = np.clip(np.sum(d_eng * oracle.ascent_direction(pts[free]), axis=1), -1.0, 1.0)
