@@ -35,14 +35,18 @@ def free_starts(world, n: int, seed: int = 0) -> np.ndarray:
     """n uniform random free points of a world (n, 2): rejection sampling in the workspace's bounding box with
     ``numpy.random.default_rng(seed)``. The starts of the descent tests and of the benchmarks that compare
     with them (descent rates quoted in the notes are over these points)."""
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got n={n!r}")
     rng = np.random.default_rng(seed)
     ws = world.workspace()
     lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
     pts = np.zeros((0, 2))
-    while len(pts) < n:
+    for _ in range(1000):
+        if len(pts) >= n:
+            return pts[:n]
         cand = rng.uniform(lo, hi, (4 * n, 2))
         pts = np.concatenate([pts, cand[world.is_free_np(cand)]])
-    return pts[:n]
+    raise ValueError(f"found {len(pts)} of n={n} free points in {1000 * 4 * n} samples: is there free space?")
 
 
 def _first_accepted(accept, q, dq, tries: int):

@@ -454,3 +454,26 @@ def test_chain_conditioning_stages_compose_to_the_chain():
         assert conds[2] == 1.0 and tilts[2] < 1e-5, (conds, tilts)  # arccos near 1: ~1e-6°
     row = cc.report(w, g, pts[:8])
     assert set(row["stages"]) == set(cc.STAGES) and row["points"] == 8
+
+
+def test_free_starts_are_free_reproducible_and_checked(scenarios):
+    """htjax.descent.free_starts: n free points, the same for the same seed, other ones for another; a bad n
+    and a world without free space give errors that say so (no endless loop)."""
+    from htjax.descent import free_starts
+
+    w = scenarios["hardware"].world
+    a, b, c = free_starts(w, 50, seed=3), free_starts(w, 50, seed=3), free_starts(w, 50, seed=4)
+    assert a.shape == (50, 2) and np.all(w.is_free_np(a))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    with pytest.raises(ValueError, match="n must be a positive integer, got n=0"):
+        free_starts(w, 0)
+
+    class Blocked:  # a world whose every point is taken
+        workspace = w.workspace
+
+        @staticmethod
+        def is_free_np(q):
+            return np.zeros(len(q), bool)
+
+    with pytest.raises(ValueError, match="is there free space"):
+        free_starts(Blocked(), 3)
