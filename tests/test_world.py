@@ -136,13 +136,37 @@ def test_threaded_chunks_equal_one_thread(scenarios, monkeypatch):
         htjax.potential(w, (0.6, 4.6), q)
 
 
+def _kept_samples(w, i):
+    """The boundary samples leaf i's purge keeps in place (htjax.world.purge_supports), written out here: those of
+    the obstacles not yet purged when i is, i and its parent excepted, with the workspace's (a wall: only the part
+    its rays enter through); if no child was purged into i, only the samples outside every such obstacle."""
+    from htjax.forest import WORKSPACE
+    from htjax.shapes import beta_np
+    from htjax.world import _wall_keep
+
+    n, o = w.n_obstacles, w.obstacles()
+    parent, rank = np.asarray(w.parent)[:n], np.asarray(w.rank)[:n]
+    alive = [k for k in range(n) if rank[k] >= rank[i]]
+    out = []
+    for j in alive:
+        if j in (i, parent[i]):
+            continue
+        b = o[j].boundary(512)
+        if i not in parent:
+            b = b[np.all([beta_np(b, o[k]) > 0 for k in alive if k != j], axis=0)]
+        out.append(b)
+    wsb = w.workspace().boundary(2048)
+    out.append(_wall_keep(wsb, o[i], np.asarray(w.p)[i]) if parent[i] == WORKSPACE else wsb)
+    return out
+
+
 def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     """D_i (World.support) of each leaf is SUPPORT_FRACTION of the growth at which O_i would touch a boundary its
     purge must keep (bisection, checked here by β of the grown squircles on those boundaries); a new star next
     to a leaf shrinks that leaf's support, the fast path agreeing with a rebuild."""
     from htjax.forest import ROOT, WORKSPACE
     from htjax.shapes import beta_np
-    from htjax.world import SUPPORT_FRACTION, SUPPORT_MAX, _wall_keep
+    from htjax.world import SUPPORT_FRACTION, SUPPORT_MAX
 
     ws = Squircle((2.5, 2.5), (5.0, 5.0), 0.0, 0.99)
     obs = [Squircle((2.0, 2.0), (1.2, 0.4), 0.0, 0.9), Squircle((2.5, 2.4), (0.3, 0.8), 0.0, 0.9),
@@ -154,10 +178,7 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     o = w.obstacles()
     for i in leaves:
         assert 0 < sup[i] <= SUPPORT_MAX
-        keep = [o[j].boundary(512) for j in range(w.n_obstacles) if j not in (i, parent[i])]
-        wsb = w.workspace().boundary(2048)
-        keep.append(_wall_keep(wsb, o[i], np.asarray(w.p)[i]) if parent[i] == WORKSPACE else wsb)
-        keep = np.concatenate(keep)
+        keep = np.concatenate(_kept_samples(w, i))
         assert beta_np(keep, o[i].inflated(sup[i])).min() > 0  # the support reaches none of them
         if sup[i] < SUPPORT_MAX:  # ... and grown by D_i / SUPPORT_FRACTION it touches one
             assert abs(beta_np(keep, o[i].inflated(sup[i] / SUPPORT_FRACTION)).min()) < 1e-6
@@ -178,6 +199,46 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     np.testing.assert_array_equal(np.asarray(w3.parent), np.asarray(rebuilt.parent))
     assert float(w3.support[leaf]) <= float(w2.support[leaf])
     np.testing.assert_allclose(np.asarray(w3.support), np.asarray(rebuilt.support), rtol=1e-12)
+
+
+def test_childless_leaf_supports_keep_the_free_part_and_follow_add_obstacle(scenarios):
+    """In cluttered, a leaf into which nothing was purged avoids only the free part of the boundaries it keeps:
+    leaf 17 (parent 12, grandparent 5) gets a support that would reach ∂O_5 inside O_12 (7 mm with every
+    sample, 58 mm now), and every leaf's support avoids the free samples (of which grown by D_i / SUPPORT_FRACTION
+    it touches one). Each branch of the incremental update equals a rebuild: a leaf joining root 5 hides part of
+    ∂O_5 from leaf 17 (recomputed), a leaf joining 17 turns it into a parent (recomputed, every sample kept), a
+    new root is a min over its boundary."""
+    from htjax.forest import ROOT
+    from htjax.shapes import beta_np
+    from htjax.world import SUPPORT_FRACTION, SUPPORT_MAX
+
+    sc = scenarios["cluttered"]
+    w = sc.world
+    n, o = w.n_obstacles, w.obstacles()
+    parent, sup = np.asarray(w.parent), np.asarray(w.support)
+    assert (parent[17], parent[12]) == (12, 5) and 17 not in parent[:n]
+    hidden = o[5].boundary(512)
+    hidden = hidden[beta_np(hidden, o[12]) <= 0]
+    assert beta_np(hidden, o[17].inflated(sup[17])).min() < 0 < sup[17] - 0.05
+    for i in range(n):
+        if parent[i] == ROOT:
+            continue
+        keep = np.concatenate(_kept_samples(w, i))
+        assert beta_np(keep, o[i].inflated(sup[i])).min() > 0
+        if sup[i] < SUPPORT_MAX:
+            assert abs(beta_np(keep, o[i].inflated(sup[i] / SUPPORT_FRACTION)).min()) < 1e-6
+    added = []
+    for center, host in [((1.97, 2.32), 5), ((3.08, 1.86), 17), ((4.6, 0.5), ROOT)]:
+        sq = Squircle(center, (0.12, 0.12), 0.0, 0.9)
+        w2 = w.add_obstacle(sq)
+        added.append(sq)
+        rebuilt = htjax.World.build(sc.workspace, list(sc.obstacles) + added, sc.robot_radius, **sc.params)
+        np.testing.assert_array_equal(np.asarray(w2.parent), np.asarray(rebuilt.parent))
+        assert int(w2.parent[w.n_obstacles]) == host
+        np.testing.assert_allclose(np.asarray(w2.support), np.asarray(rebuilt.support), rtol=1e-12)
+        if host == 17:
+            assert float(w2.support[17]) < 0.01  # a parent now: every sample kept
+        w = w2
 
 
 def _unit_normals(sq: Squircle, p: np.ndarray) -> np.ndarray:
