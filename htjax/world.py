@@ -401,15 +401,16 @@ def purge_supports(ws: Squircle, obs: list[Squircle], parent, rank, p, capacity:
     side (SPEC §2, compact switch; :func:`htjax.transforms.forest_to_star.purge_switch`).
 
     D_i = min(SUPPORT_MAX, SUPPORT_FRACTION × the largest growth that leaves outside every boundary the purge
-    must keep in place): every obstacle not yet purged when i is (its parent excepted) and the workspace boundary,
-    of which a wall's support may reach only the part that rays from p_i enter through (see :func:`_wall_keep`)
-    (512 samples per obstacle, 2,048 on the workspace). A leaf into which no child was purged keeps only the
-    *free part* of the obstacles' boundaries, the samples outside every obstacle not yet purged when it is (see
-    :func:`_kept_boundaries`). Roots and padded slots get 1 (unused). Measured 2026-12-21 (plain descents, 3,000
-    steps of 2 cm, 500 starts): ``cluttered`` 91.6% with the previous support {β_i < δ_i}, δ_i = min(2E, ½ min
-    β_i over the kept boundaries), 93.4 / 95.6 / 95.8% with the fractions 0.5 / 0.8 / 0.9; 20 random forests
-    (800 steps) 91.5% → 94.8% at 0.8; ``office`` unchanged. The free part (2026-12-24, same starts): ``cluttered``
-    d1 / d2 / d3 / d4 95.8 / 96.4 / 81.6 / 60.2% → 95.8 / 96.4 / 81.6 / 85.2%, the rest unchanged.
+    must keep in place): every obstacle not yet purged when i is (its parent excepted) and the workspace
+    boundary, of which a wall's support may reach only the part that rays from p_i enter through (see
+    :func:`_wall_keep`) (512 samples per obstacle, 2,048 on the workspace). A leaf into which no child was
+    purged keeps only the *free part* of the obstacles' boundaries, the samples outside every obstacle not yet
+    purged when it is (see :func:`_kept_boundaries`). Roots and padded slots get 1 (unused). Measured
+    2026-12-21 (plain descents, 3,000 steps of 2 cm, 500 starts): ``cluttered`` 91.6% with the previous
+    support {β_i < δ_i}, δ_i = min(2E, ½ min β_i over the kept boundaries), 93.4 / 95.6 / 95.8% with the
+    fractions 0.5 / 0.8 / 0.9; 20 random forests (800 steps) 91.5% → 94.8% at 0.8; ``office`` unchanged. The
+    free part (2026-12-24, same starts): ``cluttered`` d1 / d2 / d3 / d4 95.8 / 96.4 / 81.6 / 60.2% → 95.8 /
+    96.4 / 81.6 / 85.2%, the rest unchanged.
     """
     out = np.ones(capacity)
     bnd = [boundary_points_np(o, N_SUPPORT_SAMPLES) for o in obs]
@@ -471,8 +472,8 @@ def _wall_keep(ws_b: np.ndarray, wall: Squircle, p_i) -> np.ndarray:
 
 
 def _cover_masks(obs: list[Squircle], bnd: list[np.ndarray]) -> list[dict[int, np.ndarray]]:
-    """For each obstacle j, {k: which samples bnd[j] lie inside or on obs[k]}, over the k ≠ j whose bounding disc
-    meets j's (in a forest only parents and children overlap, so each dict holds a few entries)."""
+    """For each obstacle j, {k: which samples bnd[j] lie inside or on obs[k]}, over the k ≠ j whose bounding
+    disc meets j's (in a forest only parents and children overlap, so each dict holds a few entries)."""
     c = np.array([o.center for o in obs], np.float64).reshape(-1, 2)
     r = np.array([np.hypot(*o.half) for o in obs], np.float64)
     near = np.hypot(*(c[:, None, :] - c[None, :, :]).transpose(2, 0, 1)) < r[:, None] + r[None, :]
@@ -484,17 +485,17 @@ def _cover_masks(obs: list[Squircle], bnd: list[np.ndarray]) -> list[dict[int, n
 
 
 def _kept_boundaries(i, obs, bnd, cover, parent, rank) -> list[np.ndarray]:
-    """The obstacles' boundary samples that leaf i's purge must leave in place: those of every obstacle j not yet
-    purged when i is (rank_j ≥ rank_i), i and its parent excepted.
+    """The obstacles' boundary samples that leaf i's purge must leave in place: those of every obstacle j not
+    yet purged when i is (rank_j ≥ rank_i), i and its parent excepted.
 
-    If no child was purged into i, only their *free part*: the samples outside every obstacle not yet purged when
-    i is. That is sound: the support is convex and contains p_i, so the segment from a free point in it to p_i
-    leaves the union of obstacles through O_i or its parent, and the purge moves the point along that free
-    segment only; a sample inside another obstacle is no free point. It enlarges the supports that the boundary
-    of a grandparent inside the parent limited (``cluttered``: leaf 17 under its grandparent 5, 7 mm → 58 mm).
-    A leaf with children keeps every sample: its children's purges already moved the points near it, and
-    enlarging its support compounds theirs (measured 2026-12-24, ``cluttered``, plain descents to d1 from 500
-    starts: leaf 16, into which 19 is purged, 9.5 mm → 131 mm took 95.8% → 93.6%)."""
+    If no child was purged into i, only their *free part*: the samples outside every obstacle not yet purged
+    when i is. That is sound: the support is convex and contains p_i, so the segment from a free point in it
+    to p_i leaves the union of obstacles through O_i or its parent, and the purge moves the point along that
+    free segment only; a sample inside another obstacle is no free point. It enlarges the supports that the
+    boundary of a grandparent inside the parent limited (``cluttered``: leaf 17 under its grandparent 5, 7 mm
+    → 58 mm). A leaf with children keeps every sample: its children's purges already moved the points near it,
+    and enlarging its support compounds theirs (measured 2026-12-24, ``cluttered``, plain descents to d1 from
+    500 starts: leaf 16, into which 19 is purged, 9.5 mm → 131 mm took 95.8% → 93.6%)."""
     alive = np.asarray(rank)[: len(obs)] >= rank[i]
     free_only = i not in np.asarray(parent)[: len(obs)]
     out = []
@@ -523,13 +524,14 @@ def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], paren
     rather than recomputed.
 
     The purge order is stable in slot order, so the existing obstacles keep their relative order, and ``new``
-    overlaps at most one obstacle, its parent a (the fast path's condition). An existing leaf i gains kept samples
-    only when new is purged after it (rank_n > rank_i): D_i ← min(D_i, the support of new's kept samples alone).
-    Its support is recomputed in full when it changes rule instead, i = a (a child was purged into it, so it
-    now keeps every sample), or when i keeps only free parts and new hides part of ∂a from it (a not yet purged
-    when i is, a ≠ i's parent): new's own free samples then bound D_i as closely as the hidden ones did, up to
-    the samples' spacing, and the recomputation keeps the update equal to a rebuild. new's own support (if it is
-    a leaf) is computed in full. Equal to the full recomputation (tested); O(n) boundary evaluations.
+    overlaps at most one obstacle, its parent a (the fast path's condition). An existing leaf i gains kept
+    samples only when new is purged after it (rank_n > rank_i): D_i ← min(D_i, the support of new's kept
+    samples alone). Its support is recomputed in full when it changes rule instead, i = a (a child was purged
+    into it, so it now keeps every sample), or when i keeps only free parts and new hides part of ∂a from it
+    (a not yet purged when i is, a ≠ i's parent): new's own free samples then bound D_i as closely as the
+    hidden ones did, up to the samples' spacing, and the recomputation keeps the update equal to a rebuild.
+    new's own support (if it is a leaf) is computed in full. Equal to the full recomputation (tested); O(n)
+    boundary evaluations.
     """
     out = np.asarray(world.support).copy()
     n = len(obs) - 1

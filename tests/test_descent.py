@@ -183,20 +183,21 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 
 
 # The test above descends to each scenario's first region; the others, measured 2026-12-24 (100 starts, seed
-# 5, 3,000 steps of 2 cm): office p2 / d1 / d2 / d3 / u1 9 / 9 / 4 / 55 / 17%, cluttered d2 / d3 / d4
-# 95 / 77 / 60% (d4 82% with the free-part supports below), hardware d1 / d2 / d3 100%. benchmarks/harmonic_oracle.py's workspace-harmonic function
-# reaches every one of them from 100%. Floors: the measured rate less 4-7 points.
+# 5, 3,000 steps of 2 cm): office p2 / d1 / d2 / d3 / u1 9 / 9 / 4 / 55 / 17%, cluttered d2 / d3 / d4 95 / 77
+# / 60% (d4 82% with the free-part supports below), hardware d1 / d2 / d3 100%.
+# benchmarks/harmonic_oracle.py's workspace-harmonic function reaches every one of them from 100%. Floors: the
+# measured rate less 4-7 points.
 # Then, a leaf's support avoiding only the free part of the boundaries it keeps (the samples outside every
 # obstacle not yet purged when the leaf is). It is sound: the support is convex and contains p_i, so a free
 # point's segment to p_i leaves the union of obstacles through the leaf or its parent, and the purge moves it
 # along that free segment only. cluttered's tiny supports grow (leaf 17 under its grandparent 5: 7 mm → 58 mm;
 # leaf 16: 9.5 → 131 mm; leaf 2: 43 → 87 mm), and of 500 starts d1 / d2 / d3 / d4 go 95.8 / 96.4 / 81.8 /
 # 60.2% → 94.6 / 98.6 / 84.4 / 86.8% (the mean 83.6 → 91.1%); with the support fraction 0.6 / 0.9 (default
-# 0.8) d1 93.6 / 94.0%, d4 62 / 87.6%. One leaf at a time (d1 / d4): 17 95.8 / 85.2%, 16 93.6 / 61.8%, 2, 3, 4,
-# 7 or 19 95.8 / 60.2%. Leaf 16 is the one with a child (19 is purged into it): its failures stall on 19's
+# 0.8) d1 93.6 / 94.0%, d4 62 / 87.6%. One leaf at a time (d1 / d4): 17 95.8 / 85.2%, 16 93.6 / 61.8%, 2, 3,
+# 4, 7 or 19 95.8 / 60.2%. Leaf 16 is the one with a child (19 is purged into it): its failures stall on 19's
 # faces, where the two purges compound. Capping the growth at 3 / 6 / 10 times the previous support: d1 94.0 /
-# 93.6 / 93.8%, d4 61.8 / 61.4 / 86.8%. Kept (htjax.world._kept_boundaries), for the leaves into which no child
-# was purged (4, 7, 17 and 19 of cluttered's leaves): d1 / d2 / d3 / d4 95.8 / 96.4 / 81.6 / 85.2% (500
+# 93.6 / 93.8%, d4 61.8 / 61.4 / 86.8%. Kept (htjax.world._kept_boundaries), for the leaves into which no
+# child was purged (4, 7, 17 and 19 of cluttered's leaves): d1 / d2 / d3 / d4 95.8 / 96.4 / 81.6 / 85.2% (500
 # starts), every goal at least as high as before; at the 100 starts below d4 60 → 82%, d3 77% (unchanged);
 # office's six goals, hardware's four and the 20 random forests (94.75%, forest by forest) unchanged. The
 # incremental update (htjax.world._supports_after_add) recomputes a leaf whose parent gains a child, and one

@@ -137,9 +137,10 @@ def test_threaded_chunks_equal_one_thread(scenarios, monkeypatch):
 
 
 def _kept_samples(w, i):
-    """The boundary samples leaf i's purge keeps in place (htjax.world.purge_supports), written out here: those of
-    the obstacles not yet purged when i is, i and its parent excepted, with the workspace's (a wall: only the part
-    its rays enter through); if no child was purged into i, only the samples outside every such obstacle."""
+    """The boundary samples leaf i's purge keeps in place (htjax.world.purge_supports), written out here:
+    those of the obstacles not yet purged when i is, i and its parent excepted, with the workspace's (a wall:
+    only the part its rays enter through); if no child was purged into i, only the samples outside every such
+    obstacle."""
     from htjax.forest import WORKSPACE
     from htjax.shapes import beta_np
     from htjax.world import _wall_keep
@@ -202,12 +203,12 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
 
 
 def test_childless_leaf_supports_keep_the_free_part_and_follow_add_obstacle(scenarios):
-    """In cluttered, a leaf into which nothing was purged avoids only the free part of the boundaries it keeps:
-    leaf 17 (parent 12, grandparent 5) gets a support that would reach ∂O_5 inside O_12 (7 mm with every
-    sample, 58 mm now), and every leaf's support avoids the free samples (of which grown by D_i / SUPPORT_FRACTION
-    it touches one). Each branch of the incremental update equals a rebuild: a leaf joining root 5 hides part of
-    ∂O_5 from leaf 17 (recomputed), a leaf joining 17 turns it into a parent (recomputed, every sample kept), a
-    new root is a min over its boundary."""
+    """In cluttered, a leaf into which nothing was purged avoids only the free part of the boundaries it
+    keeps: leaf 17 (parent 12, grandparent 5) gets a support that would reach ∂O_5 inside O_12 (7 mm with
+    every sample, 58 mm now), and every leaf's support avoids the free samples (of which grown by D_i /
+    SUPPORT_FRACTION it touches one). Each branch of the incremental update equals a rebuild: a leaf joining
+    root 5 hides part of ∂O_5 from leaf 17 (recomputed), a leaf joining 17 turns it into a parent (recomputed,
+    every sample kept), a new root is a min over its boundary."""
     from htjax.forest import ROOT
     from htjax.shapes import beta_np
     from htjax.world import SUPPORT_FRACTION, SUPPORT_MAX
