@@ -471,16 +471,17 @@ def _wall_keep(ws_b: np.ndarray, wall: Squircle, p_i) -> np.ndarray:
     return ws_b[(cos < 0.05) & (beta_np(ws_b, wall) > 0)]
 
 
-def _cover_masks(obs: list[Squircle], bnd: list[np.ndarray]) -> list[dict[int, np.ndarray]]:
-    """For each obstacle j, {k: which samples bnd[j] lie inside or on obs[k]}, over the k ≠ j whose bounding
-    disc meets j's (in a forest only parents and children overlap, so each dict holds a few entries)."""
+def _cover_masks(obs: list[Squircle], bnd, rows=None) -> dict[int, dict[int, np.ndarray]]:
+    """For each obstacle j of ``rows`` (default: all), {k: which samples bnd[j] lie inside or on obs[k]}, over
+    the k ≠ j whose bounding disc meets j's (in a forest only parents and children overlap, so each dict holds
+    a few entries)."""
     c = np.array([o.center for o in obs], np.float64).reshape(-1, 2)
     r = np.array([np.hypot(*o.half) for o in obs], np.float64)
-    near = np.hypot(*(c[:, None, :] - c[None, :, :]).transpose(2, 0, 1)) < r[:, None] + r[None, :]
-    out = []
-    for j in range(len(obs)):
-        masks = {int(k): beta_np(bnd[j], obs[k]) <= 0 for k in np.flatnonzero(near[j]) if k != j}
-        out.append({k: m for k, m in masks.items() if m.any()})
+    out = {}
+    for j in range(len(obs)) if rows is None else rows:
+        near = np.flatnonzero(np.hypot(*(c - c[j]).T) < r + r[j])
+        masks = {int(k): beta_np(bnd[j], obs[k]) <= 0 for k in near if k != j}
+        out[j] = {k: m for k, m in masks.items() if m.any()}
     return out
 
 
@@ -536,24 +537,27 @@ def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], paren
     out = np.asarray(world.support).copy()
     n = len(obs) - 1
     a = int(parent[n])
-    bnd = [boundary_points_np(o, N_SUPPORT_SAMPLES) for o in obs]
-    cover = _cover_masks(obs, bnd)
-    ws_b = None
+    bnd_new = boundary_points_np(obs[n], N_SUPPORT_SAMPLES)
+    cover_new = _cover_masks(obs, {n: bnd_new}, rows=[n])[n]
+    full = None  # every obstacle's samples, ws_b and cover masks: built for the first full recomputation
     children = set(np.asarray(parent)[:n].tolist())
     for i in range(n + 1):
         if parent[i] == ROOT or (i < n and rank[n] < rank[i] and i != a):
             continue
         free_only = i not in children
         if i == n or i == a or (free_only and a >= 0 and rank[a] >= rank[i] and a != parent[i]):
-            ws_b = boundary_points_np(ws, 4 * N_SUPPORT_SAMPLES) if ws_b is None else ws_b
+            if full is None:
+                bnd = [boundary_points_np(o, N_SUPPORT_SAMPLES) for o in obs[:n]] + [bnd_new]
+                full = bnd, _cover_masks(obs, bnd), boundary_points_np(ws, 4 * N_SUPPORT_SAMPLES)
+            bnd, cover, ws_b = full
             out[i] = _leaf_support(i, obs, bnd, cover, ws_b, parent, rank, p[i])
             continue
-        hidden = np.zeros(len(bnd[n]), bool)
+        hidden = np.zeros(len(bnd_new), bool)
         if free_only:
-            for k, m in cover[n].items():
+            for k, m in cover_new.items():
                 if rank[k] >= rank[i]:
                     hidden |= m
-        out[i] = min(out[i], _support_from_touch(touch_growth(obs[i], bnd[n][~hidden])))
+        out[i] = min(out[i], _support_from_touch(touch_growth(obs[i], bnd_new[~hidden])))
     return out
 
 
