@@ -292,7 +292,12 @@ def test_plain_descent_in_random_forests():
     T_r^σ (exact and fold-free as the arithmetic blend is; no fold on a 2 cm grid) 78 / 76%, and with a gain ε
     on β_i inside T_i (ε = 0.1 / 0.01) 76.5 / 76%; both (ε = 0.1) 78 / 73%, at 5 mm 79 / 87% (default 79 /
     96%). A purge along rays from p_i must squeeze the leaf's perimeter into the parent's arc (about 1.7 m
-    into 0.2 m for leaf 2, whatever p_i); these radial profiles only move where the squeeze sits."""
+    into 0.2 m for leaf 2, whatever p_i); these radial profiles only move where the squeeze sits. Tried
+    2026-12-24, not kept: a purge order other than deepest first (any order that purges children before
+    their parents is valid), chosen greedily for the largest supports (the leaf with the largest support
+    first: 94.6%; with one step of lookahead, the sum of the log supports: 94.65%); forest 16's leaves 1 and 2
+    (supports 13 and 12 mm, limited by their neighbour 7) get 0.31 and 0.17 m that way, and forest 16 stays
+    at 87%: the supports' size is not what limits the forests."""
     rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
