@@ -202,6 +202,11 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 # office's six goals, hardware's four and the 20 random forests (94.75%, forest by forest) unchanged. The
 # incremental update (htjax.world._supports_after_add) recomputes a leaf whose parent gains a child, and one
 # whose kept samples the new obstacle hides, so that it still equals a rebuild.
+# cluttered d3 with these supports (500 starts, 81.6%): of its 92 failures 31 arrive with 3,000 more steps
+# (slow: 3,000 steps had left 16 of the 92 by the workspace's right side, x > 4.75 m), 40 with 12,000 more;
+# the 52 left are stuck (2-cycles) at the faces of the depth-4 chain 0 → 1 → 2 → 3 → 4 (leaf 4: 17, leaf 3: 9,
+# leaf 2: 3), of leaf 16 (15, into which 19 is purged), at the workspace boundary (6) and by root 10 and its
+# leaf 9 (2).
 OTHER_REGION_FLOOR = {
     ("office", "p2"): 0.05, ("office", "d1"): 0.05, ("office", "d2"): 0.01, ("office", "d3"): 0.48,
     ("office", "u1"): 0.11, ("cluttered", "d2"): 0.90, ("cluttered", "d3"): 0.70, ("cluttered", "d4"): 0.76,
