@@ -206,7 +206,9 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 # (slow: 3,000 steps had left 16 of the 92 by the workspace's right side, x > 4.75 m), 40 with 12,000 more;
 # the 52 left are stuck (2-cycles) at the faces of the depth-4 chain 0 → 1 → 2 → 3 → 4 (leaf 4: 17, leaf 3: 9,
 # leaf 2: 3), of leaf 16 (15, into which 19 is purged), at the workspace boundary (6) and by root 10 and its
-# leaf 9 (2).
+# leaf 9 (2). On top of them (500 starts, d1 / d2 / d3 / d4): leaves 2 and 3 also enlarged (they have
+# children; 43 → 88 and 101 → 154 mm) change no goal's rate; leaf 16 also enlarged gives 94.6 / 98.6 / 84.4 /
+# 86.8% (the mean 89.75 → 91.1%, but d1 below the target it meets).
 OTHER_REGION_FLOOR = {
     ("office", "p2"): 0.05, ("office", "d1"): 0.05, ("office", "d2"): 0.01, ("office", "d3"): 0.48,
     ("office", "u1"): 0.11, ("cluttered", "d2"): 0.90, ("cluttered", "d3"): 0.70, ("cluttered", "d4"): 0.76,
