@@ -496,7 +496,8 @@ def _kept_boundaries(i, obs, bnd, cover, parent, rank) -> list[np.ndarray]:
     boundary of a grandparent inside the parent limited (``cluttered``: leaf 17 under its grandparent 5, 7 mm
     → 58 mm). A leaf with children keeps every sample: its children's purges already moved the points near it,
     and enlarging its support compounds theirs (measured 2026-12-24, ``cluttered``, plain descents to d1 from
-    500 starts: leaf 16, into which 19 is purged, 9.5 mm → 131 mm took 95.8% → 93.6%)."""
+    500 starts: leaf 16, into which 19 is purged, 9.5 mm → 131 mm took 95.8% → 93.6%; enlarging the other
+    leaves with children, 2 and 3, changed no goal's rate)."""
     alive = np.asarray(rank)[: len(obs)] >= rank[i]
     free_only = i not in np.asarray(parent)[: len(obs)]
     out = []
