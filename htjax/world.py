@@ -409,7 +409,7 @@ def purge_supports(ws: Squircle, obs: list[Squircle], parent, rank, p, capacity:
     2026-12-21 (plain descents, 3,000 steps of 2 cm, 500 starts): ``cluttered`` 91.6% with the previous
     support {β_i < δ_i}, δ_i = min(2E, ½ min β_i over the kept boundaries), 93.4 / 95.6 / 95.8% with the
     fractions 0.5 / 0.8 / 0.9; 20 random forests (800 steps) 91.5% → 94.8% at 0.8; ``office`` unchanged. The
-    free part (2026-12-24, same starts): ``cluttered`` d1 / d2 / d3 / d4 95.8 / 96.4 / 81.6 / 60.2% → 95.8 /
+    free part (2026-12-24, same starts): ``cluttered`` d1 / d2 / d3 / d4 95.8 / 96.4 / 81.8 / 60.2% → 95.8 /
     96.4 / 81.6 / 85.2%, the rest unchanged.
     """
     out = np.ones(capacity)

@@ -198,12 +198,12 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 # faces, where the two purges compound. Capping the growth at 3 / 6 / 10 times the previous support: d1 94.0 /
 # 93.6 / 93.8%, d4 61.8 / 61.4 / 86.8%. Kept (htjax.world._kept_boundaries), for the leaves into which no
 # child was purged (4, 7, 17 and 19 of cluttered's leaves): d1 / d2 / d3 / d4 95.8 / 96.4 / 81.6 / 85.2% (500
-# starts), every goal at least as high as before; at the 100 starts below d4 60 → 82%, d3 77% (unchanged);
-# office's six goals, hardware's four and the 20 random forests (94.75%) unchanged: office's and hardware's
-# supports do not change, and in 19 of the forests one to three leaves' supports grow (forest 12's leaf 6: 77
-# → 174 mm) but every forest's rate stays the same. The incremental update (htjax.world._supports_after_add)
-# recomputes a leaf whose parent gains a child, and one whose kept samples the new obstacle hides, so that it
-# still equals a rebuild.
+# starts; d3 one start lower than the 81.8% before, d4 25 points higher); at the 100 starts below d4 60 → 82%,
+# d3 77% (unchanged); office's six goals, hardware's four and the 20 random forests (94.75%) unchanged:
+# office's and hardware's supports do not change, and in 19 of the forests one to three leaves' supports grow
+# (forest 12's leaf 6: 77 → 174 mm) but every forest's rate stays the same. The incremental update
+# (htjax.world._supports_after_add) recomputes a leaf whose parent gains a child, and one whose kept samples
+# the new obstacle hides, so that it still equals a rebuild.
 # cluttered d3 with these supports (500 starts, 81.6%): of its 92 failures 31 arrive with 3,000 more steps
 # (slow: 3,000 steps had left 16 of the 92 by the workspace's right side, x > 4.75 m), 40 with 12,000 more;
 # the 52 left are stuck (2-cycles) at the faces of the depth-4 chain 0 → 1 → 2 → 3 → 4 (leaf 4: 17, leaf 3: 9,
