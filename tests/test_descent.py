@@ -214,9 +214,11 @@ def test_plain_descent_in_builtin_scenarios(scenarios, name):
 # starts, d1 / d2 / d3 / d4; the default K = N + 1 = 8 gives 95.8 / 96.4 / 81.6 / 85.2%, mean 89.75%): K =
 # 8.25 97.8 / 96.4 / 85.0 / 85.2% (91.1%), 8.5 97.2 / 96.4 / 90.4 / 86.4% (92.6%), 8.75 96.6 / 96.2 / 91.8 /
 # 82.2% (91.7%), 9 96.4 / 95.8 / 92.4 / 81.4% (91.5%), 9.5 96.2 / 96.0 / 92.2 / 80.0% (91.1%). Not made the
-# default: K = N + 1.5 takes the 20 random forests 94.75 → 93.25% (N + 1.25: 94.75%), and a scenario's fixed K
-# would also bind its missions' worlds, whose N grows as obstacles are found (at K = 8.5, two trees more than
-# cluttered's 7, such as spurious fitted obstacles, make K ≤ N, which World.build refuses).
+# default: K = N + 1.5 takes the 20 random forests 94.75 → 93.25%, and N + 1.25 leaves them at 94.75% but
+# takes office's d3 56 → 51% and hardware's d2 100 → 98.5% (200 starts; office's other goals within two
+# starts), and a scenario's fixed K would also bind its missions' worlds, whose N grows as obstacles are found
+# (at K = 8.5, two trees more than cluttered's 7, such as spurious fitted obstacles, make K ≤ N, which
+# World.build refuses).
 OTHER_REGION_FLOOR = {
     ("office", "p2"): 0.05, ("office", "d1"): 0.05, ("office", "d2"): 0.01, ("office", "d3"): 0.48,
     ("office", "u1"): 0.11, ("cluttered", "d2"): 0.90, ("cluttered", "d3"): 0.70, ("cluttered", "d4"): 0.76,
