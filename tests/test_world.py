@@ -161,6 +161,18 @@ def _kept_samples(w, i):
     return out
 
 
+def _assert_support_touches_a_kept_sample(w, i):
+    """Leaf i's support reaches none of its kept samples, and grown by D_i / SUPPORT_FRACTION it touches one
+    (unless D_i is capped at SUPPORT_MAX)."""
+    from htjax.shapes import beta_np
+    from htjax.world import SUPPORT_FRACTION, SUPPORT_MAX
+
+    keep, o, d = np.concatenate(_kept_samples(w, i)), w.obstacles()[i], float(w.support[i])
+    assert beta_np(keep, o.inflated(d)).min() > 0
+    if d < SUPPORT_MAX:
+        assert abs(beta_np(keep, o.inflated(d / SUPPORT_FRACTION)).min()) < 1e-6
+
+
 def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     """D_i (World.support) of each leaf is SUPPORT_FRACTION of the growth at which O_i would touch a boundary its
     purge must keep (bisection, checked here by β of the grown squircles on those boundaries); a new star next
@@ -179,10 +191,7 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     o = w.obstacles()
     for i in leaves:
         assert 0 < sup[i] <= SUPPORT_MAX
-        keep = np.concatenate(_kept_samples(w, i))
-        assert beta_np(keep, o[i].inflated(sup[i])).min() > 0  # the support reaches none of them
-        if sup[i] < SUPPORT_MAX:  # ... and grown by D_i / SUPPORT_FRACTION it touches one
-            assert abs(beta_np(keep, o[i].inflated(sup[i] / SUPPORT_FRACTION)).min()) < 1e-6
+        _assert_support_touches_a_kept_sample(w, i)
     leaf = next(i for i in leaves if parent[i] >= 0)
     near = Squircle((2.5, 3.0), (0.3, 0.2), 0.0, 0.9)  # 0.1 m above the leaf's top: a new independent star
     w2 = w.add_obstacle(near)
@@ -211,7 +220,6 @@ def test_childless_leaf_supports_keep_the_free_part_and_follow_add_obstacle(scen
     every sample kept), a new root is a min over its boundary."""
     from htjax.forest import ROOT
     from htjax.shapes import beta_np
-    from htjax.world import SUPPORT_FRACTION, SUPPORT_MAX
 
     sc = scenarios["cluttered"]
     w = sc.world
@@ -222,12 +230,8 @@ def test_childless_leaf_supports_keep_the_free_part_and_follow_add_obstacle(scen
     hidden = hidden[beta_np(hidden, o[12]) <= 0]
     assert beta_np(hidden, o[17].inflated(sup[17])).min() < 0 < sup[17] - 0.05
     for i in range(n):
-        if parent[i] == ROOT:
-            continue
-        keep = np.concatenate(_kept_samples(w, i))
-        assert beta_np(keep, o[i].inflated(sup[i])).min() > 0
-        if sup[i] < SUPPORT_MAX:
-            assert abs(beta_np(keep, o[i].inflated(sup[i] / SUPPORT_FRACTION)).min()) < 1e-6
+        if parent[i] != ROOT:
+            _assert_support_touches_a_kept_sample(w, i)
     added = []
     for center, host in [((1.97, 2.32), 5), ((3.08, 1.86), 17), ((4.6, 0.5), ROOT)]:
         sq = Squircle(center, (0.12, 0.12), 0.0, 0.9)
