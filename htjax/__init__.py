@@ -36,6 +36,7 @@ _API = {
     "perceive": "htjax.estimation",
     "Mapper": "htjax.estimation",
     "IncrementalField": "htjax.incremental",
+    "probe_roots": "htjax.rooting",
 }
 
 __all__ = sorted(_API)

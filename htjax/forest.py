@@ -3,11 +3,13 @@
 Plain NumPy, run once when a world is built or an obstacle is added (never under jit).
 Obstacles that reach outside the workspace are *walls*: children of the workspace, purged into
 its boundary. Every other connected group of overlapping obstacles is a tree rooted at its
-largest member. Overlap graphs with a cycle are rejected (a star forest must be a forest).
+largest member, or at the member the caller names. Overlap graphs with a cycle are rejected (a star
+forest must be a forest).
 """
 
 import dataclasses
 from collections import deque
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -101,16 +103,28 @@ def wall_center(wall: Squircle, ws: Squircle) -> np.ndarray:
     return p
 
 
-def build_forest(obstacles: list[Squircle], ws: Squircle) -> Forest:
+def build_forest(
+    obstacles: list[Squircle], ws: Squircle, roots: Sequence[int] = (), strict: bool = True
+) -> Forest:
     """Detect overlaps, build trees, choose roots, mark walls and compute each p_i (SPEC §2).
+
+    Each tree is rooted at the obstacle of ``roots`` it holds, else at its largest obstacle. The root is the
+    star that the tree's leaves are purged into, and it changes how well conditioned φ is, by a goal-dependent
+    amount: in the 20 random forests of ``tests/test_descent.py`` forest 11 rooted at its obstacle 6 instead
+    of the largest, 0, takes plain descents to the goal from 99% instead of 78% of the starts (2026-12-24).
 
     Args:
         obstacles: the (already inflated) obstacles.
         ws: the (already deflated) workspace.
+        roots: indices of obstacles to root their trees at.
+        strict: raise for an entry of ``roots`` that is a wall's or shares a tree with an earlier entry;
+            with False such entries are skipped (:meth:`htjax.World.add_obstacle` keeps the roots asked for
+            at build time this way when it rebuilds the forest).
 
     Raises:
         ValueError: an obstacle lies wholly outside the workspace, or the overlap graph has a cycle
-            (including two obstacles of one group both reaching the workspace boundary).
+            (including two obstacles of one group both reaching the workspace boundary), or (``strict``) an
+            entry of ``roots`` is out of range, a wall's, or in the tree of an earlier one.
     """
     n = len(obstacles)
     wall = np.zeros(n, bool)
@@ -164,6 +178,26 @@ def build_forest(obstacles: list[Squircle], ws: Squircle) -> Forest:
 
     bfs(n, -1)
     tree_id = 0
+    asked: dict[int, int] = {}  # tree id -> the entry of roots that rooted it
+    for r in roots:
+        r = int(r)
+        if not 0 <= r < n:
+            if strict:
+                raise ValueError(f"roots: {r} is not an obstacle index (0..{n - 1})")
+            continue
+        if seen[r]:
+            if strict:
+                if tree[r] == -1:
+                    raise ValueError(f"roots: obstacle {r} is a wall or overlaps one; walls are rooted at "
+                                     "the workspace boundary")
+                raise ValueError(f"roots: obstacles {asked[int(tree[r])]} and {r} lie in one tree")
+            continue
+        parent[r] = ROOT
+        depth[r] = 0
+        tree[r] = tree_id
+        asked[tree_id] = r
+        bfs(r, tree_id)
+        tree_id += 1
     for r in np.argsort(-areas, kind="stable"):
         if seen[r]:
             continue

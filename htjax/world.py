@@ -104,6 +104,7 @@ class World(eqx.Module):
     order: Int[Array, " C"]  # purge order (slots), deepest leaves first, padded with 0
     order_mask: Bool[Array, " C"]
     rank: Int[Array, " C"]  # position of each slot in the purge order; C for roots and padding
+    root_pref: Bool[Array, " C"]  # the slots World.build was asked to root trees at (add_obstacle keeps them)
     # sphere world (SPEC §3)
     sphere_radius: Float[Array, " C"]  # ρ_i for roots, 1 elsewhere
     rho0: Float[Array, ""]
@@ -139,6 +140,7 @@ class World(eqx.Module):
         E: float = DEFAULT_E,
         rho0_factor: float = DEFAULT_RHO0_FACTOR,
         recentre: bool = False,
+        roots: Sequence[int] | None = None,
     ) -> "World":
         """Build a world from raw (un-inflated) squircles.
 
@@ -162,6 +164,10 @@ class World(eqx.Module):
                 disk before Ψ (not in the paper; :func:`htjax.fields.model_alpha`): plain descents in worlds
                 of walls and no other obstacles then reach the goal far more often; with other obstacles
                 less.
+            roots: indices into ``obstacles`` of the obstacles to root their trees at (default: each tree's
+                largest obstacle; :func:`htjax.forest.build_forest`). One per tree at most, no walls. The root
+                is the star a tree's leaves are purged into; choosing it changes the conditioning of φ (not
+                its correctness), by a goal-dependent amount.
 
         Raises:
             ValueError: with the field and value, for any invalid input.
@@ -199,8 +205,9 @@ class World(eqx.Module):
             raise ValueError(f"rho0_factor must be ≥ 1.05 (smaller folds the map, SPEC §3), got rho0_factor={rho0_factor!r}")
         if not isinstance(recentre, bool | np.bool_):
             raise ValueError(f"recentre must be True or False, got recentre={recentre!r}")
+        roots_v = _roots("roots", roots)
         return _assemble(
-            ws_in, obs_in, r, int(capacity), lam_v, xi_v, delta_v, K_v, mu_v, E_v, f, bool(recentre)
+            ws_in, obs_in, r, int(capacity), lam_v, xi_v, delta_v, K_v, mu_v, E_v, f, bool(recentre), roots_v
         )
 
     # ------------------------------------------------------------------ queries (Python side)
@@ -287,6 +294,8 @@ class World(eqx.Module):
             float(np.asarray(self.E)[0]) if self.capacity else DEFAULT_E,
             float(self.rho0) / max_ray_np(self.workspace()),
             bool(self.recentre),
+            np.flatnonzero(np.asarray(self.root_pref)).tolist(),
+            strict_roots=False,
         )
 
     def is_free_np(self, q) -> np.ndarray:
@@ -370,6 +379,21 @@ def _nonneg(name, v) -> float:
     if not math.isfinite(f) or f < 0:
         raise ValueError(f"{name} must be finite and ≥ 0, got {name}={v!r}")
     return f
+
+
+def _roots(name, v) -> list[int]:
+    if v is None:
+        return []
+    try:
+        ok = all(isinstance(i, int | np.integer) and not isinstance(i, bool | np.bool_) for i in v)
+    except TypeError:
+        ok = False
+    if not ok or isinstance(v, str):
+        raise ValueError(f"{name} must be a sequence of obstacle indices, got {name}={v!r}")
+    out = [int(i) for i in v]
+    if len(set(out)) != len(out):
+        raise ValueError(f"{name} must not repeat an index, got {name}={v!r}")
+    return out
 
 
 def _pos(name, v) -> float:
@@ -562,11 +586,13 @@ def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], paren
     return out
 
 
-def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor, recentre=False) -> World:
+def _assemble(
+    ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor, recentre=False, asked=(), strict_roots=True
+) -> World:
     n = len(obs)
     if n > capacity:
         raise ValueError(f"{n} obstacles exceed capacity={capacity}")
-    forest = build_forest(obs, ws)
+    forest = build_forest(obs, ws, asked, strict=strict_roots)
     depth_capacity = len(xi)
     if n and forest.depth.max() >= depth_capacity:
         raise ValueError(
@@ -591,6 +617,7 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor, recen
     rank = np.full(capacity, capacity, np.int64)
     rank[forest.purge_order] = np.arange(len(forest.purge_order))
     n_trees = len(roots)
+    kept_roots = [i for i in asked if 0 <= i < n and forest.parent[i] == ROOT]  # the asked-for roots it has
     f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
     i64 = lambda x: jnp.asarray(np.concatenate([np.asarray(x, np.int64), np.full(pad, -1)]))  # noqa: E731
     return World(
@@ -614,6 +641,7 @@ def _assemble(ws, obs, r, capacity, lam, xi, delta, K, mu, E, rho0_factor, recen
         order=jnp.asarray(order),
         order_mask=jnp.asarray(order_mask),
         rank=jnp.asarray(rank),
+        root_pref=jnp.asarray(np.isin(np.arange(capacity), kept_roots)),
         sphere_radius=f64(padded(sphere_radius, 1.0)),
         rho0=f64(rho0),
         lam=f64(lam),

@@ -320,6 +320,43 @@ def test_plain_descent_in_random_forests():
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
 
 
+# A tree's root is the star its leaves are purged into (default: its largest obstacle; World.build(roots=...)
+# names others). Measured 2026-12-24 (the 20 forests, the test's goals and starts, 800 steps of 2 cm): every
+# member of a tree in turn as its root moves a forest's rate by up to 21 points, by goal: forest 11 (tree
+# 0-1-2-6) 78 / 76 / 77 / 99% rooted at 0 (default) / 1 / 2 / 6, forest 16's tree 3-5-6 87 / 100 / 93%,
+# forest 18's tree 0-1-2-6 98 / 86 (default) / 80 / 97%; no root lifts forest 14 (71-77%). No geometric rule
+# predicted the good roots: not the root nearest the goal, nor the one of least cumulative squeeze (each
+# leaf's perimeter outside its parent over the parent's arc inside it, multiplied up the tree: forest 11
+# ranks root 6 last), nor the purge's condition numbers (p99 and the share > 10 over 4,000 free points rank
+# forests 11 and 16 right, 18 wrong). Probe descents to the goal itself do (htjax.rooting.probe_roots,
+# benchmarks/probe_roots.py; h = 2 cm / 5 mm over 16 m): roots probed with 6 random goals (40 starts each,
+# 800 steps) 94.75 → 95.55% / 98.0 → 97.3% (forest 11 78 → 99%, 16 87 → 100%, but 5 100 → 86%, 14 at 5 mm 96
+# → 78%: a root that suits some goals costs others); probed with the goal itself (from 40 other starts) 94.75
+# → 98.05% / 98.0 → 99.45%, no forest lower at 5 mm (the test below). In the built-in scenarios (500 starts,
+# 3,000 steps of 2 cm): the default roots are already the probe's choice for every office goal; in cluttered
+# a probe of 40 starts and 800 steps misjudges (d4 85.2 → 71.4%: its descents need more steps), one of 100
+# starts and 3,000 steps gives d1 / d2 / d3 / d4 95.8 (the defaults) / 99.2 / 81.4 / 94.6% against 95.8 /
+# 96.4 / 81.6 / 85.2% (d4: the depth-4 chain 0 → 1 → 2 → 3 → 4 rooted at 2; d2: roots 17 and 19 for 5 and
+# 18).
+@pytest.mark.slow
+def test_plain_descent_in_random_forests_with_roots_probed_for_the_goal():
+    """Issue #2's ≥ 99% in the 20 random forests (100 starts each), with two choices the issue leaves open:
+    each tree rooted where probe descents to the goal reach it most often (htjax.rooting.probe_roots with
+    goals=[goal], 40 starts of its own, 800 steps of 2 cm) and steps of 5 mm (3,200, the same 16 m of path).
+    Measured 2026-12-24: 99.45% (98.0% with the default roots; at 2 cm 94.75% → 98.05%)."""
+    from htjax.rooting import probe_roots
+
+    rates = []
+    for s, (w, g, starts) in enumerate(_forests()):
+        ws, obs = random_forest(100 + s, 8, 2, (4.0, 4.0), gap=0.3)
+        probe = probe_roots(ws, obs, goals=g[None], seed=1000 + s)
+        wp = w if probe.roots == probe.default else World.build(ws, obs, roots=probe.roots)
+        out = np.asarray(descend(wp, jnp.asarray(g), jnp.asarray(starts), n_steps=3200, h=0.005))
+        rates.append(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
+    print("plain-descent success per forest, probed roots, 5 mm:", np.round(rates, 3).tolist())
+    assert np.mean(rates) >= 0.99, np.round(rates, 3).tolist()
+
+
 def test_descent_atlas_takes_the_step_and_the_region():
     """benchmarks/descent_atlas.py descends towards the region it is given, in steps of the h it is given (no
     descent travels further than steps·h), and names the scenario's regions when given another."""

@@ -291,3 +291,47 @@ def test_grown_inverts_and_holds_the_reach():
     assert sq.grown(0.0) == sq
     with pytest.raises(ValueError, match="r=-0.1"):
         sq.grown(-0.1)
+
+
+def test_roots_asked_for_root_their_trees_and_survive_add_obstacle():
+    """World.build(roots=...) roots a tree at the obstacle named (its largest by default); the purge takes
+    the other members' free boundaries onto that root's, and add_obstacle keeps the choice when it rebuilds
+    the forest, agreeing with a build that names the same root."""
+    import jax
+    import jax.numpy as jnp
+
+    from htjax.forest import ROOT, WORKSPACE, overlaps
+    from htjax.shapes import beta_np
+    from htjax.transforms import forest_to_star
+
+    ws = Squircle((2.5, 2.5), (5.0, 5.0), 0.0, 0.99)
+    obs = [Squircle((2.0, 2.0), (1.2, 0.4), 0.0, 0.9), Squircle((2.5, 2.4), (0.3, 0.8), 0.0, 0.9),
+           Squircle((4.0, 1.0), (0.4, 0.4), 0.0, 0.9), Squircle((4.8, 4.0), (0.8, 0.3), 0.0, 0.9)]
+    default = htjax.World.build(ws, obs, capacity=6)
+    w = htjax.World.build(ws, obs, capacity=6, roots=[1])
+    assert np.asarray(default.parent)[:4].tolist() == [ROOT, 0, ROOT, WORKSPACE]
+    assert np.asarray(w.parent)[:4].tolist() == [1, ROOT, ROOT, WORKSPACE]
+    assert np.asarray(w.root_pref).tolist() == [False, True, False, False, False, False]
+    o = w.obstacles()
+    b = o[0].boundary(256)
+    b = b[(beta_np(b, o[1]) > 1e-3) & (beta_np(b, ws) < -1e-3)]
+    img = np.asarray(jax.vmap(lambda q: forest_to_star(w, q))(jnp.asarray(b)))
+    assert np.abs(beta_np(img, o[1])).max() < 1e-9  # leaf 0's free boundary lies on root 1's
+    assert np.abs(beta_np(img, o[0])).min() > 1e-3
+    bridge = Squircle((3.26, 1.75), (1.95, 0.12), -0.830, 0.9)  # joins two trees: add_obstacle rebuilds
+    assert [overlaps(bridge, x) for x in obs] == [False, True, True, False]
+    w2 = w.add_obstacle(bridge)
+    asked = htjax.World.build(ws, obs + [bridge], capacity=6, roots=[1])
+    plain = htjax.World.build(ws, obs + [bridge], capacity=6)
+    assert int(np.asarray(plain.parent)[1]) != ROOT  # the largest, 0, would root the merged tree
+    for name in ("parent", "depth", "p", "support", "order", "root_pref"):
+        a, b = np.asarray(getattr(w2, name)), np.asarray(getattr(asked, name))
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    assert int(np.asarray(w2.parent)[1]) == ROOT and int(np.asarray(w2.parent)[2]) != ROOT
+    w3 = w2.add_obstacle(Squircle((1.0, 4.0), (0.3, 0.3)))  # the fast path keeps the mask too
+    assert np.asarray(w3.root_pref).tolist() == [False, True, False, False, False, False]
+    for roots, match in (([3], "obstacle 3 is a wall"), ([1, 0], "obstacles 1 and 0 lie in one tree"),
+                         ([7], "roots: 7 is not an obstacle index"), ([1, 1], "must not repeat"),
+                         ("1", "sequence of obstacle indices, got roots='1'"), ([1.0], "roots=\\[1.0\\]")):
+        with pytest.raises(ValueError, match=match):
+            htjax.World.build(ws, obs, roots=roots)
