@@ -17,6 +17,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", default=None, help="PNG figure path (default: field_<scenario>.png)")
     p.add_argument("--npz", default=None, help="save x, y, phi, grad, free to this .npz")
     p.add_argument("--json", default=None, help="write a JSON summary (points/s, NaN counts) here")
+    p.add_argument("--probe-roots", action="store_true",
+                   help="root each tree where plain descents to the goal reach it most often (htjax.probe_roots: "
+                        "~1-3 s per obstacle of a tree); the default root is each tree's largest obstacle")
     p.set_defaults(func=run_field)
     s = sub.add_parser("scenarios", help="list the built-in scenarios", description="List the built-in scenarios.")
     s.set_defaults(func=run_scenarios)
@@ -50,6 +53,21 @@ def run_field(args) -> int:
         goal = (*reg.center, reg.theta)
     else:
         raise ValueError(f"scenario {sc.name} has no regions: give --goal X Y THETA")
+    roots = None
+    if args.probe_roots:
+        from htjax.rooting import probe_roots
+
+        if not world.is_free_np(np.asarray(goal[:2]))[()]:
+            raise ValueError(f"goal_xy={tuple(goal[:2])} is not in free space")
+        t0 = time.perf_counter()
+        probe = probe_roots(sc.workspace, sc.obstacles, sc.robot_radius, goals=[goal[:2]], **sc.params)
+        roots = probe.roots
+        moved = {d: r for d, r in zip(probe.default, probe.roots, strict=True) if d != r}
+        print(f"probe roots ({time.perf_counter() - t0:.1f} s): "
+              + (", ".join(f"tree of {d} rooted at {r}" for d, r in moved.items()) or "the default roots win")
+              + f"; reach per candidate root {({k: round(v, 3) for k, v in probe.rates.items()})}")
+        if moved:
+            world = sc.build_world(roots=roots)
     ws = world.raw_workspace().boundary(400)
     lo, hi = ws.min(axis=0), ws.max(axis=0)
     x = np.arange(lo[0] + args.resolution / 2, hi[0], args.resolution)
@@ -86,5 +104,5 @@ def run_field(args) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"scenario": sc.name, "points": n, "points_per_s": rate, "compile_s": t1 - t0 - (t2 - t1),
-                       "non_finite": n_nan}, f, indent=2)
+                       "non_finite": n_nan, "roots": roots}, f, indent=2)
     return 0

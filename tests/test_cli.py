@@ -33,6 +33,22 @@ def test_field_writes_figure_and_npz(tmp_path, capsys):
     assert np.all(np.isfinite(d["phi"][free])) and np.all(np.isnan(d["phi"][~free]))
 
 
+def test_field_probes_the_roots_for_its_goal(tmp_path, capsys):
+    """`htjax field --probe-roots` builds the world with the roots htjax.probe_roots picks for the goal."""
+    import json
+
+    import htjax
+
+    js = tmp_path / "f.json"
+    rc = main(["field", "hardware", "--resolution", "0.2", "--out", str(tmp_path / "f.png"), "--json", str(js),
+               "--probe-roots"])
+    assert rc == 0 and "probe roots (" in capsys.readouterr().out
+    sc = htjax.load_scenario("hardware")
+    goal = next(iter(sc.regions.values())).center
+    probe = htjax.probe_roots(sc.workspace, sc.obstacles, sc.robot_radius, goals=[goal], **sc.params)
+    assert len(probe.rates) >= 2 and json.loads(js.read_text())["roots"] == probe.roots
+
+
 def test_user_errors_are_one_line(capsys):
     assert main(["field", "nope"]) == 2
     err = capsys.readouterr().err
