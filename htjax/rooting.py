@@ -14,7 +14,12 @@ random free goals, and the candidate that reaches most often wins.
     probe = probe_roots(workspace, obstacles, robot_radius=0.1)     # ~1 s per candidate on two cores
     world = htjax.World.build(workspace, obstacles, robot_radius=0.1, roots=probe.roots)
 
-``benchmarks/probe_roots.py`` measures it on the 20 forests.
+``benchmarks/probe_roots.py`` measures it on the 20 forests: probed for each forest's goal (40 starts of the
+probe's own), plain descents reach it from 98.05% of the tests' starts at 2 cm and 99.45% at 5 mm, against
+94.75% and 98.0% with the default roots; probed for 6 random goals, 95.55% and 97.3%. So probe for the goals
+you will use. The probe must also run long enough for the world: in ``cluttered`` (descents of 3,000 steps)
+a probe of 40 starts × 800 steps picked roots that took d4 from 85.2% to 71.4% of 500 starts, one of 100
+starts × 3,000 steps roots that took it to 94.6% (and d2 96.4 → 99.2%).
 """
 
 import dataclasses

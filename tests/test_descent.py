@@ -337,7 +337,9 @@ def test_plain_descent_in_random_forests():
 # a probe of 40 starts and 800 steps misjudges (d4 85.2 → 71.4%: its descents need more steps), one of 100
 # starts and 3,000 steps gives d1 / d2 / d3 / d4 95.8 (the defaults) / 99.2 / 81.4 / 94.6% against 95.8 /
 # 96.4 / 81.6 / 85.2% (d4: the depth-4 chain 0 → 1 → 2 → 3 → 4 rooted at 2; d2: roots 17 and 19 for 5 and
-# 18).
+# 18). That chain rooted at 2 for every goal (World.build(roots=[2]), the rest default): 95.4 / 95.6 / 85.8 /
+# 94.6% (mean 89.75 → 92.85%), not kept for the scenario: its forest is then 2 deep, where cluttered is built
+# to exercise depth 4.
 @pytest.mark.slow
 def test_plain_descent_in_random_forests_with_roots_probed_for_the_goal():
     """Issue #2's ≥ 99% in the 20 random forests (100 starts each), with two choices the issue leaves open:
