@@ -1,6 +1,7 @@
 """``htjax field`` and ``htjax scenarios``: evaluate φ and ∇φ on a grid, plot, save, time."""
 
 import json
+import sys
 import time
 
 
@@ -60,7 +61,8 @@ def run_field(args) -> int:
         if not world.is_free_np(np.asarray(goal[:2]))[()]:
             raise ValueError(f"goal_xy={tuple(goal[:2])} is not in free space")
         t0 = time.perf_counter()
-        probe = probe_roots(sc.workspace, sc.obstacles, sc.robot_radius, goals=[goal[:2]], **sc.params)
+        probe = probe_roots(sc.workspace, sc.obstacles, sc.robot_radius, goals=[goal[:2]],
+                            progress=sys.stderr.isatty(), **sc.params)
         roots = probe.roots
         moved = {d: r for d, r in zip(probe.default, probe.roots, strict=True) if d != r}
         print(f"probe roots ({time.perf_counter() - t0:.1f} s): "
