@@ -7,12 +7,13 @@ goals and starts, 800 plain steps of 2 cm) forest 11 rooted at its obstacle 6 in
 reaches the goal from 99% of the starts instead of 78%, while other forests lose a few points with roots
 that suit other goals. No geometric rule tried predicted the good roots (the squeeze of a leaf's perimeter
 into its parent's arc, the purge's condition numbers, the distance to the goal), so :func:`probe_roots` asks
-the descents themselves: per tree and per candidate root, plain descents from random free starts to a few
-random free goals, and the candidate that reaches most often wins.
+the descents themselves: per tree and per candidate root, plain descents from random free starts to the goals
+given (or to random free ones), and the candidate that reaches most often wins.
 
-    from htjax.rooting import probe_roots
-    probe = probe_roots(workspace, obstacles, robot_radius=0.1)     # ~1 s per candidate on two cores
+    probe = htjax.probe_roots(workspace, obstacles, robot_radius=0.1, goals=[goal])
     world = htjax.World.build(workspace, obstacles, robot_radius=0.1, roots=probe.roots)
+
+(~0.4 s per candidate root and goal on two cores after compiling, at the defaults of 40 starts × 800 steps.)
 
 ``benchmarks/probe_roots.py`` measures it on the 20 forests: probed for each forest's goal (40 starts of the
 probe's own), plain descents reach it from 98.05% of the tests' starts at 2 cm and 99.45% at 5 mm, against
