@@ -340,8 +340,8 @@ def test_plain_descent_in_random_forests():
 # 18). That chain rooted at 2 for every goal (World.build(roots=[2]), the rest default): 95.4 / 95.6 / 85.8 /
 # 94.6% (mean 89.75 → 92.85%), not kept for the scenario: its forest is then 2 deep, where cluttered is built
 # to exercise depth 4. With steps of 5 mm (12,000, 60 m of path; same 500 starts) cluttered's d1 / d2 / d3 /
-# d4 reach 92.4 / 95.8 / 90.2 / 88.2% with the default roots (d1 lower than at 2 cm: a 2 cm step hops some
-# valleys a 5 mm one follows into a stall) and 92.6 / 95.6 / 94.6 / 95.0% with the chain rooted at 2.
+# d4 reach 92.4 / 95.8 / 90.2 / 88.2% with the default roots (d1 lower than at 2 cm, not examined) and 92.6 /
+# 95.6 / 94.6 / 95.0% with the chain rooted at 2.
 @pytest.mark.slow
 def test_plain_descent_in_random_forests_with_roots_probed_for_the_goal():
     """Issue #2's ≥ 99% in the 20 random forests (100 starts each), with two choices the issue leaves open:
