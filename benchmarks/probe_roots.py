@@ -19,20 +19,14 @@ import os
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from htjax.descent import descend, free_starts
+from htjax.descent import free_starts, reach_rate
 from htjax.generate import random_forest
 from htjax.rooting import probe_roots
 from htjax.world import World
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
-
-
-def reach(world, goal, starts, n_steps, h) -> float:
-    ends = np.asarray(descend(world, jnp.asarray(goal), jnp.asarray(starts), n_steps, h, "plain"))
-    return float(np.mean(np.linalg.norm(ends - goal, axis=1) < 0.02))
 
 
 def main(argv=None):
@@ -67,7 +61,7 @@ def main(argv=None):
         cells = ""
         for h in args.h:
             n = int(round(args.path / h))
-            a, b = reach(w0, goal, starts, n, h), reach(w1, goal, starts, n, h)
+            a, b = reach_rate(w0, goal, starts, n, h), reach_rate(w1, goal, starts, n, h)
             row["reach"][str(h)] = dict(steps=n, default=a, probed=b)
             cells += f"{a:>18.0%} {b:>7.0%}"
         rows.append(row)

@@ -20,7 +20,8 @@ def add_parser(sub) -> None:
     p.add_argument("--json", default=None, help="write a JSON summary (points/s, NaN counts) here")
     p.add_argument("--probe-roots", action="store_true",
                    help="root each tree where plain descents to the goal reach it most often (htjax.probe_roots: "
-                        "~1-3 s per obstacle of a tree); the default root is each tree's largest obstacle")
+                        "~0.5 s per obstacle of a tree, after compiling); the default root is each tree's "
+                        "largest obstacle")
     p.set_defaults(func=run_field)
     s = sub.add_parser("scenarios", help="list the built-in scenarios", description="List the built-in scenarios.")
     s.set_defaults(func=run_scenarios)
@@ -58,8 +59,6 @@ def run_field(args) -> int:
     if args.probe_roots:
         from htjax.rooting import probe_roots
 
-        if not world.is_free_np(np.asarray(goal[:2]))[()]:
-            raise ValueError(f"goal_xy={tuple(goal[:2])} is not in free space")
         t0 = time.perf_counter()
         probe = probe_roots(sc.workspace, sc.obstacles, sc.robot_radius, goals=[goal[:2]],
                             progress=sys.stderr.isatty(), **sc.params)

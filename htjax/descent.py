@@ -167,3 +167,12 @@ def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: st
         return jax.lax.fori_loop(0, n_steps, lambda _, q: step(world, q_goal, q, h), q0)
 
     return jax.vmap(one)(starts)
+
+
+REACH_TOL = 0.02  # [m]: a descent "reaches" the goal when it ends this close (issue #2)
+
+
+def reach_rate(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: str = "plain") -> float:
+    """The share of :func:`descend`'s descents from ``starts`` that end within ``REACH_TOL`` of ``q_goal``."""
+    ends = np.asarray(descend(world, jnp.asarray(q_goal), jnp.asarray(starts), n_steps, h, mode))
+    return float(np.mean(np.linalg.norm(ends - np.asarray(q_goal), axis=1) < REACH_TOL))

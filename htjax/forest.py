@@ -179,28 +179,21 @@ def build_forest(
     bfs(n, -1)
     tree_id = 0
     asked: dict[int, int] = {}  # tree id -> the entry of roots that rooted it
-    for r in roots:
-        r = int(r)
-        if not 0 <= r < n:
+    for k, r in enumerate([*(int(r) for r in roots), *np.argsort(-areas, kind="stable")]):
+        named = k < len(roots)  # the caller's roots first, then the largest obstacle of each tree left
+        if named and not 0 <= r < n:
             if strict:
                 raise ValueError(f"roots: {r} is not an obstacle index (0..{n - 1})")
             continue
         if seen[r]:
-            if strict:
-                if tree[r] == -1:
-                    raise ValueError(f"roots: obstacle {r} is a wall or overlaps one; walls are rooted at "
-                                     "the workspace boundary")
+            if named and strict and tree[r] == -1:
+                raise ValueError(f"roots: obstacle {r} is a wall or overlaps one; walls are rooted at "
+                                 "the workspace boundary")
+            if named and strict:
                 raise ValueError(f"roots: obstacles {asked[int(tree[r])]} and {r} lie in one tree")
             continue
-        parent[r] = ROOT
-        depth[r] = 0
-        tree[r] = tree_id
-        asked[tree_id] = r
-        bfs(r, tree_id)
-        tree_id += 1
-    for r in np.argsort(-areas, kind="stable"):
-        if seen[r]:
-            continue
+        if named:
+            asked[tree_id] = int(r)
         parent[r] = ROOT
         depth[r] = 0
         tree[r] = tree_id

@@ -27,10 +27,9 @@ import dataclasses
 import sys
 from collections.abc import Sequence
 
-import jax.numpy as jnp
 import numpy as np
 
-from htjax.descent import descend, free_starts
+from htjax.descent import free_starts, reach_rate
 from htjax.forest import ROOT
 from htjax.shapes import Squircle
 from htjax.world import World
@@ -108,7 +107,7 @@ def probe_roots(
         bad = np.flatnonzero(~w0.is_free_np(goals))
         if bad.size:
             raise ValueError(f"goals[{bad[0]}]={goals[bad[0]].tolist()} is not in free space")
-    starts = jnp.asarray(free_starts(w0, n_starts, seed + 1))
+    starts = free_starts(w0, n_starts, seed + 1)
     todo = [(m, c) for m in trees for c in m]
     if progress:
         from tqdm import tqdm
@@ -117,9 +116,7 @@ def probe_roots(
     rates: dict[int, float] = {}
     for _, c in todo:
         w = World.build(workspace, obstacles, robot_radius, roots=[c], **build_kwargs)
-        ends = [np.asarray(descend(w, jnp.asarray(g), starts, n_steps, h, "plain")) for g in goals]
-        reached = [np.linalg.norm(e - g, axis=1) < 0.02 for e, g in zip(ends, goals, strict=True)]
-        rates[c] = float(np.mean(reached))
+        rates[c] = float(np.mean([reach_rate(w, g, starts, n_steps, h) for g in goals]))
     default = [next(i for i in m if parent[i] == ROOT) for m in trees]
     roots = [max(m, key=lambda c: (rates[c], c == d, -c)) for m, d in zip(trees, default, strict=True)]
     return RootProbe(roots=roots, rates=rates, default=default)
