@@ -1,7 +1,8 @@
 """Throughput of φ and φ+∇φ over grids: built-in scenarios and random forests of 5–50 obstacles.
 
 Prints a table and writes benchmarks/results/field.json. ``--quick`` runs a small grid (CI smoke run).
-Throughput is measured through the public API (chunked batches); compile time (``.lower().compile()`` of
+Throughput is measured through the public API (chunked batches; the ``jax.grad`` column is reverse mode point
+by point, for comparison with the API's forward mode); compile time (``.lower().compile()`` of
 one chunk-sized kernel) is timed apart; run times are the min of repeated runs.
 """
 
@@ -10,12 +11,14 @@ import json
 import time
 from pathlib import Path
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 import htjax
-from htjax.api import CHUNK, _potential_batch, _value_and_gradient_batch
+from htjax.api import CHUNK, _potential_batch, _value_and_gradient_batch, run_batched
+from htjax.fields import navigation_function
 from htjax.generate import random_forest
 from htjax.world import World
 
@@ -26,6 +29,12 @@ def grid(world, n):
     hi = np.asarray(ws.center) + np.asarray(ws.half)
     x, y = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
     return jnp.asarray(np.stack(np.meshgrid(x, y), -1).reshape(-1, 2))
+
+
+@eqx.filter_jit
+def _reverse_gradient_batch(world, g, qs):
+    """∇φ point by point by reverse mode (vmap of jax.grad): what htjax.gradient's forward mode replaces."""
+    return jax.vmap(jax.grad(navigation_function, argnums=1), in_axes=(None, 0, None))(world, qs, g)
 
 
 def best_of(fn, repeats):
@@ -53,7 +62,7 @@ def bench_world(label, world, goal, n, repeats):
     c2 = compile_time(_value_and_gradient_batch, world, g)
     t1 = best_of(lambda: htjax.potential(world, g, pts), repeats)
     t2 = best_of(lambda: htjax.potential_and_gradient(world, g, pts), repeats)
-    t3 = best_of(lambda: htjax.gradient(world, g, pts), repeats)
+    t3 = best_of(lambda: run_batched(_reverse_gradient_batch, world, g, pts), repeats)
     return {
         "world": label, "obstacles": world.n_obstacles, "depth": world.max_depth, "points": int(pts.shape[0]),
         "phi_points_per_s": pts.shape[0] / t1, "phi_grad_points_per_s": pts.shape[0] / t2,
@@ -86,7 +95,7 @@ def main(argv=None):
         rows.append(bench_world(f"random-{k}", w, goal, n, repeats))
         print(rows[-1])
     print(f"\ndevice: {jax.devices()[0].device_kind} x{jax.device_count()}, grid {n}x{n}")
-    print(f"{'world':12s} {'obst':>5s} {'depth':>5s} {'phi pts/s':>12s} {'phi+grad pts/s':>15s} {'grad (rev)':>11s}"
+    print(f"{'world':12s} {'obst':>5s} {'depth':>5s} {'phi pts/s':>12s} {'phi+grad pts/s':>15s} {'jax.grad':>11s}"
           f" {'compile phi':>12s} {'compile +grad':>14s}")
     for r in rows:
         print(f"{r['world']:12s} {r['obstacles']:5d} {r['depth']:5d} {r['phi_points_per_s']:12,.0f} {r['phi_grad_points_per_s']:15,.0f}"

@@ -10,7 +10,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "field",
         help="evaluate the navigation function and its gradient on a grid over a scenario",
-        description="φ and ∇φ (jax.grad) on a grid over the workspace; a figure, an .npz and points/s.",
+        description="φ and ∇φ (autodiff) on a grid over the workspace; a figure, an .npz and points/s.",
     )
     p.add_argument("scenario", help="built-in name (see `htjax scenarios`) or a YAML file")
     p.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "THETA"), help="goal pose; default: the first region")

@@ -43,10 +43,14 @@ def test_goal_and_singular_points(scenarios, name):
     # compiles anyway (office's 225 points in one call compiled a 128-point kernel for this test alone)
     for part in np.array_split(pts, -(-len(pts) // 128)):
         phi, grad = htjax.potential_and_gradient(w, g, part)
-        gr = htjax.gradient(w, g, part)
         assert np.all(np.isfinite(np.asarray(phi))) and np.all(np.isfinite(np.asarray(grad)))
-        assert np.all(np.isfinite(np.asarray(gr)))
+        # reverse mode too (users' jax.grad of navigation_function; the API's gradient is forward mode)
+        padded = np.concatenate([part, np.broadcast_to(g, (128 - len(part), 2))])
+        gr = np.asarray(_grad(w, jnp.asarray(padded), jnp.asarray(g)))[: len(part)]
+        assert np.all(np.isfinite(gr))
+        np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, part)), np.asarray(grad), rtol=0, atol=0)
     np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, g)), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(_grad(w, jnp.asarray(g)[None], jnp.asarray(g))), 0.0, atol=1e-12)
 
 
 def _boundary_probes(world, n_per=24):
@@ -92,9 +96,10 @@ def test_grad_matches_central_differences(scenarios, name):
     sc = scenarios[name]
     w = sc.world
     q, ad = _check_grad_against_differences(w, goal_of(sc), free_samples(w, 64, seed=3))
-    # forward mode (potential_and_gradient) equals reverse mode (gradient)
+    # the API's forward mode (potential_and_gradient, gradient) equals reverse mode (jax.grad)
     fwd = np.asarray(htjax.potential_and_gradient(w, goal_of(sc), q)[1])
     np.testing.assert_allclose(fwd, ad, rtol=1e-9, atol=1e-13)
+    np.testing.assert_allclose(np.asarray(htjax.gradient(w, goal_of(sc), q)), ad, rtol=1e-9, atol=1e-13)
 
 
 def _check_grad_against_differences(w, goal, q):
