@@ -433,8 +433,9 @@ def _max_half(points: np.ndarray, config: EstimationConfig) -> float:
 
 
 def _to_squircle(u, config, a_max) -> Squircle:
-    a = np.minimum(config.min_width / 2 + np.exp(u[2:4]), a_max)
-    k = 0.99 / (1 + np.exp(-u[5]))
+    with np.errstate(over="ignore"):  # exp overflows to inf for far-off u: a = a_max, k = 0 (the limits)
+        a = np.minimum(config.min_width / 2 + np.exp(u[2:4]), a_max)
+        k = 0.99 / (1 + np.exp(-u[5]))
     return Squircle(
         (float(u[0]), float(u[1])),
         (2 * float(a[0]), 2 * float(a[1])),

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from htjax.estimation import (
+    _to_squircle,
     EstimationConfig,
     Mapper,
     _distance_np,
@@ -282,3 +283,17 @@ def test_dedup_and_nearest_agree_with_direct_evaluations():
     assert len(kept) == 100
     assert {tuple(p) for p in kept} == {tuple(p) for p in free[np.argsort(d)[:100]]}
     assert np.array_equal(_nearest(free[:80], cluster, 100), free[:80])
+
+
+def test_far_off_parameters_map_to_the_limits_without_overflow_warnings():
+    """The fit's unconstrained parameters (log half-widths, logit curvature) at ±800, where exp overflows:
+    half-widths clipped to a_max, s at its limits 0 and 0.99, and no RuntimeWarning (it once surfaced in CI)."""
+    import warnings
+
+    config = EstimationConfig()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lo = _to_squircle(np.array([1.0, 2.0, 800.0, -800.0, 0.3, -800.0]), config, 0.5)
+        hi = _to_squircle(np.array([1.0, 2.0, 0.0, 0.0, 0.3, 800.0]), config, 0.5)
+    assert lo.size == (1.0, config.min_width) and lo.s == 0.0 and lo.center == (1.0, 2.0)
+    assert hi.s == 0.99
