@@ -79,7 +79,10 @@ def run_batched(fn, world, g, pts, *extra, pad=None, spatial=False):
     total = -(-n // m) * m
     fill = g if pad is None else pad
     padded = jnp.concatenate([pts, jnp.broadcast_to(fill, (total - n, 2))]) if total > n else pts
-    outs = map_chunks(lambda c: fn(world, g, c, *extra), [padded[k : k + m] for k in range(0, total, m)])
+    leaves, treedef = jax.tree_util.tree_flatten((world, g, extra))
+    # the kernel's name and shapes: once compiled for them, every chunk runs at once (map_chunks)
+    key = (fn, m, treedef, tuple((np.shape(a), getattr(a, "dtype", None)) for a in leaves))
+    outs = map_chunks(lambda c: fn(world, g, c, *extra), [padded[k : k + m] for k in range(0, total, m)], key=key)
     out = outs[0] if len(outs) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
     if order is not None:
         inverse = jnp.asarray(np.argsort(order))
