@@ -135,6 +135,16 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # / d3 23.5 / 36.5% with the Möbius map (K = 14: 41 / 63%, K = 50: 36 / 56%); a radial Ψ about the goal's
 # image with a hyperbolic blow-up instead: p1 / p2 / d1 / d2 / d3 / u1 21.5 / 17 / 27.5 / 18 / 32.5 / 7.5%;
 # office's 15 walls without its 6 stars p1 6.5% → 69% (5 mm: 96.5%), d3 95% → 95%; cluttered d1 97.5% → 39%.
+# With 5 mm steps (12,000, 200 starts; 2026-12-24) recentring does more: p1 / d3 36.5 / 34% at K = 7, and p1 /
+# p2 / d1 / d2 / d3 / u1 at K = 10 / 14 / 20 / 30: 39 / 37 / 68 / 61 / 63 / 85.5%, 86 / 39 / 77 / 55 / 60 /
+# 97.5%, 88.5 / 29 / 82 / 42 / 64 / 90%, 76 / 32 / 70 / 42 / 63.5 / 85% (means 59 / 69 / 66 / 61%; not
+# recentred, K = 7: p1 / d3 6.5 / 58.5%; recentred at 2 mm, K = 7: 37 / 44%). The failures at K = 14 end off
+# the boundaries (free margin, min β, 0.28-0.63), where ∇φ ≠ 0 (0.6-2.4) and the Hessian has eigenvalues ~(-4,
+# +1,000): valleys under 0.5 mm wide that 2,000 steps of 0.5 mm follow 2.5-5.5 cm and no further, about half
+# of p2's 8 cm off the tip of wall 16 (3.07, 2.67); the point descent reaches the goal from every one of them.
+# With the obstacles' corners rounder (s = 0.9, grown to hold the Minkowski sum) and K = 14 at 5 mm: 50 / 32 /
+# 85 / 86.5 / 75 / 95%. Not kept: no setting reaches 95% for every goal, and recentring lowers the star worlds
+# at 5 mm too: cluttered d1 95.5% → 63% (200 starts), the 20 random forests 98.0% → 90.7% (3,200 steps).
 # An upper bound, benchmarks/harmonic_oracle.py (2026-12-24; 200 starts, seed 5, 3,000 steps of 2 cm): a
 # function harmonic in the workspace itself (v = 1 at the goal, 0 on every boundary, a 1 cm grid) takes the
 # same plain descents to every goal of office, cluttered, hardware, one_wall and two_walls from 100% of the
