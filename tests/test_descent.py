@@ -253,21 +253,23 @@ def test_plain_descent_to_the_other_regions(scenarios, name, region):
     assert rate >= 0.95, f"{rate:.1%} reached"
 
 
-@functools.lru_cache(maxsize=1)
-def _forests():
-    """The 20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls): (world, goal, 100 starts)."""
+@functools.lru_cache(maxsize=2)
+def _forests(n_starts: int = 100):
+    """The 20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls): (world, goal, n_starts
+    starts). The plain-descent tests take issue #2's 500 starts per forest; the notes' rates are over 100
+    (another draw: free_samples(w, 100, seed) is not the first 100 of free_samples(w, 500, seed))."""
     out = []
     for seed in range(20):
         ws, obs = random_forest(100 + seed, 8, 2, (4.0, 4.0), gap=0.3)
         w = World.build(ws, obs)
-        out.append((w, free_samples(w, 1, seed=seed)[0], free_samples(w, 100, seed=seed + 1)))
+        out.append((w, free_samples(w, 1, seed=seed)[0], free_samples(w, n_starts, seed=seed + 1)))
     return tuple(out)
 
 
-def _forest_rates(n_steps: int, h: float, mode: str) -> np.ndarray:
-    """Per forest, the fraction of its 100 starts whose descent ends within 0.02 m of its goal."""
+def _forest_rates(n_steps: int, h: float, mode: str, n_starts: int = 100) -> np.ndarray:
+    """Per forest, the fraction of its n_starts starts whose descent ends within 0.02 m of its goal."""
     rates = []
-    for w, g, starts in _forests():
+    for w, g, starts in _forests(n_starts):
         out = np.asarray(descend(w, jnp.asarray(g), jnp.asarray(starts), n_steps=n_steps, h=h, mode=mode))
         rates.append(np.mean(np.linalg.norm(out - g, axis=1) < 0.02))
     return np.asarray(rates)
@@ -275,8 +277,8 @@ def _forest_rates(n_steps: int, h: float, mode: str) -> np.ndarray:
 
 @pytest.mark.slow
 def test_model_space_descent_in_random_forests():
-    """The topology check of the built-in scenarios in the 20 random forests: from every one of the 2,000
-    starts the point-world descent reaches the goal (measured 2026-12-18: 100% in every forest)."""
+    """The topology check of the built-in scenarios in the 20 random forests: from every one of 2,000
+    starts (100 per forest) the point-world descent reaches the goal (measured 2026-12-18: 100% in every forest)."""
     rates = _forest_rates(n_steps=1000, h=0.05, mode="point")
     assert np.all(rates == 1.0), np.round(rates, 3).tolist()
 
@@ -285,8 +287,9 @@ def test_model_space_descent_in_random_forests():
 # steps of 2 cm, 1 cm grid; 2026-12-24): 100% in every forest, against the engine's 94.75%.
 @pytest.mark.slow
 def test_plain_descent_in_random_forests():
-    """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls), 100 starts each (issue #2
-    asks ≥ 500 and ≥ 99%). Measured 2026-12-21: 94.8% on average (77–100% per forest) with purge supports of
+    """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls), 500 starts each (issue #2
+    asks ≥ 99%). Measured 2026-12-24 with these 10,000 starts: 94.05% (68–100% per forest), 98.03% with
+    3,200 steps of 5 mm. The rest of these notes counted 100 starts per forest. Measured 2026-12-21: 94.8% on average (77–100% per forest) with purge supports of
     uniform width; 2026-12-18, with the supports {β_i < δ_i}: 91.5% (91.3% before the workspace switch's
     squared star product; 50–100% per forest; 94.5% with the paper's purge switch, 94.4% with the compact
     support but σ = A). What follows was measured with the supports {β_i < δ_i}; forests 11, 14, 16 and
@@ -325,7 +328,7 @@ def test_plain_descent_in_random_forests():
     first: 94.6%; with one step of lookahead, the sum of the log supports: 94.65%); forest 16's leaves 1 and 2
     (supports 13 and 12 mm, limited by their neighbour 7) get 0.31 and 0.17 m that way, and forest 16 stays
     at 87%: the supports' size is not what limits the forests."""
-    rates = _forest_rates(n_steps=800, h=0.02, mode="plain")
+    rates = _forest_rates(n_steps=800, h=0.02, mode="plain", n_starts=500)
     print("plain-descent success per forest:", np.round(rates, 3).tolist())
     known_gap(float(rates.mean()), 0.92, 0.99, "random forests: plain descents reaching the goal")
 
@@ -354,14 +357,15 @@ def test_plain_descent_in_random_forests():
 # 95.6 / 94.6 / 95.0% with the chain rooted at 2.
 @pytest.mark.slow
 def test_plain_descent_in_random_forests_with_roots_probed_for_the_goal():
-    """Issue #2's ≥ 99% in the 20 random forests (100 starts each), with two choices the issue leaves open:
+    """Issue #2's ≥ 99% in the 20 random forests (500 starts each), with two choices the issue leaves open:
     each tree rooted where probe descents to the goal reach it most often (htjax.rooting.probe_roots with
     goals=[goal], 40 starts of its own, 800 steps of 2 cm) and steps of 5 mm (3,200, the same 16 m of path).
-    Measured 2026-12-24: 99.45% (98.0% with the default roots; at 2 cm 94.75% → 98.05%)."""
+    Measured 2026-12-24: 99.53% (96.8–100% per forest; 98.03% with the default roots); with 100 starts per
+    forest 99.45% (98.0%; at 2 cm 94.75% → 98.05%)."""
     from htjax.rooting import probe_roots
 
     rates = []
-    for s, (w, g, starts) in enumerate(_forests()):
+    for s, (w, g, starts) in enumerate(_forests(500)):
         ws, obs = random_forest(100 + s, 8, 2, (4.0, 4.0), gap=0.3)
         probe = probe_roots(ws, obs, goals=g[None], seed=1000 + s)
         wp = w if probe.roots == probe.default else World.build(ws, obs, roots=probe.roots)
