@@ -185,7 +185,8 @@ PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_plain_descent_in_builtin_scenarios(scenarios, name):
-    """Plain normalised gradient descent (jax.grad) in the workspace: ≥ 95% of 500 starts reach the goal."""
+    """Plain normalised gradient descent (∇φ by autodiff) in the workspace: ≥ 95% of 500 starts reach the
+    goal."""
     rate = _reach_rate(scenarios[name], seed=5, n_steps=3000, mode="plain")
     if name in PLAIN_FLOOR:
         known_gap(rate, PLAIN_FLOOR[name], 0.95, f"{name}: plain descents reaching the goal")
