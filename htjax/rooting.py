@@ -13,7 +13,8 @@ given (or to random free ones), and the candidate that reaches most often wins.
     probe = htjax.probe_roots(workspace, obstacles, robot_radius=0.1, goals=[goal])
     world = htjax.World.build(workspace, obstacles, robot_radius=0.1, roots=probe.roots)
 
-(~0.4 s per candidate root and goal on two cores after compiling, at the defaults of 40 starts × 800 steps.)
+(~0.15 s per candidate root and goal on two cores after compiling, at the defaults of 40 starts × 800 steps;
+0.4 s before the descents took ∇φ by forward mode.)
 
 ``benchmarks/probe_roots.py`` measures it on the 20 forests: probed for each forest's goal (40 starts of the
 probe's own), plain descents reach it from 98.05% of the tests' starts at 2 cm and 99.45% at 5 mm, against
