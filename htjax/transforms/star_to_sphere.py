@@ -78,7 +78,10 @@ def star_to_sphere_stars_only(world, q, q_goal):
 
     The same map to round-off (the sums run in another order); :func:`star_to_sphere` evaluates every slot and
     masks, so that its cost scales with the capacity rather than with the number of stars (office: 6 stars of
-    30 slots; measured, φ+∇φ on a 200 × 200 grid: 6.6 → 1.6 µs per point for this map).
+    30 slots; measured, φ+∇φ on a 200 × 200 grid: 6.6 → 1.6 µs per point for this map). Tried 2026-12-24, not
+    kept: loops of the stars' count over their gathered slots (no cond; a while loop), here, in
+    sphere→point, the obstacle product and the batch purge: the same values bit for bit but slower (office
+    200 × 200, two cores: φ 1.46M → 0.88M, φ+∇φ 664k → 502k points/s).
     """
     stars = world.active & (world.parent == ROOT)
     beta0 = workspace_beta(world, q)
