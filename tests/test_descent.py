@@ -146,7 +146,8 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # 85 / 86.5 / 75 / 95%. Not kept: no setting reaches 95% for every goal, and recentring lowers the star worlds
 # at 5 mm too: cluttered d1 95.5% → 63% (200 starts), the 20 random forests 98.0% → 90.7% (3,200 steps).
 # Reproduce with benchmarks/descent_atlas.py office --recentre on --K 14 --h 0.005 --steps 12000 --region p1
-# (its own 200 starts: 90% for p1).
+# (its own 200 starts: 90% for p1). With it, a larger sphere world (rho0_factor 1.5 / 3: ρ₀ 5.54 / 11.07 m
+# against 3.87) gives p2 39 / 11.5% and d2 62.5 / 53% (its starts).
 # An upper bound, benchmarks/harmonic_oracle.py (2026-12-24; 200 starts, seed 5, 3,000 steps of 2 cm): a
 # function harmonic in the workspace itself (v = 1 at the goal, 0 on every boundary, a 1 cm grid) takes the
 # same plain descents to every goal of office, cluttered, hardware, one_wall and two_walls from 100% of the
