@@ -282,7 +282,8 @@ def _forest_rates(n_steps: int, h: float, mode: str, n_starts: int = 100) -> np.
 @pytest.mark.slow
 def test_model_space_descent_in_random_forests():
     """The topology check of the built-in scenarios in the 20 random forests: from every one of 2,000
-    starts (100 per forest) the point-world descent reaches the goal (measured 2026-12-18: 100% in every forest)."""
+    starts (100 per forest) the point-world descent reaches the goal (measured 2026-12-18: 100% in every
+    forest)."""
     rates = _forest_rates(n_steps=1000, h=0.05, mode="point")
     assert np.all(rates == 1.0), np.round(rates, 3).tolist()
 
@@ -293,8 +294,9 @@ def test_model_space_descent_in_random_forests():
 def test_plain_descent_in_random_forests():
     """20 seeded random forests of overlapping obstacles (depth ≥ 2, no walls), 500 starts each (issue #2
     asks ≥ 99%). Measured 2026-12-24 with these 10,000 starts: 94.05% (68–100% per forest), 98.03% with
-    3,200 steps of 5 mm. The rest of these notes counted 100 starts per forest. Measured 2026-12-21: 94.8% on average (77–100% per forest) with purge supports of
-    uniform width; 2026-12-18, with the supports {β_i < δ_i}: 91.5% (91.3% before the workspace switch's
+    3,200 steps of 5 mm. The rest of these notes counted 100 starts per forest. Measured 2026-12-21: 94.8%
+    on average (77–100% per forest) with purge supports of uniform width; 2026-12-18, with the supports
+    {β_i < δ_i}: 91.5% (91.3% before the workspace switch's
     squared star product; 50–100% per forest; 94.5% with the paper's purge switch, 94.4% with the compact
     support but σ = A). What follows was measured with the supports {β_i < δ_i}; forests 11, 14, 16 and
     18 (77–87%) kept their rates within 3 points under the new supports, forests 4, 6 and 19 rose to

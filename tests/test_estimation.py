@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from htjax.estimation import (
-    _to_squircle,
     EstimationConfig,
     Mapper,
     _distance_np,
+    _to_squircle,
     boundary_coverage,
     cluster_scan,
     covers,
@@ -287,7 +287,7 @@ def test_dedup_and_nearest_agree_with_direct_evaluations():
 
 def test_far_off_parameters_map_to_the_limits_without_overflow_warnings():
     """The fit's unconstrained parameters (log half-widths, logit curvature) at ±800, where exp overflows:
-    half-widths clipped to a_max, s at its limits 0 and 0.99, and no RuntimeWarning (it once surfaced in CI)."""
+    half-widths clipped to a_max, s at its limits 0 and 0.99, and no RuntimeWarning (it surfaced in CI)."""
     import warnings
 
     config = EstimationConfig()

@@ -48,7 +48,8 @@ def test_goal_and_singular_points(scenarios, name):
         padded = np.concatenate([part, np.broadcast_to(g, (128 - len(part), 2))])
         gr = np.asarray(_grad(w, jnp.asarray(padded), jnp.asarray(g)))[: len(part)]
         assert np.all(np.isfinite(gr))
-        np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, part)), np.asarray(grad), rtol=0, atol=0)
+        # the two modes agree here too (0 off free space, where most of these points lie)
+        np.testing.assert_allclose(np.asarray(grad), gr, rtol=1e-7, atol=1e-12)
     np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, g)), 0.0, atol=1e-12)
     np.testing.assert_allclose(np.asarray(_grad(w, jnp.asarray(g)[None], jnp.asarray(g))), 0.0, atol=1e-12)
 
