@@ -28,7 +28,7 @@ import jax.numpy as jnp
 
 from htjax.forest import ROOT
 from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_norm_xy, safe_unit, safe_unit_xy, sigmoid
-from htjax.squircles import beta_rot, ray_length_rot
+from htjax.squircles import beta_rot
 from htjax.transforms._betas import obstacle_betas, obstacle_ray_lengths_xy, workspace_beta, workspace_ray_length
 
 
@@ -61,50 +61,50 @@ def _workspace_displacement(world, q):
     return r0 * (world.rho0 / rho0_dir - 1.0) * g0**4 * n0
 
 
-def _slot_displacement(world, q, i):
-    """T_i − q = r (ρ_i^M/ρ_i(n̂) − 1) g_i⁻⁴ n̂ for one slot i, as (x, y) without σ_i."""
-    dx, dy = q[0] - world.centers[i, 0], q[1] - world.centers[i, 1]
-    nx, ny = safe_unit_xy(dx, dy)
-    r = safe_norm_xy(dx, dy)
-    rho_dir = ray_length_rot((nx, ny), world.half[i], world.rot[i], world.kappa[i])
-    g = jnp.maximum(r / rho_dir, 1e-3)
-    scale = r * (world.sphere_radius[i] / rho_dir - 1.0) * g**-4
-    return scale * nx, scale * ny
-
-
 def star_to_sphere_stars_only(world, q, q_goal):
-    """:func:`star_to_sphere` computed over the star slots only: two loops over the slots whose bodies run
-    (``lax.cond`` on the world's mask, which is not batched under a vmap over points) only for the stars.
+    """:func:`star_to_sphere` computed over the star slots only: one loop over the slots whose body runs
+    (``lax.cond`` on the world's mask, which is not batched under a vmap over points) only for the stars, then
+    the switches as (C,) vectors over what it stored (padded slots hold 0 and are masked).
 
-    The same map to round-off (the sums run in another order); :func:`star_to_sphere` evaluates every slot and
-    masks, so that its cost scales with the capacity rather than with the number of stars (office: 6 stars of
-    30 slots; measured, φ+∇φ on a 200 × 200 grid: 6.6 → 1.6 µs per point for this map). Tried 2026-12-24, not
-    kept: loops of the stars' count over their gathered slots (no cond; a while loop), here, in
-    sphere→point, the obstacle product and the batch purge: the same values bit for bit but slower (office
-    200 × 200, two cores: φ 1.46M → 0.88M, φ+∇φ 664k → 502k points/s).
+    The same map to round-off (the sums run in another order, and T_i comes from β_i): the gauge
+    g_i = sqrt(1 + β_i) = r/ρ_i(n̂) is degree-1 homogeneous about c_i (:mod:`htjax.squircles`), so
+    T_i − q = r (ρ_i^M/ρ_i(n̂) − 1) g_i⁻⁴ n̂ = (ρ_i^M g_i/r − 1) g_i⁻⁴ (q − c_i), and each star's β_i,
+    computed once, gives both its switch and its displacement without a ray length. :func:`star_to_sphere`
+    evaluates every slot and masks, so that its cost scales with the capacity rather than with the number of
+    stars (office: 6 stars of 30 slots; measured, φ+∇φ on a 200 × 200 grid: 6.6 → 1.6 µs per point for this
+    map). Measured 2026-12-24 (office, 200 × 200 grid, one thread, CPU time): two loops (β_i in each, the
+    displacement from ray lengths) 280k φ+∇φ points/s, one loop storing β_i 333k, and with T_i from β_i
+    (this form) 384k; φ 900k → 950k-1.0M; through the API on two cores φ 1.42M → 1.69M, φ+∇φ 703k → 744k.
+    Tried the same day, not kept: loops of the stars' count over their gathered slots (no cond; a while
+    loop), here, in sphere→point, the obstacle product and the batch purge: the same values bit for bit but
+    slower (office 200 × 200, two cores: φ 1.46M → 0.88M, φ+∇φ 664k → 502k points/s); the capacity loops
+    and forest→star's Newton steps unrolled (fori_loop's unroll 2 / 4): no gain beyond the noise.
     """
     stars = world.active & (world.parent == ROOT)
     beta0 = workspace_beta(world, q)
     base, log_b0 = _switch_base(world, q, q_goal, beta0)
 
-    def log_b(i):
-        return log_rescaled(beta_rot(q, world.centers[i], world.half[i], world.rot[i], world.kappa[i]))
-
-    def add_log(i, acc):
-        return jax.lax.cond(stars[i], lambda a: a + log_b(i), lambda a: a, acc)
-
-    total = jax.lax.fori_loop(0, world.capacity, add_log, log_b0)
-
-    def add_disp(i, acc):
+    def body(i, acc):
         def on(a):
-            sigma = sigmoid(base + total - 2.0 * log_b(i))
-            dx, dy = _slot_displacement(world, q, i)
-            return a + sigma * jnp.stack([dx, dy])
+            log_b, scale = a
+            dx, dy = q[0] - world.centers[i, 0], q[1] - world.centers[i, 1]
+            b = beta_rot(q, world.centers[i], world.half[i], world.rot[i], world.kappa[i])
+            g2 = jnp.maximum(1.0 + b, 1e-6)  # g_i² > 1 on the star world's free space
+            r = safe_norm_xy(dx, dy)
+            far = r > 1e-12  # finite at the centre too (not free space)
+            inv_rho = jnp.where(far, jnp.sqrt(g2) / jnp.where(far, r, 1.0), 0.0)  # g_i/r = 1/ρ_i(n̂)
+            s = (world.sphere_radius[i] * inv_rho - 1.0) / (g2 * g2)
+            return log_b.at[i].set(log_rescaled(b)), scale.at[i].set(s)
 
         return jax.lax.cond(stars[i], on, lambda a: a, acc)
 
     # the carry starts from 0·input, not zeros: batched from the start, so vmap/jvp trace the loop once
-    disp = jax.lax.fori_loop(0, world.capacity, add_disp, 0.0 * q)
+    zeros = 0.0 * q[0] + jnp.zeros(world.capacity, q.dtype)
+    log_b, scale = jax.lax.fori_loop(0, world.capacity, body, (zeros, zeros))
+    total = jnp.sum(log_b) + log_b0
+    w = jnp.where(stars, sigmoid(base + total - 2.0 * log_b), 0.0) * scale  # σ_i (ρ^M g/r − 1)/g⁴
+    dx, dy = q[0] - world.centers[:, 0], q[1] - world.centers[:, 1]
+    disp = jnp.stack([jnp.sum(w * dx), jnp.sum(w * dy)])
     sigma0 = sigmoid(workspace_logit(base, total, log_b0))
     return q + disp + sigma0 * _workspace_displacement(world, q)
 
