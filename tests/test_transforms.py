@@ -185,6 +185,25 @@ def test_batched_purge_equals_the_pointwise_purge(scenarios, name):
     np.testing.assert_array_equal(np.asarray(_purge_batch(w, jnp.asarray(outside))), outside)
 
 
+def test_support_radius_holds_every_leaf_support(scenarios):
+    """forest_to_star_batch skips a leaf's exact support test when the batch's bounding box misses the circle
+    of support_radius about c_i: that circle holds the support (dense samples of its boundary, every leaf of
+    every built-in scenario), and it is not loose by more than the squircle's rounded corners."""
+    from htjax.shapes import Squircle, boundary_points_np
+    from htjax.transforms.forest_to_star import support_radius
+
+    for name in SCENARIOS:
+        w = scenarios[name].world
+        for i in np.asarray(w.order)[np.asarray(w.order_mask)]:
+            half = np.asarray(w.half[i]) + float(w.support[i])
+            theta = float(np.arctan2(w.rot[i, 1], w.rot[i, 0]))
+            sup = Squircle(center=tuple(np.asarray(w.centers[i])), size=tuple(2 * half), theta=theta,
+                           s=float(w.kappa[i]))
+            far = np.max(np.linalg.norm(boundary_points_np(sup, 4096) - np.asarray(w.centers[i]), axis=1))
+            r = float(support_radius(w, int(i)))
+            assert far <= r * (1 + 1e-12) and far >= 0.7 * r, (name, int(i), far, r)
+
+
 @pytest.mark.parametrize("name", ["office", "hardware"])
 def test_stars_only_maps_equal_the_masked_maps(scenarios, name):
     """star→sphere and sphere→point over the star slots only (loops with lax.cond, used by the grid kernels)

@@ -112,6 +112,13 @@ def support_beta(world, q, i):
     return beta_rot(q, world.centers[i], world.half[i] + world.support[i], world.rot[i], world.kappa[i])
 
 
+def support_radius(world, i):
+    """‖a_i + D_i‖, the half-diagonal of the rectangle that holds leaf i's purge support
+    (:func:`support_beta`): no point of the support lies further from c_i (:func:`forest_to_star_batch`'s
+    first skip test)."""
+    return jnp.sqrt(jnp.sum((world.half[i] + world.support[i]) ** 2))
+
+
 def purge_margin(world, i):
     """E_i as κ̃_i uses it: the larger of world.E[i] and ½((1 + D_i/a₁)² + (1 + D_i/a₂)² − 1), an upper bound of
     ½ β_i on the support (β_sc(z) ≤ ‖z‖² − 1, and the support lies in the rectangle of half-widths a + D_i), so
@@ -197,14 +204,27 @@ def forest_to_star_batch(world, qs):
     :func:`htjax.api.run_batched` sorts a batch along a Morton curve and :func:`htjax.fields.navigation_batch`
     evaluates it in tiles of :data:`htjax.fields.TILE` points (measured, office 200 × 200 grid: 5–7% of the 16
     leaves' steps run in tiles of 64–256 points, against 100% point by point).
+
+    The skip test itself runs in two stages: the batch's bounding box against the circle about c_i of
+    radius :func:`support_radius`, which holds the support, and only where they meet, β_i^D at every point.
+    Measured 2026-12-24 (200 × 200 grids, two cores, through the API; the same values bit for bit): φ+∇φ
+    office 733k → 832k, cluttered 871k → 953k points/s. Tried, not kept: steps run per sub-tile of 16 / 32 /
+    64 points inside a tile that needs one (a point in the support; 44% of the points of office's tiles that
+    run a step are): no gain beyond the noise.
     """
 
     def body(t, qs):
         i = world.order[t]
         probe = jax.lax.stop_gradient(qs)
-        beta_sup = jax.vmap(lambda q: support_beta(world, q, i))(probe)
-        needed = world.order_mask[t] & jnp.any(beta_sup < 0)
+        c = world.centers[i]
+        nearest = jnp.clip(c, jnp.min(probe, axis=0), jnp.max(probe, axis=0)) - c  # box point nearest c_i
+        near = world.order_mask[t] & (jnp.sum(nearest**2) <= support_radius(world, i) ** 2)
         step = jax.vmap(purge_step, in_axes=(None, 0, None))
-        return jax.lax.cond(needed, lambda qs: step(world, qs, t), lambda qs: qs, qs)
+
+        def exact(qs):
+            inside = jnp.any(jax.vmap(lambda q: support_beta(world, q, i))(probe) < 0)
+            return jax.lax.cond(inside, lambda qs: step(world, qs, t), lambda qs: qs, qs)
+
+        return jax.lax.cond(near, exact, lambda qs: qs, qs)
 
     return jax.lax.fori_loop(0, world.capacity, body, qs)
