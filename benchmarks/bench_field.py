@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import htjax
+from htjax._config import cpu_workers
 from htjax.api import CHUNK, _potential_batch, _value_and_gradient_batch, run_batched
 from htjax.fields import navigation_function
 from htjax.generate import random_forest
@@ -55,10 +56,15 @@ def compile_time(kernel, world, g):
     return time.perf_counter() - t0
 
 
+def _compiled(seconds: float) -> str:
+    """A compile time for the table: 'cached' when XLA reused a program compiled for an earlier world."""
+    return "cached" if seconds < 0.05 else f"{seconds:.2f}s"
+
+
 def bench_world(label, world, goal, n, repeats):
     pts = grid(world, n)
     g = jnp.asarray(goal)
-    c1 = compile_time(_potential_batch, world, g)  # before any call, so nothing is cached yet
+    c1 = compile_time(_potential_batch, world, g)  # before any call; cached if an earlier world had these shapes
     c2 = compile_time(_value_and_gradient_batch, world, g)
     t1 = best_of(lambda: htjax.potential(world, g, pts), repeats)
     t2 = best_of(lambda: htjax.potential_and_gradient(world, g, pts), repeats)
@@ -94,12 +100,14 @@ def main(argv=None):
         goal = next(q for q in np.random.default_rng(0).uniform(0.5, 4.5, (100, 2)) if w.is_free_np(q))
         rows.append(bench_world(f"random-{k}", w, goal, n, repeats))
         print(rows[-1])
-    print(f"\ndevice: {jax.devices()[0].device_kind} x{jax.device_count()}, grid {n}x{n}")
+    print(f"\ndevice: {jax.devices()[0].device_kind} x{jax.device_count()}, {cpu_workers()} threads, grid {n}x{n}")
     print(f"{'world':12s} {'obst':>5s} {'depth':>5s} {'phi pts/s':>12s} {'phi+grad pts/s':>15s} {'jax.grad':>11s}"
           f" {'compile phi':>12s} {'compile +grad':>14s}")
     for r in rows:
         print(f"{r['world']:12s} {r['obstacles']:5d} {r['depth']:5d} {r['phi_points_per_s']:12,.0f} {r['phi_grad_points_per_s']:15,.0f}"
-              f" {r['grad_reverse_points_per_s']:11,.0f} {r['compile_phi_s']:11.2f}s {r['compile_phi_grad_s']:13.2f}s")
+              f" {r['grad_reverse_points_per_s']:11,.0f} {_compiled(r['compile_phi_s']):>12s}"
+              f" {_compiled(r['compile_phi_grad_s']):>14s}")
+    print("cached: a world of the same capacity came before (the same programs: no recompilation)")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"device": str(jax.devices()[0]), "grid": n, "rows": rows}, f, indent=2)
