@@ -25,10 +25,11 @@ from htjax.fields import (
     harmonic_log_potential,
     model_map,
     obstacle_points,
+    potential_and_gradient_batch,
     potential_and_gradient_point,
 )
 from htjax.forest import ROOT
-from htjax.numerics import safe_norm
+from htjax.numerics import morton_order, safe_norm
 
 
 def free_starts(world, n: int, seed: int = 0) -> np.ndarray:
@@ -143,8 +144,38 @@ def _invert_near_goal(world, q_goal, x_target, iters: int = 12):
     return jnp.where((res <= 1e-8 * (1.0 + safe_norm(x_target))) & (free_margin(world, q) > 0), q, jnp.nan)
 
 
+RESORT_EVERY = 100  # steps between Morton re-sorts of the tiled plain descent (descend(..., tiled=True))
+
+
+def _tiled_plain_descent(world, q_goal, starts, n_steps: int, h):
+    """:func:`_plain_step` for the whole batch at once, ∇φ from the tiled kernel
+    (:func:`htjax.fields.potential_and_gradient_batch`, which skips the purge steps of leaves whose support a
+    tile of :data:`htjax.fields.TILE` descents misses), the batch re-sorted along a Morton curve every
+    :data:`RESORT_EVERY` steps so that a tile's descents stay close together. The same steps as the
+    point-by-point form to round-off; a descent that 2-cycles in a valley can amplify that into another
+    end."""
+    lo, hi = world.ws_center - world.ws_half, world.ws_center + world.ws_half
+
+    def step(k, carry):
+        q, slot = carry
+        order = jax.lax.cond(
+            k % RESORT_EVERY == 0, lambda q: morton_order(q, lo, hi), lambda q: jnp.arange(q.shape[0]), q
+        )
+        q, slot = q[order], slot[order]
+        _, g = potential_and_gradient_batch(world, q, q_goal)
+        d = -g / jnp.maximum(safe_norm(g, axis=-1), 1e-300)[:, None]
+        dq = jnp.minimum(h, safe_norm(q - q_goal, axis=-1))[:, None] * d
+        q = jax.vmap(lambda a, b: _first_accepted(lambda c: free_margin(world, c) > 0, a, b, 30))(q, dq)
+        return q, slot
+
+    q, slot = jax.lax.fori_loop(0, n_steps, step, (starts, jnp.arange(starts.shape[0])))
+    return jnp.zeros_like(q).at[slot].set(q)
+
+
 @eqx.filter_jit
-def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: str = "plain"):
+def descend(
+    world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: str = "plain", tiled: bool = False
+):
     """Run ``n_steps`` descent steps from every start (B, 2); returns final points (B, 2).
 
     Args:
@@ -156,7 +187,18 @@ def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: st
         mode: ``"plain"``, ``"model"`` or ``"point"`` (static; see the module docstring). ``"point"``
             returns the workspace preimage of the point-world end (NaN where it does not map back near q_G)
             and reads ``h`` as the step relative to the distance to the nearest singular point of φ_P.
+        tiled: (static; ``"plain"`` only) step the whole batch with the tiled grid kernel
+            (:func:`_tiled_plain_descent`). Measured 2026-12-24 (500 starts, 3,000 steps of 2 cm): office
+            10.4 → 6.6 s, cluttered 10.7 → 5.0 s; 6 of the tests' random forests (100 starts, 800 steps)
+            1.64 → 1.09 s. The same descents to round-off (office's and the forests' ends within 5e-9 m)
+            but for chaotic ones: in cluttered 6 of the 500 end more than 1 µm apart, and one of them
+            elsewhere (95.8 → 95.6%). Off by default, so that the rates in the tests and notes stay the
+            point-by-point form's.
     """
+    if tiled and mode != "plain":
+        raise ValueError(f"tiled=True needs mode='plain', got mode={mode!r}")
+    if tiled:
+        return _tiled_plain_descent(world, q_goal, starts, n_steps, h)
     if mode == "point":
         x_goal, alpha = goal_frame(world, q_goal)
 
@@ -177,7 +219,9 @@ def descend(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: st
 REACH_TOL = 0.02  # [m]: a descent "reaches" the goal when it ends this close (issue #2)
 
 
-def reach_rate(world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: str = "plain") -> float:
+def reach_rate(
+    world, q_goal, starts, n_steps: int = 400, h: float = 0.02, mode: str = "plain", tiled: bool = False
+) -> float:
     """The share of :func:`descend`'s descents from ``starts`` that end within ``REACH_TOL`` of ``q_goal``."""
-    ends = np.asarray(descend(world, jnp.asarray(q_goal), jnp.asarray(starts), n_steps, h, mode))
+    ends = np.asarray(descend(world, jnp.asarray(q_goal), jnp.asarray(starts), n_steps, h, mode, tiled))
     return float(np.mean(np.linalg.norm(ends - np.asarray(q_goal), axis=1) < REACH_TOL))

@@ -381,6 +381,22 @@ def test_plain_descent_in_random_forests_with_roots_probed_for_the_goal():
     assert np.mean(rates) >= 0.99, np.round(rates, 3).tolist()
 
 
+def test_tiled_plain_descent_takes_the_same_steps():
+    """descend(..., tiled=True) (the whole batch through the tiled grid kernel, Morton re-sorted every 100
+    steps) ends where the point-by-point descents do, start by start, in one of the random forests (ends within
+    1e-9 m over 250 steps, across two re-sorts), and refuses the other modes."""
+    ws, obs = random_forest(100, 8, 2, (4.0, 4.0), gap=0.3)
+    w = World.build(ws, obs)
+    g = jnp.asarray(free_samples(w, 1, seed=0)[0])
+    starts = jnp.asarray(free_samples(w, 300, seed=1))
+    a = np.asarray(descend(w, g, starts, n_steps=250, h=0.02))
+    b = np.asarray(descend(w, g, starts, n_steps=250, h=0.02, tiled=True))
+    assert np.max(np.linalg.norm(a - b, axis=1)) < 1e-9
+    assert np.max(np.linalg.norm(b - np.asarray(starts), axis=1)) > 0.5  # they moved
+    with pytest.raises(ValueError, match="tiled=True needs mode='plain'"):
+        descend(w, g, starts, n_steps=2, mode="model", tiled=True)
+
+
 def test_descent_atlas_takes_the_step_and_the_region():
     """benchmarks/descent_atlas.py descends towards the region it is given, in steps of the h it is given (no
     descent travels further than steps·h), and names the scenario's regions when given another."""
