@@ -383,8 +383,8 @@ def test_plain_descent_in_random_forests_with_roots_probed_for_the_goal():
 
 def test_tiled_plain_descent_takes_the_same_steps():
     """descend(..., tiled=True) (the whole batch through the tiled grid kernel, Morton re-sorted every 100
-    steps) ends where the point-by-point descents do, start by start, in one of the random forests (ends within
-    1e-9 m over 250 steps, across two re-sorts), and refuses the other modes."""
+    steps) ends where the point-by-point descents do, start by start, in one of the random forests (ends
+    within 1e-9 m over 250 steps, across two re-sorts), and refuses the other modes."""
     ws, obs = random_forest(100, 8, 2, (4.0, 4.0), gap=0.3)
     w = World.build(ws, obs)
     g = jnp.asarray(free_samples(w, 1, seed=0)[0])
