@@ -79,9 +79,14 @@ def _plain_step(world, q_goal, q, h):
     cluttered / hardware's 500 descents (3,000 steps) reach 5.4 / 95.8 / 100% either way.
     """
     _, g = potential_and_gradient_point(world, q, q_goal)
+    return _plain_move(world, q_goal, q, g, h)
+
+
+def _plain_move(world, q_goal, q, g, h):
+    """One plain step from q (2,) given ∇φ(q) = g: −min(h, ‖q − q_G‖) g/‖g‖, halved while it would leave free
+    space (shared by :func:`_plain_step` and :func:`_tiled_plain_descent`)."""
     d = -g / jnp.maximum(safe_norm(g), 1e-300)
     step = jnp.minimum(h, safe_norm(q - q_goal))
-
     return _first_accepted(lambda c: free_margin(world, c) > 0, q, step * d, 30)
 
 
@@ -156,17 +161,14 @@ def _tiled_plain_descent(world, q_goal, starts, n_steps: int, h):
     end."""
     lo, hi = world.ws_center - world.ws_half, world.ws_center + world.ws_half
 
+    def resort(carry):
+        order = morton_order(carry[0], lo, hi)
+        return carry[0][order], carry[1][order]
+
     def step(k, carry):
-        q, slot = carry
-        order = jax.lax.cond(
-            k % RESORT_EVERY == 0, lambda q: morton_order(q, lo, hi), lambda q: jnp.arange(q.shape[0]), q
-        )
-        q, slot = q[order], slot[order]
+        q, slot = jax.lax.cond(k % RESORT_EVERY == 0, resort, lambda c: c, carry)
         _, g = potential_and_gradient_batch(world, q, q_goal)
-        d = -g / jnp.maximum(safe_norm(g, axis=-1), 1e-300)[:, None]
-        dq = jnp.minimum(h, safe_norm(q - q_goal, axis=-1))[:, None] * d
-        q = jax.vmap(lambda a, b: _first_accepted(lambda c: free_margin(world, c) > 0, a, b, 30))(q, dq)
-        return q, slot
+        return jax.vmap(lambda a, b: _plain_move(world, q_goal, a, b, h))(q, g), slot
 
     q, slot = jax.lax.fori_loop(0, n_steps, step, (starts, jnp.arange(starts.shape[0])))
     return jnp.zeros_like(q).at[slot].set(q)
