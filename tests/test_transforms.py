@@ -204,6 +204,43 @@ def test_support_radius_holds_every_leaf_support(scenarios):
             assert far <= r * (1 + 1e-12) and far >= 0.7 * r, (name, int(i), far, r)
 
 
+@jax.jit
+def _parent_ray_residuals(w, q, i):
+    """|g_{i*}(p_i + ρ_{i*} n̂) − 1| (the Newton root's residual) at the points q (m, 2) inside leaf slot i's
+    purge support, and NaN at the others."""
+    from htjax.squircles import gauge_rot
+    from htjax.transforms.forest_to_star import parent_ray_length, support_beta
+
+    par = w.parent[i]
+    wall, ps = par == WORKSPACE, jnp.maximum(par, 0)
+    shape = [jnp.where(wall, a, b[ps]) for a, b in ((w.ws_center, w.centers), (w.ws_half, w.half),
+                                                    (w.ws_rot, w.rot), (w.ws_kappa, w.kappa))]
+
+    def one(x):
+        n = (x - w.p[i]) / jnp.linalg.norm(x - w.p[i])
+        res = jnp.abs(gauge_rot(w.p[i] + parent_ray_length(w, ps, wall, w.p[i], n) * n, *shape) - 1.0)
+        return jnp.where(support_beta(w, x, i) < 0, res, jnp.nan)
+
+    return jax.vmap(one)(q)
+
+
+def test_parent_ray_lengths_are_exact_to_round_off(scenarios):
+    """ρ_{i*} (N_NEWTON Newton steps from the rectangle's exit or entry distance) puts p_i + ρ_{i*} n̂ on the
+    parent's boundary to 1e-12 (the gauge's residual) at free points of every leaf's support, in office (κ =
+    0.99: the rectangle overshoots most past the sharp corners), cluttered and a random forest of rounder
+    squircles. With 4 steps the worst residuals were 1e-9 (office) and 1e-8 (the forest)."""
+    from htjax.generate import random_forest
+    from htjax.world import World
+
+    ws, obs = random_forest(111, 8, 2, (4.0, 4.0), gap=0.3)
+    for w in (scenarios["office"].world, scenarios["cluttered"].world, World.build(ws, obs)):
+        q = jnp.asarray(free_samples(w, 20000, seed=1))
+        res = np.concatenate([np.asarray(_parent_ray_residuals(w, q, jnp.asarray(i)))
+                              for i in np.asarray(w.order)[np.asarray(w.order_mask)]])
+        assert np.sum(np.isfinite(res)) > 2000
+        assert np.nanmax(res) < 1e-12, np.nanmax(res)
+
+
 @pytest.mark.parametrize("name", ["office", "hardware"])
 def test_stars_only_maps_equal_the_masked_maps(scenarios, name):
     """star→sphere and sphere→point over the star slots only (loops with lax.cond, used by the grid kernels)

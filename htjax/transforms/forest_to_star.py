@@ -26,7 +26,12 @@ from htjax.numerics import rescaled, safe_sqrt, safe_unit, smooth_switch
 from htjax.squircles import beta_rot, gauge_rot, unrotate
 from htjax.transforms._betas import workspace_beta
 
-N_NEWTON = 4  # Newton steps from the rectangle bound (monotone, quadratic: ~1e-12 relative residual)
+# Newton steps from the rectangle bound (monotone, then quadratic). Measured 2026-12-24 at the free points
+# of every leaf's support (20,000 samples per world), worst relative error of ρ_{i*} after 3 / 4 / 5 steps:
+# office 2.5e-5 / 1.4e-9 / 2.0e-14, cluttered 3.9e-7 / 6.0e-14 / 5.9e-15, a random forest 1.8e-4 / 1.1e-8 /
+# 1.4e-14 (the rectangle's exit overshoots by up to 160% past a round corner). 6 steps cost what 4 did (the
+# purge's forward-mode kernel, office 200 × 200, one thread: 43.8 / 45.0 ms for 4 / 6; they run on primals).
+N_NEWTON = 6
 
 
 def _residual(t, p, n, center, half, rot, kappa):
