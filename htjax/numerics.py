@@ -65,10 +65,12 @@ def safe_atan2(y, x):
 def log_rescaled(beta):
     """ln β̂ with β̂ = β/(1 + β) (SPEC §3, 'rescaled β inside the switches'), for β ≥ 0.
 
-    Computed as ln β − log1p(β) so that it neither under- nor overflows; β ≤ 0 gives ln(TINY).
+    Computed as −log1p(1/β), one logarithm, which neither under- nor overflows and keeps ln β̂ ≈ −1/β accurate
+    for large β (ln β − log1p(β), until 2026-12-24, cancelled there); β ≤ TINY gives ln(TINY) with a zero
+    gradient.
     """
-    b = jnp.maximum(beta, 0.0)
-    return safe_log(b) - jnp.log1p(b)
+    b = jnp.maximum(beta, TINY)
+    return -jnp.log1p(1.0 / b)
 
 
 def rescaled(beta):
