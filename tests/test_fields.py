@@ -122,6 +122,29 @@ def _check_grad_against_differences(w, goal, q):
 
 
 @pytest.mark.parametrize("name", ["office", "cluttered"])
+def test_tile_free_mask_equals_the_pointwise_test(scenarios, name):
+    """htjax.fields.free_tile (the grid kernels' free-space mask, which tests only the obstacles near a tile)
+    equals free_margin > 0 at every point of a 2 cm grid over the workspace and a band around it, in Morton
+    tiles of 128 and in scattered tiles, with points inside obstacles, on both sides of their boundaries."""
+    from htjax.fields import free_margin, free_tile
+    from htjax.numerics import morton_order
+
+    w = scenarios[name].world
+    ws = w.workspace()
+    lo = np.asarray(ws.center) - np.asarray(ws.half) - 0.1
+    hi = np.asarray(ws.center) + np.asarray(ws.half) + 0.1
+    pts = np.stack(np.meshgrid(*(np.arange(a, b, 0.02) for a, b in zip(lo, hi))), -1).reshape(-1, 2)
+    pts = np.concatenate([pts, free_samples(w, 512, seed=2)])
+    pts = pts[: len(pts) // 128 * 128]
+    ref = np.asarray(jax.vmap(free_margin, in_axes=(None, 0))(w, jnp.asarray(pts))) > 0
+    assert 0.1 < ref.mean() < 0.9
+    tiles = jax.jit(lambda p: jax.lax.map(lambda t: free_tile(w, t), p.reshape(-1, 128, 2)).reshape(-1))
+    order = morton_order(pts, pts.min(0), pts.max(0), xp=np)
+    np.testing.assert_array_equal(np.asarray(tiles(jnp.asarray(pts[order]))), ref[order])
+    np.testing.assert_array_equal(np.asarray(tiles(jnp.asarray(pts))), ref)
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered"])
 def test_grid_api_returns_points_in_the_callers_order(scenarios, name):
     """The API evaluates batches in Morton order by tiles (htjax.fields.navigation_batch): a shuffled batch gives
     the shuffled values exactly, and the values agree with the point-by-point navigation function."""
