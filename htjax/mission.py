@@ -88,7 +88,10 @@ class MissionConfig:
             second stall on a segment it instead drives the straight segment to its current waypoint when
             that segment is clear (a "straight segment" event: the field can be untrackable in the thin
             valleys along walls, SPEC §2), then follows the field again; after ``max_stalls`` stalls on one
-            segment its map edge is marked infeasible and the task re-planned.
+            segment the map edges from the region last left (all its orientations) to the target region
+            are marked infeasible (only those to the target node, its orientation, when the robot stalled
+            within ``approach_radius`` of it) and the task re-planned.
+        approach_radius: see ``stall_window`` [m].
         stall_radius: see ``stall_window`` [m].
         straight_fallback: take the straight-segment fallback at a segment's second stall (``stall_window``);
             False keeps to the field and the back-off recovery (the mission as it ran before 2026-12-21).
@@ -118,6 +121,7 @@ class MissionConfig:
     stall_window: float = 5.0
     stall_distance: float = 0.03
     stall_radius: float = 0.1
+    approach_radius: float = 0.5
     max_stalls: int = 3
     straight_fallback: bool = True
     pos_tol: float = 0.05
@@ -135,7 +139,8 @@ class MissionConfig:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got method={self.method!r}")
         for name in ("dt", "tick", "lidar_range", "lidar_resolution_deg", "max_time", "segment_timeout",
-                     "pos_tol", "heading_tol", "stall_window", "stall_distance", "stall_radius"):
+                     "pos_tol", "heading_tol", "stall_window", "stall_distance", "stall_radius",
+                     "approach_radius"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {name}={v!r}")
@@ -767,7 +772,12 @@ class _Mission:
                 if not (self.cfg.straight_fallback and self.segment_retries >= 2 and self._drive_line()):
                     self._recover(goal)
             else:
-                self.planner.remove_edge(self.state[0], target.region)
+                # from every orientation of the region last left (from another one the tree path is the same
+                # route: office, estimate mode, seed 3 stalled at one door from each of u1's 8 orientations in
+                # turn, 70 s apiece, and ran out of time); to the target's every orientation, or only to the
+                # target node when the robot stalled on its final approach (the heading is what failed)
+                near = err < self.cfg.approach_radius
+                self.planner.remove_edge(self.state[0].region, target if near else target.region)
                 self._replan(f"stalled on the way to {target.region}")
 
     def _segment_clear(self, a, b, step: float = 0.02) -> bool:

@@ -314,3 +314,41 @@ def test_straight_segment_fallback_drives_only_a_clear_segment(hardware_run):
     u = (wp[:2] - a[:2]) / np.linalg.norm(wp[:2] - a[:2])
     off = np.abs((q - a[:2]) @ np.array([-u[1], u[0]]))
     assert off.max() < 0.01 and np.linalg.norm(np.asarray(pose)[:2] - wp[:2]) < 0.01, (off.max(), pose, wp)
+
+
+def test_a_third_stall_marks_infeasible_the_edges_that_failed():
+    """At a segment's max_stalls-th stall the map edges to the target are marked infeasible from every
+    orientation of the region last left; to the target's every orientation when the robot stalled on the way,
+    to the target node only when it stalled within approach_radius of it (its heading failed), so that the
+    re-plan can take the same region at another heading."""
+    import jax.numpy as jnp
+
+    sc = load_scenario("hardware")
+    cfg = M.MissionConfig().check()
+
+    def stall_at(offset: float):
+        m = M._Mission(sc, sc.task, cfg, M.default_navigator(sc, cfg), M.default_perception(sc, cfg), None)
+        m.pose = M.start_pose(sc, cfg)
+        m.hits = jnp.full((int(round(360.0 / cfg.lidar_resolution_deg)), 2), 1e6)
+        m.hit_clearance = jnp.asarray(sc.robot_radius, jnp.float64)
+        m.synthesise()
+        m.state, m.queue_tags = m.queue.pop(0), m.queue_tags[1:]  # as if at the first region: 8 orientations
+        source, target = m.state[0], m.queue[0][0]
+        graph, nodes = m.planner.nav.graph, m.planner.nav.nodes
+        assert len(nodes(source.region)) == cfg.n_orientations
+        edges = lambda b: sum(graph.has_edge(x, y) for x in nodes(source.region) for y in nodes(b))  # noqa: E731
+        before = (edges(target), edges(target.region))
+        assert before[0] > 0 and before[1] > before[0]
+        goal = np.asarray(m._region_pose(target))
+        m.pose = np.array([goal[0] + offset, goal[1], goal[2]])
+        m.t = 50.0
+        m._history = [(m.t - 5.0 + 0.1 * k, m.pose.copy()) for k in range(50)]  # standing still for 5 s
+        m.segment_retries = cfg.max_stalls - 1
+        m._check_target()
+        assert m.events[-1]["kind"] == "stall" and m.plan_changes[-1]["reason"].startswith("stalled")
+        return before, (edges(target), edges(target.region))
+
+    (node0, region0), (node1, region1) = stall_at(0.3)  # on the final approach: that heading only
+    assert node1 == 0 and region1 == region0 - node0
+    _, (node1, region1) = stall_at(1.0)  # on the way: the whole region
+    assert node1 == 0 and region1 == 0
