@@ -24,7 +24,6 @@ import jax.numpy as jnp
 from htjax.forest import WORKSPACE
 from htjax.numerics import rescaled, safe_sqrt, safe_unit, smooth_switch
 from htjax.squircles import beta_rot, gauge_rot, unrotate
-from htjax.transforms._betas import workspace_beta
 
 # Newton steps from the rectangle bound (monotone, then quadratic). Measured 2026-12-24 at the free points
 # of every leaf's support (20,000 samples per world), worst relative error of ρ_{i*} after 3 / 4 / 5 steps:
@@ -86,6 +85,13 @@ def slab_distance(center, half, rot, p, n, entry):
     return jnp.where(entry, jnp.maximum(jnp.max(t_near), 0.0), jnp.min(t_far))
 
 
+def parent_shape(world, par_slot, is_wall):
+    """(centre, half-widths, rot, κ) of leaf i's parent: the workspace's for a wall, else slot par_slot's."""
+    return tuple(jnp.where(is_wall, a, b[par_slot]) for a, b in (
+        (world.ws_center, world.centers), (world.ws_half, world.half), (world.ws_rot, world.rot),
+        (world.ws_kappa, world.kappa)))
+
+
 def parent_ray_length(world, par_slot, is_wall, p, n):
     """ρ_{i*}: distance from p_i along the unit n to the parent's boundary [15]–[16].
 
@@ -95,10 +101,7 @@ def parent_ray_length(world, par_slot, is_wall, p, n):
     the outside of the workspace): the entry distance, the first root of g₀(p + t n) = 1, by Newton
     from the rectangle's entry distance, a lower bound (convex, decreasing there: monotone).
     """
-    center = jnp.where(is_wall, world.ws_center, world.centers[par_slot])
-    half = jnp.where(is_wall, world.ws_half, world.half[par_slot])
-    rot = jnp.where(is_wall, world.ws_rot, world.rot[par_slot])
-    kappa = jnp.where(is_wall, world.ws_kappa, world.kappa[par_slot])
+    center, half, rot, kappa = parent_shape(world, par_slot, is_wall)
     t0 = slab_distance(center, half, rot, p, n, is_wall)
     t0 = jnp.where(jnp.isfinite(t0), t0, 0.0)
     return ray_root(jax.lax.stop_gradient(t0), p, n, center, half, rot, kappa)
@@ -168,11 +171,8 @@ def purge_step(world, q, t):
     is_wall = par == WORKSPACE
     par_slot = jnp.maximum(par, 0)
     beta_i = beta_rot(q, world.centers[i], world.half[i], world.rot[i], world.kappa[i])
-    beta_par = jnp.where(
-        is_wall,
-        workspace_beta(world, q),
-        beta_rot(q, world.centers[par_slot], world.half[par_slot], world.rot[par_slot], world.kappa[par_slot]),
-    )
+    # β_{i*}: the parent's β, or β₀ = −β_sc(z₀) for a wall (one β evaluated, not both and a select)
+    beta_par = jnp.where(is_wall, -1.0, 1.0) * beta_rot(q, *parent_shape(world, par_slot, is_wall))
     k_tilde = kappa_tilde(beta_par, beta_i, purge_margin(world, i))
     sigma = purge_switch(world, beta_i, support_beta(world, q, i), i)
     # T_i(q) = p_i + ρ_{i*}(n̂) (1 + β_i κ̃/(1 + κ̃)) n̂, n̂ = (q − p_i)/‖q − p_i‖
