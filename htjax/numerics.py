@@ -66,10 +66,11 @@ def safe_atan2(y, x):
 def log_rescaled(beta):
     """ln β̂ with β̂ = β/(1 + β) (SPEC §3, 'rescaled β inside the switches').
 
-    Computed as −log1p(1/β), one logarithm, which neither under- nor overflows and keeps ln β̂ ≈ −1/β accurate
-    for large β (ln β − log1p(β), until 2026-12-24, cancelled there). β ≤ BETA_FLOOR gives ln(BETA_FLOOR) ≈ −345
-    with a zero gradient: below it the derivative 1/β² would overflow (floating-point points off a boundary
-    have β ≳ 1e-17, and the switches saturate long before: sigmoid(±345) is 0 or 1 in float64).
+    Computed as −log1p(1/β), one logarithm, which neither under- nor overflows and keeps ln β̂ ≈ −1/β
+    accurate for large β (ln β − log1p(β), until 2026-12-24, cancelled there). β ≤ BETA_FLOOR gives
+    ln(BETA_FLOOR) ≈ −345 with a zero gradient: below it the derivative 1/β² would overflow (floating-point
+    points off a boundary have β ≳ 1e-17, and the switches saturate long before: sigmoid(±345) is 0 or 1 in
+    float64).
     """
     b = jnp.maximum(beta, BETA_FLOOR)
     return -jnp.log1p(1.0 / b)
