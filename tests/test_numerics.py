@@ -20,7 +20,7 @@ def test_xy_forms_equal_the_stacked_ones_and_are_safe_at_zero():
 
 def test_log_rescaled_is_accurate_from_tiny_to_huge_beta():
     """ln β̂ = ln(β/(1 + β)) (the switches' rescaled β, SPEC §3) to 1e-14 relative against an exact
-    reference (ln β − ln(1 + β) in 400-digit decimal arithmetic) from β = 1e-300 to 1e300, where ln β̂ → −1/β
+    reference (ln β − ln(1 + β) in 400-digit decimal arithmetic) from β = 1e-149 to 1e300, where ln β̂ → −1/β
     (ln β − log1p(β) lost it to cancellation: ~1e-5 relative at β = 1e10); ln(BETA_FLOOR) at and below its
     floor, with finite derivatives (1/(β(1 + β)), zero below the floor) at every β."""
     import decimal

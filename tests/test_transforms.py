@@ -209,12 +209,11 @@ def _parent_ray_residuals(w, q, i):
     """|g_{i*}(p_i + ρ_{i*} n̂) − 1| (the Newton root's residual) at the points q (m, 2) inside leaf slot i's
     purge support, and NaN at the others."""
     from htjax.squircles import gauge_rot
-    from htjax.transforms.forest_to_star import parent_ray_length, support_beta
+    from htjax.transforms.forest_to_star import parent_ray_length, parent_shape, support_beta
 
     par = w.parent[i]
     wall, ps = par == WORKSPACE, jnp.maximum(par, 0)
-    shape = [jnp.where(wall, a, b[ps]) for a, b in ((w.ws_center, w.centers), (w.ws_half, w.half),
-                                                    (w.ws_rot, w.rot), (w.ws_kappa, w.kappa))]
+    shape = parent_shape(w, ps, wall)
 
     def one(x):
         n = (x - w.p[i]) / jnp.linalg.norm(x - w.p[i])
