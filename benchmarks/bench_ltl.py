@@ -90,7 +90,7 @@ def bench_translation(quick: bool) -> list[dict]:
             continue
         row = {"name": name, "formula": formula, "ltl2ba_states": ltl2ba}
         for mode, disjoint in (("general", False), ("disjoint", True)):
-            seconds, aut = _best_time(lambda: translate(formula, disjoint=disjoint), repeats)
+            seconds, aut = _best_time(lambda f=formula, d=disjoint: translate(f, disjoint=d), repeats)
             row[mode] = {"states": aut.n_states, "edges": aut.n_edges, "seconds": seconds}
         rows.append(row)
     return rows

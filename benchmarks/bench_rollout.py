@@ -68,7 +68,7 @@ def main() -> int:
             t0 = time.perf_counter()
             rollout(world, goal, poses, **kw)
             first = time.perf_counter() - t0
-            best = min(_timed(lambda: rollout(world, goal, poses, **kw)) for _ in range(args.repeat))
+            best = min(_timed(lambda w=world, g=goal, p=poses, k=kw: rollout(w, g, p, **k)) for _ in range(args.repeat))
             rate = b * args.steps / best
             rows.append(dict(scenario=name, batch=b, steps=args.steps, barrier_rate=gamma, K=float(world.K),
                              alignment=float(robot.alignment),

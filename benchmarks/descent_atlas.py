@@ -103,7 +103,7 @@ def main(argv=None):
     variants = [(v, h) for v in variants for h in (args.h or [0.02])]
     fig, axes = plt.subplots(1, len(variants), figsize=(6.5 * len(variants), 4.5), squeeze=False)
     rows = [atlas(args.scenario, v, args.n, args.steps, args.mode, args.seed, ax, args.region, h)
-            for (v, h), ax in zip(variants, axes[0])]
+            for (v, h), ax in zip(variants, axes[0], strict=True)]
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     fig.tight_layout()
     fig.savefig(args.out, dpi=90)

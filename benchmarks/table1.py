@@ -165,7 +165,7 @@ def plot(path: Path, results: dict, scenarios: list[str], methods: list[str]) ->
 
     n = len(scenarios)
     fig, axes = plt.subplots(1, n + 1, figsize=(6 * (n + 1), 6))
-    for ax, name in zip(axes[:-1], scenarios):
+    for ax, name in zip(axes[:-1], scenarios, strict=True):
         sc = htjax.load_scenario(name)
         draw_world(ax, sc.world, sc.regions)
         known = set()
@@ -264,7 +264,7 @@ def main(argv=None) -> int:
             done = list(tqdm(pool.map(run_one, jobs), total=len(jobs), desc="table1", unit="mission", file=sys.stderr))
     else:
         done = [run_one(j) for j in tqdm(jobs, desc="table1", unit="mission", file=sys.stderr)]
-    for (name, m, seed, *_), (row, res) in zip(jobs, done):
+    for (name, m, seed, *_), (row, res) in zip(jobs, done, strict=True):
         rows.append(row)
         if res is not None:
             results[(name, m, seed)] = res

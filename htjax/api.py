@@ -14,10 +14,9 @@ import numpy as np
 import numpy.typing as npt
 
 from htjax._config import cpu_workers, map_chunks
-from htjax.numerics import morton_order
 from htjax.fields import free_margin, model_map, navigation_batch, potential_and_gradient_batch
+from htjax.numerics import morton_order
 from htjax.world import World
-
 
 TRACES: Counter = Counter()  # kernel name -> number of traces (= compilations): tests count them
 

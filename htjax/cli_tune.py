@@ -36,8 +36,16 @@ def run_tune(args) -> int:
 
     from htjax.cli_rollout import random_free_poses
     from htjax.scenario import load_scenario
-    from htjax.tuning import (TUNING_CAPACITY, evaluate, make_cost_weights, make_problem, params_dict,
-                              parse_param_names, scenario_world, tune)
+    from htjax.tuning import (
+        TUNING_CAPACITY,
+        evaluate,
+        make_cost_weights,
+        make_problem,
+        params_dict,
+        parse_param_names,
+        scenario_world,
+        tune,
+    )
 
     names = parse_param_names(args.params)
     for flag in ("steps", "n", "heldout", "horizon"):

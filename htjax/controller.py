@@ -100,7 +100,12 @@ from jaxtyping import Array, Float, Int
 
 import htjax._config  # noqa: F401
 from htjax.numerics import safe_atan2, safe_div, safe_norm, safe_unit, wrap_angle
-from htjax.oriented import DEFAULT_ETA_S, oriented_directional, oriented_directional_batch, potential_and_gradient_point
+from htjax.oriented import (
+    DEFAULT_ETA_S,
+    oriented_directional,
+    oriented_directional_batch,
+    potential_and_gradient_point,
+)
 
 
 class Robot(eqx.Module):

@@ -41,6 +41,7 @@ Two perception modes:
 
 import dataclasses
 import functools
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -814,7 +815,7 @@ def _runs(label: np.ndarray, min_len: int) -> list[tuple[int, int, int]]:
     while True:
         cut = np.flatnonzero(np.diff(label)) + 1
         bounds = np.concatenate([[0], cut, [len(label)]])
-        runs = [(int(a), int(b), int(label[a])) for a, b in zip(bounds[:-1], bounds[1:])]
+        runs = [(int(a), int(b), int(label[a])) for a, b in itertools.pairwise(bounds)]
         short = [k for k, (a, b, _) in enumerate(runs) if b - a < min_len]
         if len(runs) == 1 or not short:
             return runs

@@ -16,10 +16,10 @@ from htjax.forest import ROOT
 from htjax.numerics import safe_log
 from htjax.squircles import beta_rot
 from htjax.transforms import forest_to_star, point_to_unbounded, sphere_to_point
+from htjax.transforms._betas import obstacle_betas, workspace_beta
 from htjax.transforms.forest_to_star import forest_to_star_batch
 from htjax.transforms.sphere_to_point import sphere_to_point_stars_only
 from htjax.transforms.star_to_sphere import star_to_sphere_stars_only
-from htjax.transforms._betas import obstacle_betas, workspace_beta
 
 
 def chain(world, q, q_goal, g_star=None):

@@ -28,7 +28,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Protocol, Sequence
+from collections.abc import Sequence
+from typing import Protocol
 
 import equinox as eqx
 import jax
@@ -36,8 +37,15 @@ import jax.numpy as jnp
 import numpy as np
 
 import htjax._config  # noqa: F401
-from htjax.controller import (Robot, gradient_control, line_control, make_robot, next_index, track_control,
-                              waypoint_control)
+from htjax.controller import (
+    Robot,
+    gradient_control,
+    line_control,
+    make_robot,
+    next_index,
+    track_control,
+    waypoint_control,
+)
 from htjax.fields import free_margin
 from htjax.numerics import wrap_angle
 from htjax.planning.ltl_eval import satisfies
@@ -132,7 +140,7 @@ class MissionConfig:
     robot: Robot | None = None
     record_every: int = 1
 
-    def check(self) -> "MissionConfig":
+    def check(self) -> MissionConfig:
         """Validate every field; raises ValueError naming the field and the value."""
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got mode={self.mode!r}")

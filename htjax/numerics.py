@@ -5,10 +5,10 @@ double-where trick: the unsafe branch is never evaluated on inputs where it woul
 """
 
 import jax
-
-import htjax._config  # noqa: F401  (float64 before any array)
 import jax.numpy as jnp
 import numpy as np
+
+import htjax._config  # noqa: F401  (float64 before any array)
 
 TINY = 1e-300  # smallest positive value we let into a log (float64)
 BETA_FLOOR = 1e-150  # log_rescaled's floor: 1/β² stays finite above it

@@ -30,7 +30,6 @@ from jaxtyping import Array, Float
 import htjax._config  # noqa: F401
 from htjax.api import check_world as check_world
 from htjax.api import points_array, run_batched
-from htjax.fields import navigation_function
 from htjax.fields import potential_and_gradient_batch
 from htjax.fields import potential_and_gradient_point as potential_and_gradient_point
 from htjax.numerics import exp_barrier, safe_atan2, sign_nonneg, wrap_angle

@@ -51,8 +51,15 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import Array, Float
 
 from htjax._config import cpu_workers, map_chunks
-from htjax.controller import Robot, check_robot, make_robot, next_index, track_control_batch, waypoint_control
-from htjax.controller import SLIDE_LAYER
+from htjax.controller import (
+    SLIDE_LAYER,
+    Robot,
+    check_robot,
+    make_robot,
+    next_index,
+    track_control_batch,
+    waypoint_control,
+)
 from htjax.fields import TILE, free_margin, navigation_batch, navigation_function
 from htjax.numerics import morton_order, safe_norm, safe_norm_xy, safe_sqrt, wrap_angle
 from htjax.oriented import check_world

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+
 @dataclasses.dataclass(frozen=True)
 class Squircle:
     """A squircle obstacle or workspace, in the names of the reference scenario files.

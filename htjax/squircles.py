@@ -21,7 +21,6 @@ from htjax.numerics import safe_sqrt
 from htjax.shapes import Squircle as Squircle
 
 
-
 def rotate(theta, v):
     """R(θ) v for one vector v (2,)."""
     c, s = jnp.cos(theta), jnp.sin(theta)

@@ -71,8 +71,15 @@ from htjax.controller import Robot, check_robot, make_robot, track_control
 from htjax.fields import free_margin
 from htjax.numerics import safe_atan2, safe_norm, wrap_angle
 from htjax.oriented import check_world, oriented_point
-from htjax.rollouts import (Boundaries, _as_waypoints, _positive, check_poses, padded_boundaries,  # noqa: F401
-                            signed_clearance, unicycle_step)
+from htjax.rollouts import (  # noqa: F401
+    Boundaries,
+    _as_waypoints,
+    _positive,
+    check_poses,
+    padded_boundaries,
+    signed_clearance,
+    unicycle_step,
+)
 from htjax.world import World
 
 # ------------------------------------------------------------------------------------------ parameters

@@ -16,11 +16,10 @@ from collections.abc import Sequence
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-
-import htjax._config  # noqa: F401
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
+import htjax._config  # noqa: F401
 from htjax.forest import ROOT, WORKSPACE, attach, build_forest, purge_order
 from htjax.shapes import Squircle, as_squircle, beta_np, boundary_points_np, inradius_np, local_np, max_ray_np
 

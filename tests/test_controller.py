@@ -202,7 +202,7 @@ def test_barrier_wall_measures_the_face_and_picks_the_lower_side(hw):
     pts = jnp.asarray(np.concatenate([starts, near]))
     prev = jnp.asarray(np.concatenate([np.zeros_like(starts), prevs]))
     runs = jax.vmap(lambda q: nearest_runs(bounds, q))(pts)
-    each = [[np.asarray(v) for v in wall(on, world, bounds, g, q, None, p)] for q, p in zip(pts, prev)]
+    each = [[np.asarray(v) for v in wall(on, world, bounds, g, q, None, p)] for q, p in zip(pts, prev, strict=True)]
     hm, n, side = jax.jit(barrier_walls_batch)(on, world, bounds, g, pts, runs, prev)
     np.testing.assert_allclose(np.asarray(hm), [e[0] for e in each], rtol=0, atol=1e-12)
     np.testing.assert_allclose(np.asarray(n), [e[1] for e in each], rtol=0, atol=1e-12)

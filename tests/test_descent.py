@@ -547,7 +547,7 @@ def test_chain_conditioning_stages_compose_to_the_chain():
     f = jax.jit(lambda q: cc.point_report(w, jnp.asarray(g), q))
     jac = jax.jit(jax.jacfwd(lambda p: model_map(w, p, jnp.asarray(g))))
     grads = np.asarray(htjax.gradient(w, g, pts))
-    for q, grad in zip(pts, grads):
+    for q, grad in zip(pts, grads, strict=True):
         conds, tilts, _, plain, _, J_chain, product = (np.asarray(a) for a in f(jnp.asarray(q)))
         J_ref = np.asarray(jac(jnp.asarray(q)))
         np.testing.assert_allclose(product, J_ref, rtol=1e-9, atol=1e-9 * np.abs(J_ref).max())

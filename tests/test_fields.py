@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import SCENARIOS, free_samples, goal_of, known_gap
+from conftest import SCENARIOS, free_samples, goal_of
 
 import htjax
 from htjax.fields import navigation_function
@@ -61,7 +61,7 @@ def _boundary_probes(world, n_per=24):
     for sq, sign in shapes:
         b = sq.boundary(n_per)
         args = (jnp.asarray(sq.center), jnp.asarray(sq.half), sq.theta, sq.s)
-        gb = np.asarray(jax.vmap(jax.grad(lambda q: beta(q, *args)))(jnp.asarray(b)))
+        gb = np.asarray(jax.vmap(jax.grad(lambda q, a=args: beta(q, *a)))(jnp.asarray(b)))
         nrm = sign * gb / np.linalg.norm(gb, axis=1, keepdims=True)
         probe = b + 1e-2 * nrm
         keep = world.is_free_np(probe) & world.is_free_np(b + 1e-9 * nrm)
@@ -133,7 +133,7 @@ def test_tile_free_mask_equals_the_pointwise_test(scenarios, name):
     ws = w.workspace()
     lo = np.asarray(ws.center) - np.asarray(ws.half) - 0.1
     hi = np.asarray(ws.center) + np.asarray(ws.half) + 0.1
-    pts = np.stack(np.meshgrid(*(np.arange(a, b, 0.02) for a, b in zip(lo, hi))), -1).reshape(-1, 2)
+    pts = np.stack(np.meshgrid(*(np.arange(a, b, 0.02) for a, b in zip(lo, hi, strict=True))), -1).reshape(-1, 2)
     pts = np.concatenate([pts, free_samples(w, 512, seed=2)])
     pts = pts[: len(pts) // 128 * 128]
     ref = np.asarray(jax.vmap(free_margin, in_axes=(None, 0))(w, jnp.asarray(pts))) > 0

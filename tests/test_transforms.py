@@ -254,7 +254,7 @@ def test_stars_only_maps_equal_the_masked_maps(scenarios, name):
     g_star = goal_star(w, jnp.asarray(goal_of(sc)))
     q = _purge(w, jnp.asarray(free_samples(w, 200, seed=4)))
     for masked, sparse, args in ((star_to_sphere, star_to_sphere_stars_only, (g_star,)), (sphere_to_point, sphere_to_point_stars_only, ())):
-        both = [jax.jit(jax.vmap(lambda p, f=f: (f(w, p, *args), jax.jacfwd(f, argnums=1)(w, p, *args)))) for f in (masked, sparse)]
+        both = [jax.jit(jax.vmap(lambda p, f=f, a=args: (f(w, p, *a), jax.jacfwd(f, argnums=1)(w, p, *a)))) for f in (masked, sparse)]
         (v0, j0), (v1, j1) = (f(q) for f in both)
         np.testing.assert_allclose(np.asarray(v1), np.asarray(v0), rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(np.asarray(j1), np.asarray(j0), rtol=1e-10, atol=1e-12)

@@ -17,9 +17,21 @@ import pytest
 from conftest import run_notebook
 
 from htjax import tuning
-from htjax.cli_rollout import random_free_poses
-from htjax.tuning import (BOUNDS, DEFAULT_W, Params, check_params, evaluate, fit_weights_gd, make_cost_weights,
-                          make_problem, params_of, parse_param_names, scenario_world, to_unconstrained, tune)
+from htjax.tuning import (
+    BOUNDS,
+    DEFAULT_W,
+    Params,
+    check_params,
+    evaluate,
+    fit_weights_gd,
+    make_cost_weights,
+    make_problem,
+    params_of,
+    parse_param_names,
+    scenario_world,
+    to_unconstrained,
+    tune,
+)
 
 B, T = 4, 60  # robots per kernel call and horizon (3 s): the notebook uses the same (shared kernel)
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "tuning.ipynb"
@@ -112,7 +124,7 @@ def test_gradients_agree_with_central_differences(worlds):
                     continue
                 h = 1e-3 if name == "xi" else 1e-5  # ξ: tiny, smooth gradients; a larger step beats round-off
 
-                def at(delta, name=name, i=i, size=g.size):
+                def at(delta, name=name, i=i, size=g.size, problem=problem):
                     e = np.arange(size) == i
                     zz = dict(z, **{name: jnp.asarray(np.atleast_1d(np.asarray(z[name])) + delta * e
                                                       ).reshape(np.shape(z[name]))})

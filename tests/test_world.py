@@ -270,7 +270,7 @@ def test_inflated_obstacles_contain_the_robots_reach(scenarios, name):
     w = scenarios[name].world
     r = float(w.robot_radius)
     gap = 0.0
-    for raw, grown in zip(w.raw_obstacles(), w.obstacles()):
+    for raw, grown in zip(w.raw_obstacles(), w.obstacles(), strict=True):
         p = raw.boundary(4096)
         gap = max(gap, float(_outward_distance(grown, p + r * _unit_normals(raw, p)).max()))
     ws = w.raw_workspace()
@@ -287,7 +287,7 @@ def test_grown_inverts_and_holds_the_reach():
     p = sq.boundary(4096)
     assert _outward_distance(g, p + 0.1 * _unit_normals(sq, p)).max() <= 1e-8
     assert g.size[0] - sq.size[0] - 0.2 > 1e-3  # more than a + r here (4.5 mm on each side)
-    assert max(abs(a - b) for a, b in zip(g.ungrown(0.1).size, sq.size)) < 1e-12
+    assert max(abs(a - b) for a, b in zip(g.ungrown(0.1).size, sq.size, strict=True)) < 1e-12
     assert sq.grown(0.0) == sq
     with pytest.raises(ValueError, match="r=-0.1"):
         sq.grown(-0.1)

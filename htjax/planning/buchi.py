@@ -27,8 +27,8 @@ The result is a :class:`BuchiAutomaton`, with JSON, HOA v1 and Graphviz dot outp
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import networkx as nx
 

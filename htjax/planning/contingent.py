@@ -15,7 +15,7 @@ adds a conjunct and rebuilds the product"). Two constructions, both over the uni
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 from htjax.planning.buchi import BuchiAutomaton, build_automaton
 from htjax.planning.guards import Alphabet, Cube

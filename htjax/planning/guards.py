@@ -14,8 +14,8 @@ knowledge; it shrinks the automata of robotics tasks considerably (see ``benchma
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from functools import lru_cache
-from typing import Iterable, Sequence
 
 Cube = tuple[int, int]
 Dnf = tuple[Cube, ...]

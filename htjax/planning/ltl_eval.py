@@ -14,7 +14,7 @@ Each fixpoint is reached in at most ``n`` rounds of a Kleene iteration, so one f
 
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 from htjax.planning.ltl_syntax import Formula, as_formula
 
@@ -75,13 +75,13 @@ def evaluate(formula: str | Formula, prefix: Sequence[Letter], cycle: Sequence[L
             out = [any(p[i] for p in parts) for i in range(n)]
         elif op == "implies":
             a, b = ev(g.args[0]), ev(g.args[1])
-            out = [(not x) or y for x, y in zip(a, b)]
+            out = [(not x) or y for x, y in zip(a, b, strict=True)]
         elif op == "equiv":
             a, b = ev(g.args[0]), ev(g.args[1])
-            out = [x == y for x, y in zip(a, b)]
+            out = [x == y for x, y in zip(a, b, strict=True)]
         elif op == "xor":
             a, b = ev(g.args[0]), ev(g.args[1])
-            out = [x != y for x, y in zip(a, b)]
+            out = [x != y for x, y in zip(a, b, strict=True)]
         elif op == "X":
             a = ev(g.args[0])
             out = [a[succ[i]] for i in range(n)]

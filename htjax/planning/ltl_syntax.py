@@ -19,7 +19,7 @@ to their operand: ``GFp1`` is ``G(F(p1))``.
 from __future__ import annotations
 
 import re
-from typing import Iterable
+from collections.abc import Iterable
 
 # --------------------------------------------------------------------------------------------------------
 # Abstract syntax
@@ -32,7 +32,7 @@ BINARY = ("U", "R", "W", "M", "implies", "equiv", "xor")
 NARY = ("and", "or")
 TEMPORAL_BINARY = ("U", "R", "W", "M")
 
-_TABLE: dict[tuple, "Formula"] = {}
+_TABLE: dict[tuple, Formula] = {}
 
 
 class Formula:
@@ -57,7 +57,7 @@ class Formula:
         self._size: int | None = None
 
     @staticmethod
-    def make(op: str, args: tuple = (), name: str | None = None) -> "Formula":
+    def make(op: str, args: tuple = (), name: str | None = None) -> Formula:
         """The unique node with this operator, operands and name (hash-consing)."""
         key = (op, args, name)
         node = _TABLE.get(key)
@@ -99,7 +99,7 @@ class Formula:
             stack.extend(f.args)
         return out
 
-    def subformulas(self) -> list["Formula"]:
+    def subformulas(self) -> list[Formula]:
         """All distinct subformulas, children before parents."""
         seen: dict[Formula, None] = {}
 

@@ -180,7 +180,7 @@ class RRTStarNavigator:
         ss = og.SimpleSetup(space)
         ws = self._ws.inflated(-margin) if margin else self._ws
         obs = [(o.inflated(margin) if margin else o, float(c[0]), float(c[1]), float(r + margin))
-               for o, c, r in zip(self._obstacles, self._bound_c, self._bound_r)]
+               for o, c, r in zip(self._obstacles, self._bound_c, self._bound_r, strict=True)]
         point = np.zeros(2)
 
         def valid(s) -> bool:

@@ -29,7 +29,12 @@ import jax.numpy as jnp
 from htjax.forest import ROOT
 from htjax.numerics import log_rescaled, safe_log, safe_norm, safe_norm_xy, safe_unit, safe_unit_xy, sigmoid
 from htjax.squircles import beta_rot
-from htjax.transforms._betas import obstacle_betas, obstacle_ray_lengths_xy, workspace_beta, workspace_ray_length
+from htjax.transforms._betas import (
+    obstacle_betas,
+    obstacle_ray_lengths_xy,
+    workspace_beta,
+    workspace_ray_length,
+)
 
 
 def obstacle_directions(world, q):

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from htjax.planning.ltl_eval import evaluate
-from htjax.planning.ltl_syntax import LTLSyntaxError, parse, raw, to_nnf, Ap, TRUE, FALSE
+from htjax.planning.ltl_syntax import FALSE, TRUE, Ap, LTLSyntaxError, parse, raw, to_nnf
 
 from .strategies import PROP_SETS, formulas, lassos
 

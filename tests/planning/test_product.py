@@ -27,7 +27,7 @@ TASKS = {
 
 
 def _path_cost(nav: NavigationMap, nodes: list[NavNode]) -> float:
-    return sum(nav.graph[a][b]["weight"] for a, b in zip(nodes, nodes[1:]))
+    return sum(nav.graph[a][b]["weight"] for a, b in itertools.pairwise(nodes))
 
 
 def _check_plan(planner: Planner, plan, formula: str) -> None:
@@ -36,7 +36,7 @@ def _check_plan(planner: Planner, plan, formula: str) -> None:
     nav = planner.nav
     pre, suf = plan.nav_prefix, plan.nav_suffix
     assert suf[-1] == pre[-1]
-    for a, b in zip(pre + suf, pre[1:] + suf):
+    for a, b in itertools.pairwise(pre + suf):
         assert nav.graph.has_edge(a, b), (a, b)
     assert plan.prefix_cost == pytest.approx(_path_cost(nav, pre))
     assert plan.suffix_cost == pytest.approx(_path_cost(nav, [pre[-1]] + suf))
@@ -75,7 +75,7 @@ def _brute_force(planner: Planner, formula: str, max_len: int) -> float:
     for k in range(1, max_len):
         for xs in itertools.product(nodes, repeat=k):
             path = [nav.start, *xs]
-            if not all(g.has_edge(a, b) for a, b in zip(path, path[1:])):
+            if not all(g.has_edge(a, b) for a, b in itertools.pairwise(path)):
                 continue
             pc = _path_cost(nav, path)
             if pc >= best:
@@ -84,7 +84,7 @@ def _brute_force(planner: Planner, formula: str, max_len: int) -> float:
             for j in range(1, max_len - k + 1):
                 for ys in itertools.product(nodes, repeat=j - 1):
                     cyc = [xs[-1], *ys, xs[-1]]
-                    if not all(g.has_edge(a, b) for a, b in zip(cyc, cyc[1:])):
+                    if not all(g.has_edge(a, b) for a, b in itertools.pairwise(cyc)):
                         continue
                     total = pc + beta * _path_cost(nav, cyc)
                     if total < best and any(s in run({s}, cyc[1:]) for s in ends):
@@ -183,7 +183,7 @@ def test_replan_after_edge_removed():
     new = planner.replan(here)
     assert new.ok and new.prefix[0] == here
     steps = new.nav_prefix + new.nav_suffix
-    assert all(not (a.region == here[0].region and b.region == nxt.region) for a, b in zip(steps, steps[1:]))
+    assert all(not (a.region == here[0].region and b.region == nxt.region) for a, b in itertools.pairwise(steps))
     u, v = new.trace()
     assert satisfies(formula, _executed(plan, k) + u, v)  # what was done plus the new plan
     remaining = plan.cost - _path_cost(planner.nav, plan.nav_prefix[: k + 1])
@@ -207,7 +207,7 @@ def test_replan_after_cost_change():
     state = plan.suffix[0]
     new = planner.replan(state)
     steps = new.nav_prefix + new.nav_suffix
-    assert all((x.region, y.region) != (a, b) for x, y in zip(steps, steps[1:]))
+    assert all((x.region, y.region) != (a, b) for x, y in itertools.pairwise(steps))
     u, v = new.trace()
     assert satisfies(formula, plan.trace()[0] + plan.trace()[1][:1] + u, v)
 
