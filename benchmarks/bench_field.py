@@ -64,7 +64,8 @@ def _compiled(seconds: float) -> str:
 def bench_world(label, world, goal, n, repeats):
     pts = grid(world, n)
     g = jnp.asarray(goal)
-    c1 = compile_time(_potential_batch, world, g)  # before any call; cached if an earlier world had these shapes
+    # before any call; cached if an earlier world had these shapes
+    c1 = compile_time(_potential_batch, world, g)
     c2 = compile_time(_value_and_gradient_batch, world, g)
     t1 = best_of(lambda: htjax.potential(world, g, pts), repeats)
     t2 = best_of(lambda: htjax.potential_and_gradient(world, g, pts), repeats)
@@ -100,13 +101,14 @@ def main(argv=None):
         goal = next(q for q in np.random.default_rng(0).uniform(0.5, 4.5, (100, 2)) if w.is_free_np(q))
         rows.append(bench_world(f"random-{k}", w, goal, n, repeats))
         print(rows[-1])
-    print(f"\ndevice: {jax.devices()[0].device_kind} x{jax.device_count()}, {cpu_workers()} threads, grid {n}x{n}")
-    print(f"{'world':12s} {'obst':>5s} {'depth':>5s} {'phi pts/s':>12s} {'phi+grad pts/s':>15s} {'jax.grad':>11s}"
-          f" {'compile phi':>12s} {'compile +grad':>14s}")
+    print(f"\ndevice: {jax.devices()[0].device_kind} x{jax.device_count()}, {cpu_workers()} threads, "
+          f"grid {n}x{n}")
+    print(f"{'world':12s} {'obst':>5s} {'depth':>5s} {'phi pts/s':>12s} {'phi+grad pts/s':>15s}"
+          f" {'jax.grad':>11s} {'compile phi':>12s} {'compile +grad':>14s}")
     for r in rows:
-        print(f"{r['world']:12s} {r['obstacles']:5d} {r['depth']:5d} {r['phi_points_per_s']:12,.0f} {r['phi_grad_points_per_s']:15,.0f}"
-              f" {r['grad_reverse_points_per_s']:11,.0f} {_compiled(r['compile_phi_s']):>12s}"
-              f" {_compiled(r['compile_phi_grad_s']):>14s}")
+        print(f"{r['world']:12s} {r['obstacles']:5d} {r['depth']:5d} {r['phi_points_per_s']:12,.0f}"
+              f" {r['phi_grad_points_per_s']:15,.0f} {r['grad_reverse_points_per_s']:11,.0f}"
+              f" {_compiled(r['compile_phi_s']):>12s} {_compiled(r['compile_phi_grad_s']):>14s}")
     print("cached: a world of the same capacity came before (the same programs: no recompilation)")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "w") as f:

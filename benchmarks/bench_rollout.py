@@ -8,9 +8,10 @@ neither)
 before JAX starts) and the robots are sharded over them, as on a multi-GPU host. Without it, one CPU
 device runs the batch in one slice per core from a thread pool (measured 2026-12-17, office, 1,024 robots
 x 100 steps: 8.9k robot-steps/s; 5.3k with HTJAX_THREADS=1; 7.6k with --devices 2; on 2026-12-18, after the
-engine's layout changes, 32.5k; with the compact purge switch, 44.8k; in a later run, with exact implicit derivatives of the purge's ray lengths,
-50.1k, where the previous code gave 49.1k). Prints a table and writes benchmarks/results/rollout.json. Compilation is timed apart (first call); the
-rate is robots × steps / the best of repeated runs. Each step evaluates φ, ∇φ, Υ and J_Υ Θ (SPEC §7).
+engine's layout changes, 32.5k; with the compact purge switch, 44.8k; in a later run, with exact implicit
+derivatives of the purge's ray lengths, 50.1k, where the previous code gave 49.1k). Prints a table and
+writes benchmarks/results/rollout.json. Compilation is timed apart (first call); the rate is
+robots × steps / the best of repeated runs. Each step evaluates φ, ∇φ, Υ and J_Υ Θ (SPEC §7).
 """
 
 import argparse
@@ -22,7 +23,8 @@ from pathlib import Path
 
 if "--devices" in sys.argv[:-1]:  # before JAX starts: XLA reads the host device count once
     _n = sys.argv[sys.argv.index("--devices") + 1]
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={_n}".strip()
+    os.environ["XLA_FLAGS"] = (f"{os.environ.get('XLA_FLAGS', '')} "
+                               f"--xla_force_host_platform_device_count={_n}").strip()
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
@@ -68,7 +70,8 @@ def main() -> int:
             t0 = time.perf_counter()
             rollout(world, goal, poses, **kw)
             first = time.perf_counter() - t0
-            best = min(_timed(lambda w=world, g=goal, p=poses, k=kw: rollout(w, g, p, **k)) for _ in range(args.repeat))
+            best = min(_timed(lambda w=world, g=goal, p=poses, k=kw: rollout(w, g, p, **k))
+                       for _ in range(args.repeat))
             rate = b * args.steps / best
             rows.append(dict(scenario=name, batch=b, steps=args.steps, barrier_rate=gamma, K=float(world.K),
                              alignment=float(robot.alignment),

@@ -71,8 +71,9 @@ def atlas(name: str, params: dict, n: int, steps: int, mode: str, seed: int, ax=
     return dict(scenario=sc.name, region=region, goal=goal.tolist(), mode=mode,
                 params={k: v if isinstance(v, bool) else float(v) for k, v in params.items()},
                 recentre=bool(world.recentre), K=float(world.K), rho0=float(world.rho0),
-                n=n, steps=steps, h=h, seed=seed, reached=float(reached.mean()), max_travel=float(travel.max()),
-                stalled_within_2cm_of_a_boundary=float(stalled_near.mean()), wall_s=wall)
+                n=n, steps=steps, h=h, seed=seed, reached=float(reached.mean()),
+                max_travel=float(travel.max()), stalled_within_2cm_of_a_boundary=float(stalled_near.mean()),
+                wall_s=wall)
 
 
 def main(argv=None):

@@ -17,8 +17,9 @@ of the initial synthesis and of every adaptation), ``execution_s`` (simulated), 
 the number it made), ``oscillation`` (sign changes of ω above 0.2 rad/s per metre travelled),
 ``collisions`` (entries into the true inflated obstacles) and ``task_satisfied`` (the trace checked by the
 LTL evaluator); the table adds ``region visits`` (the trace's length: a method that re-plans late may
-execute more than one suffix turn, since each plan is followed for its prefix and one turn). The figure overlays the final trajectories of all methods per scenario (paper Fig. 14a–e)
-and plots each world/plan update's computation time against the number of known obstacles (Fig. 14f).
+execute more than one suffix turn, since each plan is followed for its prefix and one turn). The figure
+overlays the final trajectories of all methods per scenario (paper Fig. 14a–e) and plots each world/plan
+update's computation time against the number of known obstacles (Fig. 14f).
 
 ``--quick`` (one seed, ``cluttered``) writes ``benchmarks/results/table1_quick.{json,md,png}`` unless
 ``--json``/``--md``/``--fig`` say otherwise.
@@ -41,9 +42,9 @@ ALL_METHODS = ("ht", "ohpf", "nf", "rrtstar")
 #: whether each method revises its task plan online (the paper's "Adaptation" column)
 ADAPTS = {"ht": True, "ohpf": True, "nf": False, "rrtstar": True}
 COLORS = {"ht": "tab:red", "ohpf": "tab:green", "nf": "tab:blue", "rrtstar": "tab:orange"}
-ROW_KEYS = ("method", "scenario", "seed", "planning_s", "execution_s", "distance_m", "adaptation", "oscillation",
-            "collisions", "task_satisfied", "finished", "replans", "min_clearance_m", "known_obstacles",
-            "update_ms_median", "wall_s", "trace", "failure")
+ROW_KEYS = ("method", "scenario", "seed", "planning_s", "execution_s", "distance_m", "adaptation",
+            "oscillation", "collisions", "task_satisfied", "finished", "replans", "min_clearance_m",
+            "known_obstacles", "update_ms_median", "wall_s", "trace", "failure")
 #: simulated time limits per mission [s]: HT needs ~105 s and RRT* ~235 s for cluttered's task (prefix and one
 #: suffix turn); 300 s keeps `--quick` (2 processes) under 10 minutes on 2 busy cores
 QUICK_MAX_TIME, FULL_MAX_TIME = 300.0, 600.0
@@ -56,11 +57,11 @@ def row_from_metrics(method: str, scenario: str, seed: int, metrics: dict | None
     if metrics is None:
         return dict(method=method, scenario=scenario, seed=seed, planning_s=None, execution_s=None,
                     distance_m=None, adaptation=ADAPTS.get(method, False), oscillation=None, collisions=None,
-                    task_satisfied=False, finished=False, replans=None, min_clearance_m=None, known_obstacles=None,
-                    update_ms_median=None, wall_s=wall_s, trace=[], failure=failure)
+                    task_satisfied=False, finished=False, replans=None, min_clearance_m=None,
+                    known_obstacles=None, update_ms_median=None, wall_s=wall_s, trace=[], failure=failure)
     row = {k: metrics.get(k) for k in ROW_KEYS if k in metrics}
-    row.update(method=method, scenario=scenario, seed=seed, adaptation=ADAPTS.get(method, False), wall_s=wall_s,
-               failure=metrics.get("failure") if failure is None else failure)
+    row.update(method=method, scenario=scenario, seed=seed, adaptation=ADAPTS.get(method, False),
+               wall_s=wall_s, failure=metrics.get("failure") if failure is None else failure)
     return {k: row.get(k) for k in ROW_KEYS}
 
 
@@ -80,7 +81,8 @@ def summarise(rows: list[dict]) -> list[dict]:
         for m in dict.fromkeys(r["method"] for r in rows if r["scenario"] == sc):
             rs = [r for r in rows if r["scenario"] == sc and r["method"] == m]
             ran = [r for r in rs if r["distance_m"] is not None]
-            s = dict(scenario=sc, method=m, runs=len(rs), satisfied=sum(bool(r["task_satisfied"]) for r in rs),
+            s = dict(scenario=sc, method=m, runs=len(rs),
+                     satisfied=sum(bool(r["task_satisfied"]) for r in rs),
                      adaptation="yes" if ADAPTS.get(m, False) else "no",
                      replans=_mean_std([r["replans"] for r in ran]))
             for k in STAT_KEYS:
@@ -94,13 +96,13 @@ def summarise(rows: list[dict]) -> list[dict]:
 
 def markdown(summary: list[dict]) -> str:
     """The Markdown table (one line per scenario and method)."""
-    head = ("| scenario | method | planning [s] | execution [s] | distance [m] | adaptation | oscillation [1/m] "
-            "| re-plans | region visits | collisions | satisfied |")
+    head = ("| scenario | method | planning [s] | execution [s] | distance [m] | adaptation "
+            "| oscillation [1/m] | re-plans | region visits | collisions | satisfied |")
     lines = [head, "|" + "---|" * 11]
     for s in summary:
-        lines.append(f"| {s['scenario']} | {s['method']} | {s['planning_s']} | {s['execution_s']} | {s['distance_m']} "
-                     f"| {s['adaptation']} | {s['oscillation']} | {s['replans']} | {s['visits']} | {s['collisions_total']} "
-                     f"| {s['satisfied']}/{s['runs']} |")
+        lines.append(f"| {s['scenario']} | {s['method']} | {s['planning_s']} | {s['execution_s']} "
+                     f"| {s['distance_m']} | {s['adaptation']} | {s['oscillation']} | {s['replans']} "
+                     f"| {s['visits']} | {s['collisions_total']} | {s['satisfied']}/{s['runs']} |")
     return "\n".join(lines)
 
 
@@ -118,8 +120,10 @@ def ht_versus(rows: list[dict]) -> list[str]:
             base = {r["seed"]: r for r in rows if r["scenario"] == sc and r["method"] == m}
             pairs = [(ht[s], base[s]) for s in sorted(set(ht) & set(base))
                      if ht[s]["task_satisfied"] and base[s]["task_satisfied"]]
-            lost = [s for s in sorted(set(ht) & set(base)) if base[s]["task_satisfied"] and not ht[s]["task_satisfied"]]
-            won = [s for s in sorted(set(ht) & set(base)) if ht[s]["task_satisfied"] and not base[s]["task_satisfied"]]
+            lost = [s for s in sorted(set(ht) & set(base))
+                    if base[s]["task_satisfied"] and not ht[s]["task_satisfied"]]
+            won = [s for s in sorted(set(ht) & set(base))
+                   if ht[s]["task_satisfied"] and not base[s]["task_satisfied"]]
             text = f"{sc}, HT vs {m}:"
             if pairs:
                 dd = [a["distance_m"] - b["distance_m"] for a, b in pairs]
@@ -176,7 +180,8 @@ def plot(path: Path, results: dict, scenarios: list[str], methods: list[str]) ->
             for o in res.known_obstacles:  # discovered by any method: outlined
                 if o not in known:
                     known.add(o)
-                    ax.add_patch(Polygon(o.boundary(120), closed=True, fc="none", ec="tab:blue", lw=0.8, alpha=0.6))
+                    ax.add_patch(Polygon(o.boundary(120), closed=True, fc="none", ec="tab:blue", lw=0.8,
+                                         alpha=0.6))
             xy = res.poses[:, :2]
             ok = res.metrics["task_satisfied"]
             ax.plot(xy[:, 0], xy[:, 1], color=COLORS.get(m, "k"), lw=1.3, ls="-" if ok else ":",
@@ -197,7 +202,8 @@ def plot(path: Path, results: dict, scenarios: list[str], methods: list[str]) ->
         x, y = np.array(pts).T
         ax.scatter(x, y, s=8, color=COLORS.get(m, "k"), alpha=0.5)
         ks = np.unique(x)
-        ax.plot(ks, [np.median(y[x == k]) for k in ks], color=COLORS.get(m, "k"), lw=1.5, label=f"{m} (median)")
+        ax.plot(ks, [np.median(y[x == k]) for k in ks], color=COLORS.get(m, "k"), lw=1.5,
+                label=f"{m} (median)")
     ax.set_yscale("log")
     ax.set_xlabel("known obstacles")
     ax.set_ylabel("update time: world + navigator + plan [ms]")
@@ -216,7 +222,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
     ap.add_argument("--mode", default="oracle", choices=("oracle", "estimate"))
     ap.add_argument("--max-time", type=float, default=None,
-                    help=f"simulated time limit per mission [s] (default {FULL_MAX_TIME:g}, --quick {QUICK_MAX_TIME:g})")
+                    help=f"simulated time limit per mission [s] (default {FULL_MAX_TIME:g}, "
+                         f"--quick {QUICK_MAX_TIME:g})")
     ap.add_argument("--no-straight-fallback", action="store_true",
                     help="turn off the mission's straight-segment fallback at a second stall (MissionConfig)")
     ap.add_argument("--jobs", type=int, default=2, help="missions run in parallel processes (default 2)")
@@ -254,14 +261,16 @@ def main(argv=None) -> int:
     print(f"device: {dev.platform} {dev.device_kind}; commit {commit}", file=sys.stderr)
     rows, results = [], {}
     fb = not args.no_straight_fallback
-    jobs = [(s, m, k, args.mode, args.max_time, fb) for s in args.scenarios for k in args.seeds for m in args.methods]
+    jobs = [(s, m, k, args.mode, args.max_time, fb)
+            for s in args.scenarios for k in args.seeds for m in args.methods]
     if args.jobs > 1:  # missions in parallel processes (each compiles once; the persistent cache helps)
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(args.jobs, mp_context=mp.get_context("spawn"), initializer=_setup_jax,
                                  initargs=(cache,)) as pool:
-            done = list(tqdm(pool.map(run_one, jobs), total=len(jobs), desc="table1", unit="mission", file=sys.stderr))
+            done = list(tqdm(pool.map(run_one, jobs), total=len(jobs), desc="table1", unit="mission",
+                             file=sys.stderr))
     else:
         done = [run_one(j) for j in tqdm(jobs, desc="table1", unit="mission", file=sys.stderr)]
     for (name, m, seed, *_), (row, res) in zip(jobs, done, strict=True):
@@ -277,9 +286,9 @@ def main(argv=None) -> int:
             print(f"{name} {m} seed {seed}: satisfied={r['task_satisfied']} {r['distance_m']:.2f} m "
                   f"{r['execution_s']:.1f} s planning {r['planning_s']:.2f} s collisions {r['collisions']} "
                   f"(wall {r['wall_s']:.0f} s)", file=sys.stderr)
-    text = report(rows, f"Table 1 as measured: mode {args.mode}, seeds {args.seeds}, max_time {args.max_time:g} s, "
-                        f"straight-segment fallback {'on' if fb else 'off'}, {dev.platform} {dev.device_kind}, "
-                        f"commit {commit}")
+    text = report(rows, f"Table 1 as measured: mode {args.mode}, seeds {args.seeds}, "
+                        f"max_time {args.max_time:g} s, straight-segment fallback {'on' if fb else 'off'}, "
+                        f"{dev.platform} {dev.device_kind}, commit {commit}")
     print(text)
     md_path.write_text(text + "\n")
     json_path.write_text(json.dumps(rows, indent=2, default=float) + "\n")
@@ -314,12 +323,14 @@ def run_one(job) -> tuple[dict, Run | None]:
     name, method, seed, mode, max_time, fallback = job
     t0 = time.perf_counter()
     try:
-        cfg = MissionConfig(method=method, mode=mode, seed=seed, max_time=max_time, straight_fallback=fallback)
+        cfg = MissionConfig(method=method, mode=mode, seed=seed, max_time=max_time,
+                            straight_fallback=fallback)
         res = run_mission(name, config=cfg)
     except ValueError as err:  # no plan, OMPL missing, ...: the method reports failure
         return row_from_metrics(method, name, seed, None, time.perf_counter() - t0, failure=str(err)), None
     wall = time.perf_counter() - t0
-    run = Run(res.metrics, np.asarray(res.poses), list(res.updates), list(res.plan_changes), list(res.known_obstacles))
+    run = Run(res.metrics, np.asarray(res.poses), list(res.updates), list(res.plan_changes),
+              list(res.known_obstacles))
     return row_from_metrics(method, name, seed, res.metrics, wall), run
 
 

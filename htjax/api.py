@@ -60,8 +60,8 @@ def _bucket(n: int) -> int:
 def run_batched(fn, world, g, pts, *extra, pad=None, spatial=False):
     """Run ``fn(world, g, chunk, *extra)`` on the batch in chunks of one bucketed size, padding with
     ``pad`` (default: the goal ``g``, a free point). ``spatial``: evaluate the points in Morton order
-    (:func:`htjax.numerics.morton_order`; results come back in the caller's order), for kernels that skip work per tile
-    (:func:`htjax.fields.navigation_batch`).
+    (:func:`htjax.numerics.morton_order`; results come back in the caller's order), for kernels that skip
+    work per tile (:func:`htjax.fields.navigation_batch`).
 
     Batches above :data:`CHUNK` points are split: the compiled kernel is reused for every chunk, and
     the (chunk, capacity) intermediates stay in cache (measured on office: 6.1k φ+∇φ points/s for one
@@ -81,7 +81,8 @@ def run_batched(fn, world, g, pts, *extra, pad=None, spatial=False):
     leaves, treedef = jax.tree_util.tree_flatten((world, g, extra))
     # the kernel's name and shapes: once compiled for them, every chunk runs at once (map_chunks)
     key = (fn, m, treedef, tuple((np.shape(a), getattr(a, "dtype", None)) for a in leaves))
-    outs = map_chunks(lambda c: fn(world, g, c, *extra), [padded[k : k + m] for k in range(0, total, m)], key=key)
+    outs = map_chunks(lambda c: fn(world, g, c, *extra), [padded[k : k + m] for k in range(0, total, m)],
+                      key=key)
     out = outs[0] if len(outs) == 1 else jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
     if order is not None:
         inverse = jnp.asarray(np.argsort(order))
@@ -107,7 +108,8 @@ def _goal(world: World, goal_xy: npt.ArrayLike) -> jnp.ndarray:
     if g.shape != (2,) or not np.all(np.isfinite(g)):
         raise ValueError(f"goal_xy must be a finite (x, y), got goal_xy={goal_xy!r}")
     if not bool(world.is_free_np(g)):
-        raise ValueError(f"goal_xy={tuple(g.tolist())} is not in free space (inside an inflated obstacle or outside the workspace)")
+        raise ValueError(f"goal_xy={tuple(g.tolist())} is not in free space (inside an inflated obstacle "
+                         "or outside the workspace)")
     return jnp.asarray(g)
 
 
@@ -142,7 +144,8 @@ def gradient(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> jax.Arra
     return run_batched(_value_and_gradient_batch, world, g, pts, spatial=True)[1].reshape(lead + (2,))
 
 
-def potential_and_gradient(world: World, goal_xy: npt.ArrayLike, q: npt.ArrayLike) -> tuple[jax.Array, jax.Array]:
+def potential_and_gradient(world: World, goal_xy: npt.ArrayLike,
+                           q: npt.ArrayLike) -> tuple[jax.Array, jax.Array]:
     """(φ_T(q), ∇φ_T(q)) by forward-mode autodiff (faster than :func:`gradient` for 2-D inputs);
     shapes (...) and (..., 2)."""
     check_world(world)

@@ -13,17 +13,19 @@ def add_parser(sub) -> None:
         description="φ and ∇φ (autodiff) on a grid over the workspace; a figure, an .npz and points/s.",
     )
     p.add_argument("scenario", help="built-in name (see `htjax scenarios`) or a YAML file")
-    p.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "THETA"), help="goal pose; default: the first region")
+    p.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "THETA"),
+                   help="goal pose; default: the first region")
     p.add_argument("--resolution", type=float, default=0.02, help="grid spacing [m] (default 0.02)")
     p.add_argument("--out", default=None, help="PNG figure path (default: field_<scenario>.png)")
     p.add_argument("--npz", default=None, help="save x, y, phi, grad, free to this .npz")
     p.add_argument("--json", default=None, help="write a JSON summary (points/s, NaN counts) here")
     p.add_argument("--probe-roots", action="store_true",
-                   help="root each tree where plain descents to the goal reach it most often (htjax.probe_roots: "
-                        "~0.5 s per obstacle of a tree, after compiling); the default root is each tree's "
-                        "largest obstacle")
+                   help="root each tree where plain descents to the goal reach it most often "
+                        "(htjax.probe_roots: ~0.5 s per obstacle of a tree, after compiling); the default "
+                        "root is each tree's largest obstacle")
     p.set_defaults(func=run_field)
-    s = sub.add_parser("scenarios", help="list the built-in scenarios", description="List the built-in scenarios.")
+    s = sub.add_parser("scenarios", help="list the built-in scenarios",
+                       description="List the built-in scenarios.")
     s.set_defaults(func=run_scenarios)
 
 
@@ -92,8 +94,10 @@ def run_field(args) -> int:
     n = pts.shape[0] * pts.shape[1]
     rate = n / (t2 - t1)
     n_nan = int(np.sum(~np.isfinite(phi[free])) + np.sum(~np.isfinite(grad[free])))
-    print(f"phi+grad: first call (compile + run) {t1 - t0:.2f} s, then {t2 - t1:.3f} s = {rate:,.0f} points/s")
-    print(f"free points {int(free.sum())}, phi in [{np.nanmin(phi):.3g}, {np.nanmax(phi):.6f}], non-finite: {n_nan}")
+    print(f"phi+grad: first call (compile + run) {t1 - t0:.2f} s, then {t2 - t1:.3f} s = "
+          f"{rate:,.0f} points/s")
+    print(f"free points {int(free.sum())}, phi in [{np.nanmin(phi):.3g}, {np.nanmax(phi):.6f}], "
+          f"non-finite: {n_nan}")
     out = args.out or f"field_{sc.name}.png"
     from htjax.plotting import plot_field
 
@@ -104,6 +108,6 @@ def run_field(args) -> int:
         print(f"arrays: {args.npz}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"scenario": sc.name, "points": n, "points_per_s": rate, "compile_s": t1 - t0 - (t2 - t1),
-                       "non_finite": n_nan, "roots": roots}, f, indent=2)
+            json.dump({"scenario": sc.name, "points": n, "points_per_s": rate,
+                       "compile_s": t1 - t0 - (t2 - t1), "non_finite": n_nan, "roots": roots}, f, indent=2)
     return 0

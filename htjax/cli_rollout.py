@@ -35,15 +35,16 @@ def add_parser(sub) -> None:
     p.add_argument("--barrier", type=float, default=None,
                    help="rate γ [1/s] of the step guard's clearance barrier (default: the scenario file's "
                         "rollout.robot.barrier_rate, else 0, off; office sets 4, which keeps every robot "
-                        "≥ 2 mm from the boundaries, or no nearer than its start, and turns a field that meets "
-                        "a face head-on along it: see htjax.controller)")
+                        "≥ 2 mm from the boundaries, or no nearer than its start, and turns a field that "
+                        "meets a face head-on along it: see htjax.controller)")
     p.add_argument("--json", default=None, help="write the JSON summary here (it is printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: rollout_<scenario>.png)")
     p.set_defaults(func=run_rollout)
 
 
 def random_free_poses(world, n: int, seed: int):
-    """n poses uniform in free space (rejection sampling in the workspace's box), headings uniform in (−π, π]."""
+    """n poses uniform in free space (rejection sampling in the workspace's box), headings uniform in
+    (−π, π]."""
     import numpy as np
 
     rng = np.random.default_rng(seed)

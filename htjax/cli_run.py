@@ -18,15 +18,17 @@ def add_parser(sub) -> None:
     p.add_argument("scenario", help="built-in name (see `htjax scenarios`) or a YAML file")
     p.add_argument("--task", default=None, help="LTL task over the region names (default: the scenario's)")
     p.add_argument("--method", choices=("ht", "ohpf", "nf", "rrtstar"), default="ht",
-                   help="ht: harmonic trees (default); ohpf: oriented fields, no trees; nf: navigation function, "
-                        "no adaptation; rrtstar: non-holonomic RRT* (needs htjax[baselines])")
+                   help="ht: harmonic trees (default); ohpf: oriented fields, no trees; nf: navigation "
+                        "function, no adaptation; rrtstar: non-holonomic RRT* (needs htjax[baselines])")
     p.add_argument("--mode", choices=("oracle", "estimate"), default="oracle",
                    help="perception: exact obstacles once hit (oracle) or fitted squircles (estimate)")
     p.add_argument("--seed", type=int, default=0, help="seed of the lidar noise (default 0)")
     p.add_argument("--noise", type=float, default=0.0, help="lidar range noise σ [m] (default 0)")
-    p.add_argument("--cycles", type=int, default=1, help="suffix turns to execute after the prefix (default 1)")
+    p.add_argument("--cycles", type=int, default=1,
+                   help="suffix turns to execute after the prefix (default 1)")
     p.add_argument("--max-time", type=float, default=900.0, help="simulated time limit [s] (default 900)")
-    p.add_argument("--json", default=None, help="metrics JSON path (default: run_<scenario>.json; printed too)")
+    p.add_argument("--json", default=None,
+                   help="metrics JSON path (default: run_<scenario>.json; printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: run_<scenario>.png)")
     p.add_argument("--animate", default=None, metavar="GIF", help="also write an animation of the run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -37,8 +39,8 @@ def run_run(args) -> int:
     """Run the mission, print and save the metrics, draw the figure."""
     from htjax.mission import MissionConfig, run_mission
 
-    cfg = MissionConfig(method=args.method, mode=args.mode, seed=args.seed, noise=args.noise, cycles=args.cycles,
-                        max_time=args.max_time)
+    cfg = MissionConfig(method=args.method, mode=args.mode, seed=args.seed, noise=args.noise,
+                        cycles=args.cycles, max_time=args.max_time)
     res = run_mission(args.scenario, task=args.task, config=cfg, progress=not args.quiet)
     text = json.dumps(res.metrics, indent=2, default=float)
     print(text)

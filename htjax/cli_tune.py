@@ -1,4 +1,5 @@
-"""``htjax tune``: tune λ, ξ, η_s, k_v, k_ω or w by gradient descent on rollout costs; JSON summary and figure."""
+"""``htjax tune``: tune λ, ξ, η_s, k_v, k_ω or w by gradient descent on rollout costs; JSON summary and
+figure."""
 
 import json
 import time
@@ -15,7 +16,8 @@ def add_parser(sub) -> None:
     )
     p.add_argument("scenario", help="built-in name (see `htjax scenarios`) or a YAML file")
     p.add_argument("--params", default="lambda,xi,kw",
-                   help="comma-separated parameters to tune: lambda, xi, eta_s, kv, kw, w (default lambda,xi,kw)")
+                   help="comma-separated parameters to tune: lambda, xi, eta_s, kv, kw, w "
+                        "(default lambda,xi,kw)")
     p.add_argument("--steps", type=int, default=20, help="optimiser steps (default 20)")
     p.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "THETA"),
                    help="goal pose; default: the first region's centre and heading")
@@ -24,7 +26,8 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the training poses; held-out use seed + 1000")
     p.add_argument("--horizon", type=int, default=100, help="rollout steps of dt (default 100)")
     p.add_argument("--dt", type=float, default=0.05, help="time step [s] (default 0.05)")
-    p.add_argument("--lr", type=float, default=0.05, help="Adam learning rate in log coordinates (default 0.05)")
+    p.add_argument("--lr", type=float, default=0.05,
+                   help="Adam learning rate in log coordinates (default 0.05)")
     p.add_argument("--json", default=None, help="write the JSON summary here (it is printed too)")
     p.add_argument("--out", default=None, help="PNG figure path (default: tune_<scenario>.png)")
     p.set_defaults(func=run_tune)
@@ -64,9 +67,10 @@ def run_tune(args) -> int:
     train = random_free_poses(world, args.n, args.seed)
     held = random_free_poses(world, args.heldout, args.seed + 1000)
     t0 = time.perf_counter()
-    weights = make_cost_weights(model=1.0 if "w" in names else 0.0)  # w enters the cost through the edge model
-    res = tune(world, goal, train, params=names, steps=args.steps, learning_rate=args.lr, horizon=args.horizon,
-               dt=args.dt, weights=weights)
+    # w enters the cost through the edge model
+    weights = make_cost_weights(model=1.0 if "w" in names else 0.0)
+    res = tune(world, goal, train, params=names, steps=args.steps, learning_rate=args.lr,
+               horizon=args.horizon, dt=args.dt, weights=weights)
     problem = make_problem(world, goal, horizon=args.horizon, dt=args.dt, weights=weights, batch=args.n)
     before = evaluate(problem, res.params_before, held)
     after = evaluate(problem, res.params_after, held)

@@ -65,7 +65,7 @@ comparison flipped from step to step and robots shuttled. Measured 2026-12-23, 2
 
 | setting | slide, lift and latch | slide alone | barrier alone |
 |---|---|---|---|
-| office p1 p2 d1 d2 d3 u1, K = 30, α = 0.95 | all 100 | 100 100 100 100 91.0 100 | 100 100 100 100 62.9 87.5 |
+| office p1 p2 d1 d2 d3 u1, K = 30, α = .95 | all 100 | 100 100 100 100 91.0 100 | 100 100 100 100 62.9 87.5 |
 | office, K = 30, α = 1 | 96.5 86.7 100 99.6 74.6 100 | 96.5 82.0 100 99.6 69.5 98.8 | |
 | cluttered d1 d2 d3 d4, α = 1 | 100 94.1 100 43.4 | 100 94.1 100 29.3 | 100 94.1 100 23.8 |
 | hardware p1 d1 d2 d3, α = 1 | 100 100 100 97.3 | 100 100 100 97.3 | 100 100 100 97.3 |
@@ -159,8 +159,9 @@ def make_robot(k_v: float = 1.0, k_w: float = 0.8, v_max: float = 1.0, w_max: fl
         ValueError: naming the parameter, if any value is not finite, a positive one is ≤ 0, η_s ∉ (0, 1)
             α ∉ [0, 1], or barrier_rate or barrier_margin < 0.
     """
-    vals = dict(k_v=k_v, k_w=k_w, v_max=v_max, w_max=w_max, eta_s=eta_s, k_s=k_s, eps=eps, alignment=alignment,
-                ff_max=ff_max, guard=guard, barrier_rate=barrier_rate, barrier_margin=barrier_margin)
+    vals = dict(k_v=k_v, k_w=k_w, v_max=v_max, w_max=w_max, eta_s=eta_s, k_s=k_s, eps=eps,
+                alignment=alignment, ff_max=ff_max, guard=guard, barrier_rate=barrier_rate,
+                barrier_margin=barrier_margin)
     check_robot_values(vals)
     return Robot(**{k: jnp.asarray(float(v), jnp.float64) for k, v in vals.items()})
 
@@ -171,7 +172,8 @@ def check_robot_values(vals: dict) -> None:
         try:
             f = float(np.asarray(v))
         except (TypeError, ValueError, jax.errors.ConcretizationTypeError):
-            raise ValueError(f"robot parameter {name} must be a concrete finite number, got {name}={v!r}") from None
+            raise ValueError(f"robot parameter {name} must be a concrete finite number, "
+                             f"got {name}={v!r}") from None
         if not math.isfinite(f):
             raise ValueError(f"robot parameter {name} must be finite, got {name}={f!r}")
         if name in _POSITIVE and f <= 0:
@@ -210,7 +212,8 @@ def track_control(robot: Robot, world, goal_pose: Float[Array, "3"], pose: Float
 def track_control_batch(robot: Robot, world, goal_pose: Float[Array, "3"], poses: Float[Array, "B 3"],
                         walls=None):
     """:func:`track_control` for a batch of poses (B, 3) and one goal, with Υ and J_Υ Θ from the tiled batch
-    kernel (:func:`htjax.oriented.oriented_directional_batch`; give the poses in Morton order). (v, ω) (B,) each."""
+    kernel (:func:`htjax.oriented.oriented_directional_batch`; give the poses in Morton order).
+    (v, ω) (B,) each."""
     heading = jnp.stack([jnp.cos(poses[:, 2]), jnp.sin(poses[:, 2])], -1)
     ups, j_theta = oriented_directional_batch(world, goal_pose, poses[:, :2], heading, robot.eta_s)
     law = jax.vmap(control_from_field, in_axes=(None, None, 0, 0, 0, 0))
@@ -254,7 +257,8 @@ def control_from_field(robot: Robot, goal_pose, pose, ups, j_theta, wall=None):
     align = 1.0 - robot.alignment + robot.alignment * jnp.maximum(jnp.cos(err), 0.0)
     v = jnp.clip(robot.k_v * jnp.tanh(safe_norm(q - goal_pose[:2])) * align, 0.0, robot.v_max)
     rate = safe_div(ups[0] * j_theta[1] - ups[1] * j_theta[0], ups @ ups)  # dθ_Υ/ds along Θ
-    w = jnp.clip(-robot.k_w * err + jnp.clip(v * rate, -robot.ff_max, robot.ff_max), -robot.w_max, robot.w_max)
+    w = jnp.clip(-robot.k_w * err + jnp.clip(v * rate, -robot.ff_max, robot.ff_max),
+                 -robot.w_max, robot.w_max)
     return v, w
 
 
@@ -311,7 +315,8 @@ def waypoint_control(robot: Robot, world, waypoints: Float[Array, "W 3"], index:
     :func:`track_control` (the oriented field) or :func:`gradient_control` (the NF baseline).
     """
     w_count = waypoints.shape[0]
-    if w_count == 1:  # index is 0: an unbatched goal, so its images are computed once per batch, not per robot
+    if w_count == 1:
+        # index is 0: an unbatched goal, so its images are computed once per batch, not per robot
         return law(robot, world, waypoints[0], pose, wall)
     current = waypoints[index]
     v_n, w_n = law(robot, world, current, pose, wall)

@@ -166,9 +166,9 @@ def potential_and_gradient_point(world, q, q_goal):
 
     Measured (office, one core, 1,024 points): the controller's (Υ, J_Υ·Θ) 53 µs per robot with this form
     against 69 µs with two separate JVPs (one per unit tangent, each repeating the primal pass). The two
-    forms differ at round-off, and that alone flipped a chaotic wall-sliding ``office`` mission (oracle: seed 4
-    at first, seed 0 after the engine's layout change); since the purge's product got a cheap derivative rule
-    (and then went away with the compact switch) the mission matrix passes with this form.
+    forms differ at round-off, and that alone flipped a chaotic wall-sliding ``office`` mission
+    (oracle: seed 4 at first, seed 0 after the engine's layout change); since the purge's product got a cheap
+    derivative rule (and then went away with the compact switch) the mission matrix passes with this form.
     """
     f = lambda p: (lambda v: (v, v))(navigation_function(world, p, q_goal))  # noqa: E731
     grad, phi = jax.jacfwd(f, has_aux=True)(q)
@@ -182,11 +182,13 @@ def navigation_batch(world, qs, q_goal):
     """:func:`navigation_function` at a batch of points qs (m, 2).
 
     The same values as ``vmap(navigation_function)`` (to round-off), faster on spatially coherent batches: the
-    batch runs as tiles of :data:`TILE` points one after the other (padded with the goal), and in each tile the
-    purge steps of leaves whose support no point of the tile meets are skipped (:func:`forest_to_star_batch`).
+    batch runs as tiles of :data:`TILE` points one after the other (padded with the goal), and in each tile
+    the purge steps of leaves whose support no point of the tile meets are skipped
+    (:func:`forest_to_star_batch`).
     """
     m = qs.shape[0]
-    # Tiles run one after the other: on a CPU that keeps them in cache; an accelerator wants the whole batch at once.
+    # Tiles run one after the other: on a CPU that keeps them in cache; an accelerator wants the whole batch
+    # at once.
     tile = min(TILE, m) if jax.default_backend() == "cpu" else m
     n_tiles = -(-m // tile)
     g_star = goal_star(world, q_goal)
@@ -203,7 +205,8 @@ def navigation_batch(world, qs, q_goal):
 
 def potential_and_gradient_batch(world, qs, q_goal):
     """(φ_T, ∇φ_T) at a batch qs (m, 2) by forward mode: :func:`navigation_batch` pushed forward along the two
-    unit tangents (the batch's points are independent, so one tangent per axis gives every point's gradient)."""
+    unit tangents (the batch's points are independent, so one tangent per axis gives every point's
+    gradient)."""
     f = lambda p: navigation_batch(world, p, q_goal)  # noqa: E731
     basis = jnp.broadcast_to(jnp.eye(2)[:, None, :], (2,) + qs.shape)
     phi, d = jax.vmap(lambda v: jax.jvp(f, (qs,), (v,)), out_axes=(None, 0))(basis)

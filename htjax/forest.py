@@ -57,7 +57,8 @@ def overlaps(a: Squircle, b: Squircle) -> bool:
     rb = np.hypot(*b.half)
     if np.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1]) >= ra + rb:
         return False
-    return bool(np.any(beta_np(interior_samples_np(a), b) < 0) or np.any(beta_np(interior_samples_np(b), a) < 0))
+    return bool(np.any(beta_np(interior_samples_np(a), b) < 0)
+                or np.any(beta_np(interior_samples_np(b), a) < 0))
 
 
 def common_center(

@@ -43,7 +43,8 @@ def random_forest(
 
     def inside(sq: Squircle) -> bool:
         pts = boundary_points_np(sq, 64)
-        return bool(np.all((pts[:, 0] > margin) & (pts[:, 0] < W - margin) & (pts[:, 1] > margin) & (pts[:, 1] < H - margin)))
+        return bool(np.all((pts[:, 0] > margin) & (pts[:, 0] < W - margin) & (pts[:, 1] > margin)
+                           & (pts[:, 1] < H - margin)))
 
     def fits(sq: Squircle, parent: int | None, tree: int) -> bool:
         if not inside(sq):

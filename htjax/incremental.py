@@ -279,7 +279,8 @@ class IncrementalField:
         """
         new = self.world.add_obstacle(squircle)
         if not bool(new.is_free_np(np.asarray(self.goal))):
-            raise ValueError(f"the new obstacle {squircle} covers the goal {tuple(np.asarray(self.goal).tolist())}")
+            raise ValueError(f"the new obstacle {squircle} covers the goal "
+                             f"{tuple(np.asarray(self.goal).tolist())}")
         return self.with_world(new)
 
 

@@ -353,8 +353,8 @@ class TreeNavigator:
         here = self._region_at(pose)
         to = self._region_at(target)
         if to is None or to == here:
-            # already at the target region (a re-plan as the robot arrives): its tree path from itself would be
-            # a loop out and back (measured: office, estimate mode, seed 1 circled through u1 six times)
+            # already at the target region (a re-plan as the robot arrives): its tree path from itself would
+            # be a loop out and back (measured: office, estimate mode, seed 1 circled through u1 six times)
             return np.asarray(target, np.float64)[None, :]
         src = here if here is not None else self.last
         theta_a = pose[2] if here is not None else self.regions[src][2]
@@ -369,14 +369,16 @@ class TreeNavigator:
         # between regions: enter the path at its furthest waypoint visible along a free segment
         world = self.world
         for k in range(len(wps) - 1, 0, -1):
-            seg = np.linspace(0.0, 1.0, 50)[:, None] * (wps[k, :2] - np.asarray(pose[:2]))[None] + np.asarray(pose[:2])
+            seg = (np.linspace(0.0, 1.0, 50)[:, None] * (wps[k, :2] - np.asarray(pose[:2]))[None]
+                   + np.asarray(pose[:2]))
             if bool(np.all(world.is_free_np(seg))):
                 return wps[k:]
         # none of them is in sight (the robot was carried off the path, e.g. into a wall's pocket): a fresh
         # path from the robot's position through a vertex it sees (measured: office, estimate mode, seed 1
         # orbited for 190 s under a wall's arm, chasing a waypoint behind it)
         pts = self.vg.points
-        seg = np.linspace(0.0, 1.0, 50)[None, :, None] * (pts - np.asarray(pose[:2]))[:, None, :] + np.asarray(pose[:2])
+        seg = (np.linspace(0.0, 1.0, 50)[None, :, None] * (pts - np.asarray(pose[:2]))[:, None, :]
+               + np.asarray(pose[:2]))
         visible = world.is_free_np(seg.reshape(-1, 2)).reshape(len(pts), -1).all(axis=1)
         fresh = self.trees.path_from_point(pose[:2], visible, to, self.og.theta_index(target[2]))
         if fresh is not None:
@@ -512,7 +514,8 @@ class _Mission:
         self.robot = make_robot() if cfg.robot is None else cfg.robot
         cap = cfg.capacity if cfg.capacity is not None else default_capacity(len(sc.obstacles), cfg.mode)
         if cap < len(sc.obstacles):
-            raise ValueError(f"capacity must be ≥ the scenario's {len(sc.obstacles)} obstacles, got capacity={cap}")
+            raise ValueError(f"capacity must be ≥ the scenario's {len(sc.obstacles)} obstacles, "
+                             f"got capacity={cap}")
         params = {k: v for k, v in sc.params.items() if k != "capacity"}
         # the true world, padded like the known one (one compiled controller for every scenario)
         self.true_world = World.build(sc.workspace, sc.obstacles, sc.robot_radius, capacity=cap, **params)
@@ -544,8 +547,8 @@ class _Mission:
         t0 = time.perf_counter()
         self.nav.reset(self.known)
         regions = {n: r.center for n, r in self.sc.regions.items()}
-        self.planner = Planner(regions, self.task, start=tuple(self.pose), n_orientations=self.cfg.n_orientations,
-                               cost=self.nav.cost)
+        self.planner = Planner(regions, self.task, start=tuple(self.pose),
+                               n_orientations=self.cfg.n_orientations, cost=self.nav.cost)
         plan = self.planner.plan()
         dt = time.perf_counter() - t0
         self.planning_s += dt
@@ -608,7 +611,8 @@ class _Mission:
         target = self._region_pose(self.queue[0][0])
         t0 = time.perf_counter()
         path = self.nav.path(tuple(self.pose) if via is None else tuple(via), target)
-        self.planning_s += time.perf_counter() - t0  # path queries are planning too (RRT* spends its time here)
+        # path queries are planning too (RRT* spends its time here)
+        self.planning_s += time.perf_counter() - t0
         if path is not None and via is not None:
             path = np.concatenate([np.asarray(via, np.float64)[None, :], np.asarray(path, np.float64)])
         if path is None:  # the navigator says this region cannot be reached from here
@@ -737,7 +741,8 @@ class _Mission:
         relax = getattr(self.nav, "relax", None)
         if relax is None or not relax():
             return False
-        self.events.append(dict(time=self.t, kind="safety buffer relaxed", buffer=self.nav.buffer, reason=reason))
+        self.events.append(dict(time=self.t, kind="safety buffer relaxed", buffer=self.nav.buffer,
+                                reason=reason))
         self.update_costs()
         return True
 
@@ -921,7 +926,8 @@ class _Mission:
     def _contingent(self, ev):
         self.tasks.append(ev.task)
         if self.cfg.method == "nf":  # no task adaptation: the request is logged and not served
-            self.events.append(dict(time=self.t, kind="contingent task ignored (no adaptation)", task=ev.task))
+            self.events.append(dict(time=self.t, kind="contingent task ignored (no adaptation)",
+                                    task=ev.task))
             return
         t0 = time.perf_counter()
         plan = self.planner.add_task(ev.task, self.state, first=True)
@@ -979,8 +985,8 @@ class _Mission:
             known_obstacles=len(self.known_raw),
             true_obstacles=len(self.sc.obstacles),
             updates=len(self.updates),
-            update_ms_median=float(np.median([u["world_s"] + u["trees_s"] + u["plan_s"] for u in self.updates])
-                                   * 1e3) if self.updates else 0.0,
+            update_ms_median=float(np.median([u["world_s"] + u["trees_s"] + u["plan_s"]
+                                              for u in self.updates]) * 1e3) if self.updates else 0.0,
             failure=self.failure,
         )
 
@@ -1032,8 +1038,8 @@ def run_mission(scenario: str | Scenario, task: str | None = None, config: Missi
     return MissionResult(
         scenario=sc, task=task, config=cfg, times=m.times, poses=m.poses, controls=m.controls,
         visits=m.visits, plan_changes=m.plan_changes, updates=m.updates, events=m.events,
-        known_obstacles=list(m.known_raw), final_paths=[m.path] if getattr(m, "path", None) is not None else [],
-        metrics=m.metrics(),
+        known_obstacles=list(m.known_raw),
+        final_paths=[m.path] if getattr(m, "path", None) is not None else [], metrics=m.metrics(),
     )
 
 

@@ -48,7 +48,8 @@ def goal_switch(phi: Float[Array, ""], mu: Float[Array, ""], eta_s) -> Float[Arr
     return exp_barrier(1.0 - phi / mu, eta_s)
 
 
-def field_parts(world: World, goal_pose: Float[Array, "3"], q: Float[Array, "2"], eta_s=DEFAULT_ETA_S) -> dict:
+def field_parts(world: World, goal_pose: Float[Array, "3"], q: Float[Array, "2"],
+                eta_s=DEFAULT_ETA_S) -> dict:
     """Every intermediate of SPEC §6 at one point: φ, ∇φ, s_d, δ, q̃, z₁, z₂, the angle z₂ − z₁ of Γ, Γ, Υ.
 
     Args:
@@ -86,7 +87,8 @@ def oriented_point(world: World, goal_pose: Float[Array, "3"], q: Float[Array, "
     return field_parts(world, goal_pose, q, eta_s)["upsilon"]
 
 
-def oriented_jacobian_point(world: World, goal_pose: Float[Array, "3"], q: Float[Array, "2"], eta_s=DEFAULT_ETA_S):
+def oriented_jacobian_point(world: World, goal_pose: Float[Array, "3"], q: Float[Array, "2"],
+                            eta_s=DEFAULT_ETA_S):
     """J_Υ(q) = ∂Υ/∂q (2, 2) by jax.jacfwd; J[i, j] = ∂Υ_i/∂q_j. Finite everywhere (zero off free space)."""
     return jax.jacfwd(oriented_point, argnums=2)(world, goal_pose, q, eta_s)
 
@@ -164,10 +166,12 @@ def check_eta_s(eta_s) -> float:
 def _run_oriented(fn, world, g, pts, eta_s):
     """Batched call with the goal pose and η_s as extra arguments, padded with the goal position."""
     g = jnp.asarray(g, jnp.float64)
-    return run_batched(fn, world, g, jnp.asarray(pts), jnp.asarray(eta_s, jnp.float64), pad=g[:2], spatial=True)
+    return run_batched(fn, world, g, jnp.asarray(pts), jnp.asarray(eta_s, jnp.float64), pad=g[:2],
+                       spatial=True)
 
 
-def oriented_field(world: World, goal_pose: npt.ArrayLike, q: npt.ArrayLike, eta_s: float = DEFAULT_ETA_S) -> jax.Array:
+def oriented_field(world: World, goal_pose: npt.ArrayLike, q: npt.ArrayLike,
+                   eta_s: float = DEFAULT_ETA_S) -> jax.Array:
     """Υ(q) = −Γ(q)∇φ_T(q) (SPEC §6, eqs. [20]–[23]) at points q of shape (..., 2).
 
     Args:

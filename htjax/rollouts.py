@@ -116,7 +116,8 @@ def _segment_distance_xy(ax, ay, bx, by, q):
     """:func:`_segment_distance` with the end points as separate x and y arrays (no minor axis of 2 under
     vmap, which XLA:CPU does not vectorise; see :mod:`htjax.squircles`)."""
     abx, aby = bx - ax, by - ay
-    t = jnp.clip(((q[0] - ax) * abx + (q[1] - ay) * aby) / jnp.maximum(abx * abx + aby * aby, 1e-300), 0.0, 1.0)
+    t = jnp.clip(((q[0] - ax) * abx + (q[1] - ay) * aby) / jnp.maximum(abx * abx + aby * aby, 1e-300),
+                 0.0, 1.0)
     return safe_norm_xy(ax + t * abx - q[0], ay + t * aby - q[1])
 
 
@@ -127,14 +128,15 @@ def boundary_distance_exact(bounds: Boundaries, q: Float[Array, "2"]) -> Float[A
 
 
 def _smallest(x, k: int):
-    """Indices of the k smallest entries of x (1-D, ≥ 0, +∞ allowed), smallest first, ranked by 1 + x rounded down
-    to 52 − b mantissa bits (b = :func:`_index_bits`): an entry left out is at least the last one's x less
-    2^(b − 52)(1 + x).
+    """Indices of the k smallest entries of x (1-D, ≥ 0, +∞ allowed), smallest first, ranked by 1 + x rounded
+    down to 52 − b mantissa bits (b = :func:`_index_bits`): an entry left out is at least the last one's x
+    less 2^(b − 52)(1 + x).
 
     Each entry's index is written into the low b mantissa bits of 1 + x (≥ 1: never a subnormal, which XLA:CPU
-    flushes to zero), rounded down: one float then carries both, in the order of (value, index), so each of the k passes is a plain minimum and a select, which XLA:CPU
-    vectorises. Under vmap this is ~2.3× faster than k argmin passes (a variadic reduce per robot, then a
-    scatter; office, 1,024 points × 528 runs) and ~20× faster than jax.lax.top_k, which sorts on a CPU.
+    flushes to zero), rounded down: one float then carries both, in the order of (value, index), so each of
+    the k passes is a plain minimum and a select, which XLA:CPU vectorises. Under vmap this is ~2.3× faster
+    than k argmin passes (a variadic reduce per robot, then a scatter; office, 1,024 points × 528 runs) and
+    ~20× faster than jax.lax.top_k, which sorts on a CPU.
     """
     n = x.shape[0]
     mask = (1 << _index_bits(n)) - 1
@@ -205,7 +207,8 @@ def padded_boundaries(world: World, n: int = BOUNDARY_VERTICES, count: int | Non
     if pad < 0:
         raise ValueError(f"count must be ≥ the world's {b.a.shape[0]} boundary polygons, got count={count}")
     a = np.asarray(b.a)
-    return Boundaries.from_vertices(np.concatenate([a, np.broadcast_to(a[-1:], (pad,) + a.shape[1:])]), len(a))
+    return Boundaries.from_vertices(np.concatenate([a, np.broadcast_to(a[-1:], (pad,) + a.shape[1:])]),
+                                    len(a))
 
 
 def signed_clearance(world: World, bounds: Boundaries, q: Float[Array, "2"]) -> Float[Array, ""]:
@@ -226,7 +229,8 @@ class RobotState(eqx.Module):
     reversals: Array
     last_sign: Array
     steps_run: Array  # steps integrated while not stopped
-    runs_near: Array  # nearest_runs at pose: measured once per step, for the clearance and the next step's barrier
+    # nearest_runs at pose: measured once per step, for the clearance and the next step's barrier
+    runs_near: Array
     runs_next: Array
     slide_dir: Array  # (2,): the face slide's direction at the last step, 0 where none (barrier_wall's latch)
 
@@ -438,8 +442,9 @@ def barrier_walls_batch(robot, world, bounds, goal_xy, qs, runs, prev):
 
 def _step(robot, world, bounds, waypoints, cfg, st: RobotState, t_now, active, control=None):
     """One step of one robot; ``control``: its (v, ω, slide direction) when the caller computed them for the
-    whole batch (:func:`slide_direction`). The runs of the pose (:func:`nearest_runs`), found once per step for
-    the clearance after it, serve the next step's barrier (:func:`barrier_wall`, :func:`guarded_speed`)."""
+    whole batch (:func:`slide_direction`). The runs of the pose (:func:`nearest_runs`), found once per step
+    for the clearance after it, serve the next step's barrier (:func:`barrier_wall`,
+    :func:`guarded_speed`)."""
     runs = (st.runs_near, st.runs_next)
     if control is None:
         goal_xy = waypoints[st.index, :2]
@@ -490,7 +495,8 @@ ADVANCE_TRACES = [0]  # how often :func:`_advance` was traced (each trace is a c
 
 
 @eqx.filter_jit
-def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: int, record: bool, tiled: bool = False):
+def _advance(robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps: int, record: bool,
+             tiled: bool = False):
     """n_steps steps of every robot of the batch; steps k ≥ n_left are no-ops (a fixed-shape chunk).
     ``tiled`` (static, one goal pose only): :func:`_advance_tiled`."""
     ADVANCE_TRACES[0] += 1  # a Python side effect: runs at trace time only
@@ -542,7 +548,8 @@ def _split_parts(size: int, ndev: int) -> int:
     return parts
 
 
-def _advance_split(parts, robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record, tiled=False):
+def _advance_split(parts, robot, world, bounds, waypoints, cfg, states, t0, n_left, n_steps, record,
+                   tiled=False):
     """:func:`_advance` on ``parts`` equal slices of the batch, run by :func:`htjax._config.map_chunks`
     (one thread per slice once the kernel is compiled), concatenated."""
     if parts <= 1:
@@ -550,7 +557,8 @@ def _advance_split(parts, robot, world, bounds, waypoints, cfg, states, t0, n_le
     m = states.pose.shape[0] // parts
     pieces = [jax.tree_util.tree_map(lambda a, k=k: a[k * m:(k + 1) * m], states) for k in range(parts)]
     shapes = tuple(np.shape(a) for a in jax.tree_util.tree_leaves((world, bounds, waypoints)))
-    outs = map_chunks(lambda st: _advance(robot, world, bounds, waypoints, cfg, st, t0, n_left, n_steps, record, tiled),
+    outs = map_chunks(lambda st: _advance(robot, world, bounds, waypoints, cfg, st, t0, n_left, n_steps,
+                                          record, tiled),
                       pieces, key=("rollout", m, n_steps, record, tiled, shapes))
     return jax.tree_util.tree_map(lambda *a: jnp.concatenate(a), *outs)
 
@@ -571,7 +579,8 @@ def _as_waypoints(world: World, goal) -> np.ndarray:
     if g.ndim == 1:
         g = g[None, :]
     if g.ndim != 2 or g.shape[1] != 3 or g.shape[0] < 1:
-        raise ValueError(f"goal must be a pose (x, y, theta) or waypoints of shape (W, 3), got shape {np.shape(goal)}")
+        raise ValueError("goal must be a pose (x, y, theta) or waypoints of shape (W, 3), "
+                         f"got shape {np.shape(goal)}")
     for i, p in enumerate(g):
         if not np.all(np.isfinite(p)):
             raise ValueError(f"goal[{i}] must be finite, got {tuple(p.tolist())}")
@@ -716,8 +725,8 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
     batch_sh = NamedSharding(mesh, PartitionSpec("robots"))
     repl = NamedSharding(mesh, PartitionSpec())
     put = lambda tree, sh: jax.device_put(tree, sh) if ndev > 1 else tree  # noqa: E731
-    # padded to capacity + 1 polygons: the kernel's shapes depend on the capacity only, so another world of the
-    # same capacity (an added obstacle, another scenario) reuses it
+    # padded to capacity + 1 polygons: the kernel's shapes depend on the capacity only, so another world of
+    # the same capacity (an added obstacle, another scenario) reuses it
     bounds = put(padded_boundaries(world), repl)
     world_d, robot_d, wps_d, cfg_d = put((world, robot, jnp.asarray(wps), cfg), repl)
 
@@ -777,10 +786,11 @@ def rollout(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, ste
     fs = final_states
     metrics = final_metrics(fs, wps[-1])
     return RolloutResult(poses=traj, controls=ctrl, times=dt * np.arange(steps + 1), metrics=metrics,
-                         wall_s=time.perf_counter() - t_start, robot_steps=int(fs.steps_run.sum()), devices=ndev)
+                         wall_s=time.perf_counter() - t_start, robot_steps=int(fs.steps_run.sum()),
+                         devices=ndev)
 
 
-# ------------------------------------------------------------------------------------------ per-robot waypoints
+# ---------------------------------------------------------------------------------------- per-robot waypoints
 
 
 @eqx.filter_jit

@@ -37,8 +37,8 @@ _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 # htjax.controller.make_robot's arguments (a test keeps the two in step; reading a file needs no jax)
 _ROBOT = ("k_v", "k_w", "v_max", "w_max", "eta_s", "k_s", "eps", "alignment", "ff_max", "guard",
           "barrier_rate", "barrier_margin")
-_PARAMS = {"lambda": "lam", "xi": "xi", "delta": "delta", "K": "K", "mu": "mu", "capacity": "capacity", "E": "E",
-           "rho0_factor": "rho0_factor", "recentre": "recentre"}
+_PARAMS = {"lambda": "lam", "xi": "xi", "delta": "delta", "K": "K", "mu": "mu", "capacity": "capacity",
+           "E": "E", "rho0_factor": "rho0_factor", "recentre": "recentre"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,8 +100,8 @@ class Scenario:
 
         They exist because one potential serves a whole walled world badly at the mission's K = N + 1:
         office's rollouts to its six regions reach 7–100% of 256 starts at K = 7, 92–100% at K = 30
-        (office.yaml; cluttered.yaml sets K = 20), while missions, which follow short tree segments, are slower
-        at a larger K (:func:`htjax.world.default_K`).
+        (office.yaml; cluttered.yaml sets K = 20), while missions, which follow short tree segments, are
+        slower at a larger K (:func:`htjax.world.default_K`).
         The overrides change values only, so the rollout kernels are not compiled again."""
         if not self.rollout_params:
             return self.world
@@ -116,8 +116,8 @@ class Scenario:
     def rollout_robot(self):
         """The robot of single-potential rollouts (``htjax rollout``): :func:`htjax.make_robot` with the
         file's ``rollout.robot`` settings (its defaults where there are none). office sets the clearance
-        barrier and α = 0.95, with which its rollouts reach every region from 100% of 256 starts (office.yaml);
-        missions keep the defaults (their segments are short, see :mod:`htjax.controller`)."""
+        barrier and α = 0.95, with which its rollouts reach every region from 100% of 256 starts
+        (office.yaml); missions keep the defaults (their segments are short, see :mod:`htjax.controller`)."""
         from htjax.controller import make_robot
 
         try:
@@ -152,7 +152,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         cand = builtin_dir() / f"{name_or_path}.yaml"
         if not cand.exists():
             raise FileNotFoundError(
-                f"no built-in scenario {str(name_or_path)!r} (built-ins: {', '.join(list_scenarios())}) and no such file"
+                f"no built-in scenario {str(name_or_path)!r} (built-ins: {', '.join(list_scenarios())}) "
+                "and no such file"
             )
         p = cand
     if not p.exists():
@@ -213,8 +214,8 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
     """Validate a scenario mapping (the parsed YAML), field by field."""
     if not isinstance(data, dict):
         raise ValueError(f"a scenario must be a mapping, got {type(data).__name__}")
-    known = {"name", "description", "workspace", "robot_radius", "start", "obstacles", "regions", "task", "params",
-             "events", "rollout"}
+    known = {"name", "description", "workspace", "robot_radius", "start", "obstacles", "regions", "task",
+             "params", "events", "rollout"}
     unknown = set(data) - known
     if unknown:
         raise ValueError(f"unknown scenario field(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -251,7 +252,8 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
         raise ValueError(f"start={list(start)} is in collision: {blocker(start[:2])}")
     regions_raw = data.get("regions") or {}
     if not isinstance(regions_raw, dict):
-        raise ValueError(f"regions must be a mapping name -> {{center, radius, theta}}, got regions={regions_raw!r}")
+        raise ValueError("regions must be a mapping name -> {center, radius, theta}, "
+                         f"got regions={regions_raw!r}")
     regions = {}
     for name, reg in regions_raw.items():
         path = f"regions.{name}"
@@ -300,11 +302,13 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
 def _robot(field: str, raw) -> dict:
     """Robot settings (names of :func:`htjax.make_robot`, finite numbers; make_robot checks their ranges when
     the robot is made, :attr:`Scenario.rollout_robot`)."""
-    return {k: _num(f"{field}.{k}", v) for k, v in _known_items(field, raw, _ROBOT, "of make_robot arguments")}
+    return {k: _num(f"{field}.{k}", v)
+            for k, v in _known_items(field, raw, _ROBOT, "of make_robot arguments")}
 
 
 def _known_items(field: str, raw, known, what: str = "") -> list:
-    """The items of the mapping ``raw`` (field ``field``), every key one of ``known``; ValueError otherwise."""
+    """The items of the mapping ``raw`` (field ``field``), every key one of ``known``; ValueError
+    otherwise."""
     if not isinstance(raw, dict):
         raise ValueError(f"{field} must be a mapping{' ' + what if what else ''}, got {field}={raw!r}")
     for k in raw:

@@ -15,7 +15,8 @@ collided (a mask, like the metrics rollout). The gradient is forward mode (:func
 tangent per scalar parameter (~12) travels with the primal through the scan, so nothing is stored for a
 backward pass; reverse mode (a checkpointed scan) took 2.6× longer to trace and compile and ran 5× slower.
 
-**Costs** (per robot, then averaged over the batch; dt the step, T the horizon, (v_t, ω_t) the gated controls):
+**Costs** (per robot, then averaged over the batch; dt the step, T the horizon, (v_t, ω_t) the gated
+controls):
 
     path length   L   = Σ_t v_t dt                                             [m]
     time to goal  T_G = Σ_t g(q_t, θ_t) dt   (time not yet arrived: the soft time_to_reach)   [s]
@@ -248,7 +249,8 @@ def arrival(cw: CostWeights, goal: Float[Array, "3"], pose: Float[Array, "3"]) -
     """a(q, θ) ∈ (0, 1), the smooth "has arrived" indicator of the module docstring."""
     d = safe_norm(pose[:2] - goal[:2])
     h2 = 2.0 * (1.0 - jnp.cos(pose[2] - goal[2]))
-    return jax.nn.sigmoid((cw.pos_tol - d) / cw.tau_pos) * jax.nn.sigmoid((cw.heading_tol**2 - h2) / cw.tau_heading)
+    return (jax.nn.sigmoid((cw.pos_tol - d) / cw.tau_pos)
+            * jax.nn.sigmoid((cw.heading_tol**2 - h2) / cw.tau_heading))
 
 
 TUNING_CAPACITY = 32  # obstacle slots of scenario_world: office (22) and cluttered (20) share one kernel
@@ -302,7 +304,8 @@ def rollout_costs(params: Params, world: World, robot: Robot, bounds: Boundaries
                   goal: Float[Array, "3"], poses0: Float[Array, "B 3"], dt, steps: int) -> dict:
     """Per-robot cost terms (B,) of the differentiable rollout, their weighted ``total`` (B,), the
     ``collided`` flags (B,), ``min_clearance`` (B,) [m], the trajectories ``poses`` (B, T + 1, 3) and the edge
-    features ``edge_d`` (B,), ``edge_Q`` (B, 2) of :func:`edge_features` (see the module docstring). Pure: differentiate with respect to ``params``."""
+    features ``edge_d`` (B,), ``edge_Q`` (B, 2) of :func:`edge_features` (see the module docstring). Pure:
+    differentiate with respect to ``params``."""
     world, robot = apply_params(params, world, robot)
     last, ys = _rollout_batch(robot, world, bounds, cw, goal, poses0, dt, steps)
     ys = {k: jnp.moveaxis(v, 0, 1) for k, v in ys.items()}  # (B, T, ...)
@@ -398,9 +401,10 @@ class Problem:
         for k in range(0, n, self.batch):
             chunk = poses[k:k + self.batch]
             m = len(chunk)
-            pad = np.concatenate([chunk, np.broadcast_to(chunk[:1], (self.batch - m, 3))]) if m < self.batch else chunk
-            args = (z, self.world, self.robot, self.bounds, self.weights, self.goal, jnp.asarray(pad), self.dt,
-                    self.horizon)
+            pad = (np.concatenate([chunk, np.broadcast_to(chunk[:1], (self.batch - m, 3))]) if m < self.batch
+                   else chunk)
+            args = (z, self.world, self.robot, self.bounds, self.weights, self.goal, jnp.asarray(pad),
+                    self.dt, self.horizon)
             if grad:
                 (_, out), g = _value_and_grad(*args)
             else:
@@ -430,8 +434,8 @@ def make_problem(world: World, goal: npt.ArrayLike, *, robot: Robot | None = Non
     if not isinstance(weights, CostWeights):
         raise ValueError(f"weights must be CostWeights (see make_cost_weights), got {type(weights).__name__}")
     return Problem(world=world, robot=robot, bounds=padded_boundaries(world), weights=weights,
-                   goal=jnp.asarray(wps[0]), dt=jnp.asarray(_positive("dt", dt), jnp.float64), horizon=horizon,
-                   batch=batch)
+                   goal=jnp.asarray(wps[0]), dt=jnp.asarray(_positive("dt", dt), jnp.float64),
+                   horizon=horizon, batch=batch)
 
 
 @dataclasses.dataclass
@@ -493,7 +497,8 @@ def tune(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, *,
         world: the world (its λ and ξ are the starting values unless ``start`` is given).
         goal: the goal pose (x, y, θ), free.
         initial_poses: (B, 3) training poses, free.
-        params: names to tune, a comma-separated string or a sequence (:data:`PARAM_NAMES`; aliases lam, kv, kw).
+        params: names to tune, a comma-separated string or a sequence (:data:`PARAM_NAMES`; aliases lam,
+            kv, kw).
         steps: optimiser steps (≥ 1).
         learning_rate: Adam's step in the unconstrained coordinates (0.05: λ, ξ, k change by ≤ ~5 % a step).
         optimizer: any optax GradientTransformation, replacing the default.
@@ -537,7 +542,8 @@ def tune(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, *,
         cost, out, grads = problem.costs(z, poses)
         g = {n: grads[n] for n in names}
         if not all(np.all(np.isfinite(np.asarray(v))) for v in g.values()):
-            raise FloatingPointError(f"non-finite gradient at step {k}: {jax.tree_util.tree_map(np.asarray, g)}")
+            raise FloatingPointError(f"non-finite gradient at step {k}: "
+                                     f"{jax.tree_util.tree_map(np.asarray, g)}")
         hist["cost"].append(cost)
         hist["grad_norm"].append(float(optax.tree.norm(g)))
         hist["params"].append(from_unconstrained(z))
@@ -555,7 +561,8 @@ def tune(world: World, goal: npt.ArrayLike, initial_poses: npt.ArrayLike, *,
     if bar is not None:
         bar.close()
     hist = dict(hist, cost=np.asarray(hist["cost"]), grad_norm=np.asarray(hist["grad_norm"]),
-                collisions=np.asarray(hist["collisions"]), terms={t: np.asarray(v) for t, v in hist["terms"].items()})
+                collisions=np.asarray(hist["collisions"]),
+                terms={t: np.asarray(v) for t, v in hist["terms"].items()})
     best = int(np.argmin(hist["cost"]))
     return TuneResult(params_before=hist["params"][0], params_after=hist["params"][best],
                       params_last=hist["params"][-1], history=hist, tuned=names, best_step=best)
@@ -572,18 +579,21 @@ def _check_edges(Q, d, gamma):
     except (TypeError, ValueError):
         raise ValueError("Q, d and gamma must be numeric arrays of shapes (H, 2), (H,), (H,)") from None
     if Q.ndim != 2 or Q.shape[1] != 2 or d.shape != (Q.shape[0],) or gamma.shape != (Q.shape[0],):
-        raise ValueError(f"Q, d and gamma must have shapes (H, 2), (H,), (H,), got {Q.shape}, {d.shape}, {gamma.shape}")
+        raise ValueError("Q, d and gamma must have shapes (H, 2), (H,), (H,), "
+                         f"got {Q.shape}, {d.shape}, {gamma.shape}")
     for name, a in (("Q", Q), ("d", d), ("gamma", gamma)):
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} must be finite; {name}[{np.argwhere(~np.isfinite(a))[0].tolist()}] is not")
+            raise ValueError(f"{name} must be finite; "
+                             f"{name}[{np.argwhere(~np.isfinite(a))[0].tolist()}] is not")
     if Q.shape[0] < 2 or np.linalg.matrix_rank(Q) < 2:
-        raise ValueError(f"Q must have rank 2 (at least two edges with independent features), got H={Q.shape[0]}, "
-                         f"rank {np.linalg.matrix_rank(Q) if Q.size else 0}")
+        raise ValueError("Q must have rank 2 (at least two edges with independent features), "
+                         f"got H={Q.shape[0]}, rank {np.linalg.matrix_rank(Q) if Q.size else 0}")
     return Q, d, gamma
 
 
 def edge_residual_loss(w: Float[Array, "2"], Q, d, gamma) -> Float[Array, ""]:
-    """Mean squared residual ½ mean((d + Q w − γ*)²) of the edge cost model γ = d + wᵀQ (SPEC §8, eq. [26])."""
+    """Mean squared residual ½ mean((d + Q w − γ*)²) of the edge cost model γ = d + wᵀQ
+    (SPEC §8, eq. [26])."""
     r = d + Q @ w - gamma
     return 0.5 * jnp.mean(r * r)
 

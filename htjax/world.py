@@ -24,11 +24,13 @@ from htjax.forest import ROOT, WORKSPACE, attach, build_forest, purge_order
 from htjax.shapes import Squircle, as_squircle, beta_np, boundary_points_np, inradius_np, local_np, max_ray_np
 
 DEFAULT_LAMBDA = 10.0  # SPEC §3, validated
-DEFAULT_E = 0.5  # SPEC §2: geometric margin E_i (a floor: forest_to_star.purge_margin raises it to cover the support)
+# SPEC §2: geometric margin E_i (a floor: forest_to_star.purge_margin raises it to cover the support)
+DEFAULT_E = 0.5
 DEFAULT_XI = 0.1  # compact purge switch, every depth level (see default_xi)
 DEFAULT_DEPTH_CAPACITY = 6
 DEFAULT_HEADROOM = 8
-DEFAULT_RHO0_FACTOR = 1.05  # SPEC §3; larger values help goals near the boundary but fold cluttered (1.5: 7 folds)
+# SPEC §3; larger values help goals near the boundary but fold cluttered (1.5: 7 folds)
+DEFAULT_RHO0_FACTOR = 1.05
 
 
 def default_K(n_trees: int) -> float:
@@ -56,8 +58,9 @@ def default_K(n_trees: int) -> float:
     37–53 s, with 2–4× the turn reversals (r = 1 m: 23.5 s), and at K = 50 the tuning test's cost no
     longer falls; φ's monotone rise at the boundary probes holds at K ≤ 50 only (99.5% at 100, 92% at
     1000). So the default stays N + 1; pass ``K=50`` to :meth:`World.build` for long single-potential
-    runs in a walled world. (2026-12-21, with purge supports of uniform width: 12.5% at K = 7, 94.9% at K = 50;
-    the tree path p2 → d2 from 4 starts: 22.7–24.0 s, 2.1–2.7 reversals/m at K = 7, 32.3–32.8 s, 3.9/m at K = 50.)
+    runs in a walled world. (2026-12-21, with purge supports of uniform width: 12.5% at K = 7, 94.9% at
+    K = 50; the tree path p2 → d2 from 4 starts: 22.7–24.0 s, 2.1–2.7 reversals/m at K = 7, 32.3–32.8 s,
+    3.9/m at K = 50.)
     """
     return n_trees + 1.0
 
@@ -180,7 +183,8 @@ class World(eqx.Module):
         if capacity is None:
             capacity = len(obstacles) + DEFAULT_HEADROOM
         if not isinstance(capacity, int | np.integer) or capacity < max(len(obstacles), 1):
-            raise ValueError(f"capacity must be an int ≥ the number of obstacles ({len(obstacles)}), got {capacity!r}")
+            raise ValueError(f"capacity must be an int ≥ the number of obstacles ({len(obstacles)}), "
+                             f"got {capacity!r}")
         if not isinstance(depth_capacity, int) or depth_capacity < 2:
             raise ValueError(f"depth_capacity must be an int ≥ 2, got {depth_capacity!r}")
         ws_in = workspace.inflated(-r)
@@ -193,7 +197,8 @@ class World(eqx.Module):
         else:
             xi_v = np.asarray(xi, np.float64).reshape(-1)
             if len(xi_v) > depth_capacity or np.any(~np.isfinite(xi_v)) or np.any(xi_v <= 0):
-                raise ValueError(f"xi must be positive, at most depth_capacity={depth_capacity} levels, got {xi!r}")
+                raise ValueError(f"xi must be positive, at most depth_capacity={depth_capacity} levels, "
+                                 f"got {xi!r}")
             xi_v = np.concatenate([xi_v, np.full(depth_capacity - len(xi_v), xi_v[-1])])
         mu_v = _pos("mu", mu)
         E_v = _pos("E", E)
@@ -201,7 +206,8 @@ class World(eqx.Module):
         K_v = None if K is None else _pos("K", K)
         f = _pos("rho0_factor", rho0_factor)
         if f < 1.05:
-            raise ValueError(f"rho0_factor must be ≥ 1.05 (smaller folds the map, SPEC §3), got rho0_factor={rho0_factor!r}")
+            raise ValueError("rho0_factor must be ≥ 1.05 (smaller folds the map, SPEC §3), "
+                             f"got rho0_factor={rho0_factor!r}")
         if not isinstance(recentre, bool | np.bool_):
             raise ValueError(f"recentre must be True or False, got recentre={recentre!r}")
         roots_v = _roots("roots", roots)
@@ -420,8 +426,8 @@ def sphere_geometry(ws: Squircle, roots: list[Squircle], rho0_factor: float = DE
 
 
 def purge_supports(ws: Squircle, obs: list[Squircle], parent, rank, p, capacity: int) -> np.ndarray:
-    """D_i per slot [m]: the purge of leaf i moves only points outside O_i but inside O_i grown by D_i on every
-    side (SPEC §2, compact switch; :func:`htjax.transforms.forest_to_star.purge_switch`).
+    """D_i per slot [m]: the purge of leaf i moves only points outside O_i but inside O_i grown by D_i on
+    every side (SPEC §2, compact switch; :func:`htjax.transforms.forest_to_star.purge_switch`).
 
     D_i = min(SUPPORT_MAX, SUPPORT_FRACTION × the largest growth that leaves outside every boundary the purge
     must keep in place): every obstacle not yet purged when i is (its parent excepted) and the workspace
@@ -452,8 +458,8 @@ SUPPORT_MIN = 1e-6  # [m]
 
 
 def touch_growth(sq: Squircle, pts: np.ndarray) -> float:
-    """The largest d ≥ 0 such that every point of pts (k, 2) lies outside sq grown by d on every side (inf for no
-    points, 0 when a point lies inside sq), by bisection to 1e-14 relative.
+    """The largest d ≥ 0 such that every point of pts (k, 2) lies outside sq grown by d on every side (inf for
+    no points, 0 when a point lies inside sq), by bisection to 1e-14 relative.
 
     Bracket: grown by d, sq lies inside the rectangle of half-widths a + d and contains the disc of radius
     min(a) + d about its centre, so a point at rectangle distance r (in sq's frame) and centre distance ρ is
@@ -482,11 +488,11 @@ def _support_from_touch(d_touch: float) -> float:
 
 
 def _wall_keep(ws_b: np.ndarray, wall: Squircle, p_i) -> np.ndarray:
-    """The workspace boundary samples (counter-clockwise) outside the wall that its purge must leave alone: those
-    the ray from p_i (outside the workspace) does not enter the workspace through, cos(ray, inward normal) < 0.05.
-    A wall purges into the boundary along rays from p_i, mapping each onto its entry point; a boundary point the
-    ray reaches after crossing the workspace (an exit) would be moved inside (measured in ``office`` before this
-    rule: by 65 nm, 0.5 m below the wall at (6.77, 1.1))."""
+    """The workspace boundary samples (counter-clockwise) outside the wall that its purge must leave alone:
+    those the ray from p_i (outside the workspace) does not enter the workspace through,
+    cos(ray, inward normal) < 0.05. A wall purges into the boundary along rays from p_i, mapping each onto its
+    entry point; a boundary point the ray reaches after crossing the workspace (an exit) would be moved inside
+    (measured in ``office`` before this rule: by 65 nm, 0.5 m below the wall at (6.77, 1.1))."""
     tangent = np.roll(ws_b, -1, axis=0) - np.roll(ws_b, 1, axis=0)
     inward = np.stack([-tangent[:, 1], tangent[:, 0]], axis=-1)
     ray = ws_b - np.asarray(p_i, np.float64)
@@ -545,8 +551,8 @@ def _leaf_support(i, obs, bnd, cover, ws_b, parent, rank, p_i) -> float:
 
 
 def _supports_after_add(world: "World", ws: Squircle, obs: list[Squircle], parent, rank, p) -> np.ndarray:
-    """:func:`purge_supports` after obstacle ``new`` = obs[-1] joined in slot n = len(obs) − 1 of ``world``, updated
-    rather than recomputed.
+    """:func:`purge_supports` after obstacle ``new`` = obs[-1] joined in slot n = len(obs) − 1 of ``world``,
+    updated rather than recomputed.
 
     The purge order is stable in slot order, so the existing obstacles keep their relative order, and ``new``
     overlaps at most one obstacle, its parent a (the fast path's condition). An existing leaf i gains kept
@@ -595,7 +601,8 @@ def _assemble(
     depth_capacity = len(xi)
     if n and forest.depth.max() >= depth_capacity:
         raise ValueError(
-            f"the forest is {int(forest.depth.max())} levels deep; build with depth_capacity > {int(forest.depth.max())}"
+            f"the forest is {int(forest.depth.max())} levels deep; "
+            f"build with depth_capacity > {int(forest.depth.max())}"
         )
     roots = [i for i in range(n) if forest.parent[i] == ROOT]
     if K is not None and K <= len(roots):

@@ -50,9 +50,11 @@ def test_rrtstar_path_is_collision_free_oriented_waypoints(nav_runs):
         assert np.all(world.is_free_np(dense[:, :2])) and np.all(world.is_free_np(wps[:, :2]))
         np.testing.assert_allclose(dense[0, :2], START[:2], atol=1e-6)
         gaps = np.hypot(*np.diff(np.vstack([START, wps])[:, :2], axis=0).T)
-        # waypoints every `spacing` (0.3 m) of arc length, on 2 cm states (a chord is shorter); the last gap < 1.5×
+        # waypoints every `spacing` (0.3 m) of arc length, on 2 cm states (a chord is shorter); the last gap
+        # < 1.5×
         assert np.all(gaps[:-1] < 0.3 + 0.025) and gaps[-1] < 0.45 + 0.025
-        # headings of the inner waypoints: the direction of travel towards the next one (within a curve's turn)
+        # headings of the inner waypoints: the direction of travel towards the next one (within a curve's
+        # turn)
         d = np.diff(wps[:, :2], axis=0)
         turn = np.abs((np.arctan2(d[:, 1], d[:, 0]) - wps[:-1, 2] + np.pi) % (2 * np.pi) - np.pi)
         assert np.median(turn) < 0.5
@@ -124,18 +126,21 @@ def test_rrtstar_without_ompl_says_how_to_install(monkeypatch):
 
 def test_table_rows_and_summary():
     t1 = benchmark_module("table1")
-    metrics = dict(task_satisfied=True, trace=["a"], distance_m=10.0, execution_s=50.0, planning_s=1.5, replans=2,
-                   collisions=0, min_clearance_m=0.05, oscillation=0.4, finished=True, known_obstacles=7,
-                   update_ms_median=12.0, failure=None)
+    metrics = dict(task_satisfied=True, trace=["a"], distance_m=10.0, execution_s=50.0, planning_s=1.5,
+                   replans=2, collisions=0, min_clearance_m=0.05, oscillation=0.4, finished=True,
+                   known_obstacles=7, update_ms_median=12.0, failure=None)
     rows = [t1.row_from_metrics("ht", "cluttered", 0, metrics, 9.0),
             t1.row_from_metrics("ht", "cluttered", 1, dict(metrics, distance_m=12.0, oscillation=0.6), 9.0),
-            t1.row_from_metrics("nf", "cluttered", 0, dict(metrics, distance_m=8.0, task_satisfied=True), 5.0),
+            t1.row_from_metrics("nf", "cluttered", 0, dict(metrics, distance_m=8.0, task_satisfied=True),
+                                5.0),
             t1.row_from_metrics("rrtstar", "cluttered", 0, None, 1.0, failure='method="rrtstar" needs OMPL')]
-    required = {"method", "planning_s", "execution_s", "distance_m", "adaptation", "oscillation", "collisions",
-                "task_satisfied"}
+    required = {"method", "planning_s", "execution_s", "distance_m", "adaptation", "oscillation",
+                "collisions", "task_satisfied"}
     assert all(required <= set(r) for r in rows) and all(list(r) == list(t1.ROW_KEYS) for r in rows)
     assert [r["adaptation"] for r in rows] == [True, True, False, True]
-    assert rows[3]["task_satisfied"] is False and rows[3]["distance_m"] is None and "OMPL" in rows[3]["failure"]
+    assert (
+        rows[3]["task_satisfied"] is False and rows[3]["distance_m"] is None and "OMPL" in rows[3]["failure"]
+    )
     s = {x["method"]: x for x in t1.summarise(rows)}
     assert s["ht"]["distance_m"] == "11.00 ± 1.00" and s["ht"]["satisfied"] == 2 and s["ht"]["runs"] == 2
     assert s["rrtstar"]["distance_m"] == "–" and s["rrtstar"]["satisfied"] == 0

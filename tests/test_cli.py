@@ -40,8 +40,8 @@ def test_field_probes_the_roots_for_its_goal(tmp_path, capsys):
     import htjax
 
     js = tmp_path / "f.json"
-    rc = main(["field", "hardware", "--resolution", "0.2", "--out", str(tmp_path / "f.png"), "--json", str(js),
-               "--probe-roots"])
+    rc = main(["field", "hardware", "--resolution", "0.2", "--out", str(tmp_path / "f.png"),
+               "--json", str(js), "--probe-roots"])
     assert rc == 0 and "probe roots (" in capsys.readouterr().out
     sc = htjax.load_scenario("hardware")
     goal = next(iter(sc.regions.values())).center

@@ -66,7 +66,8 @@ def test_gradient_law_steers_down_the_gradient_and_ignores_the_goal_heading(hw):
                                      jnp.asarray([*q, theta]))
             err = (theta - ref + np.pi) % (2 * np.pi) - np.pi
             assert float(w) == pytest.approx(np.clip(-0.8 * err, -3, 3), rel=1e-9)
-            assert float(v) == pytest.approx(np.tanh(np.hypot(*(q - goal[:2]))) * max(np.cos(err), 0), rel=1e-9)
+            assert float(v) == pytest.approx(np.tanh(np.hypot(*(q - goal[:2]))) * max(np.cos(err), 0),
+                                             rel=1e-9)
     v, w = _gradient_control(robot, world, jnp.asarray(goal), jnp.asarray(goal))
     assert float(v) == 0.0 and np.isfinite(float(w))
 
@@ -202,7 +203,8 @@ def test_barrier_wall_measures_the_face_and_picks_the_lower_side(hw):
     pts = jnp.asarray(np.concatenate([starts, near]))
     prev = jnp.asarray(np.concatenate([np.zeros_like(starts), prevs]))
     runs = jax.vmap(lambda q: nearest_runs(bounds, q))(pts)
-    each = [[np.asarray(v) for v in wall(on, world, bounds, g, q, None, p)] for q, p in zip(pts, prev, strict=True)]
+    each = [[np.asarray(v) for v in wall(on, world, bounds, g, q, None, p)]
+            for q, p in zip(pts, prev, strict=True)]
     hm, n, side = jax.jit(barrier_walls_batch)(on, world, bounds, g, pts, runs, prev)
     np.testing.assert_allclose(np.asarray(hm), [e[0] for e in each], rtol=0, atol=1e-12)
     np.testing.assert_allclose(np.asarray(n), [e[1] for e in each], rtol=0, atol=1e-12)

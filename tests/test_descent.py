@@ -69,9 +69,10 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # Reach rates measured where issue #2's targets are not met: each test fails below its floor (a regression),
 # xfails between floor and target, passes at the target (conftest.known_gap). The paper's purge switch (until
 # 2026-12-17) gave: model 7.8% / 79.4%, plain 8.6% / 38.6%, random forests 94.5%.
-# Plain descents, seed 5, 3,000 steps of 2 cm (2026-12-18): office 5.4% (stuck on wall faces and the boundary),
-# cluttered 91.6% (92.2% before the workspace switch's star product was squared; 69.0% in 800 steps, 93.6% in
-# 8,000: most of its failures were slow, along the boundary). Tried 2026-12-19 for cluttered, same starts:
+# Plain descents, seed 5, 3,000 steps of 2 cm (2026-12-18): office 5.4% (stuck on wall faces and the
+# boundary), cluttered 91.6% (92.2% before the workspace switch's star product was squared; 69.0% in 800
+# steps, 93.6% in 8,000: most of its failures were slow, along the boundary). Tried 2026-12-19 for cluttered,
+# same starts:
 # K = 7.5 / 7.75 / 8 (default) / 8.5 / 8.75 / 9 / 9.5 / 10 / 12 / 16 / 24:
 # 80.4 / 88.8 / 91.6 / 93.8 / 93.0 / 92.8 / 94.4 / 75.8 / 56.8 / 43.6 / 49.6% (no K reaches 95%);
 # Ψ with the radial profile (ρ₀/(ρ₀ − ρ))^p, p = 0.5 / 0.8 / 1.25 / 2 / 3: 87.2 / 91.8 / 89.6 / 26.6 / 20.6%
@@ -84,9 +85,9 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # hardware at t = 1: 21.6 / 41.2 / 97.4%; t = 0.85: 18.0 / 67.0%; t = 0.3 and 0.6: 5.4 / 92.4–92.6%.
 # Walls lengthened outwards by 0.5 or 1.5 m (p_i deeper outside, so the purge squeezes a wall's faces into its
 # base arc more evenly; free space unchanged): office 5.4% and 5.4%. The 473 failures end all over the office
-# (φ 0.09–0.998), stuck: 100 more steps move them a median 3 µm. From 100 of those ends, 3,000 steps of 2 mm or
-# of 0.2 mm move them a median 0.19–0.20 m with φ falling ~0.009, and none arrives: sub-mm valleys that descend
-# slowly, not minima.
+# (φ 0.09–0.998), stuck: 100 more steps move them a median 3 µm. From 100 of those ends, 3,000 steps of 2 mm
+# or of 0.2 mm move them a median 0.19–0.20 m with φ falling ~0.009, and none arrives: sub-mm valleys that
+# descend slowly, not minima.
 # Tried 2026-12-23, same starts, not kept: an angular equalisation of the bounded point world's boundary (a
 # diffeomorphism (r, ϑ) ↦ (r, ϑ + (r/ρ₀)⁴ (h(ϑ) − ϑ)) before Ψ, h a mixture of Möbius boundary maps, Poisson
 # kernels r = 0.98–0.99 at the angles of free-space boundary samples 1 cm apart; the walls' faces had crowded

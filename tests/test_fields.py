@@ -39,8 +39,8 @@ def test_goal_and_singular_points(scenarios, name):
     rng = np.random.default_rng(1)
     specials = [g, *np.asarray(w.centers)[: w.n_obstacles], *np.asarray(w.p)[: w.n_obstacles]]
     pts = np.concatenate([s + rng.normal(0, 1e-6, (4, 2)) for s in specials] + [np.asarray(specials)])
-    # in pieces of ≤ 128 points: the API's smallest batch bucket (64 per core), the one every test of this file
-    # compiles anyway (office's 225 points in one call compiled a 128-point kernel for this test alone)
+    # in pieces of ≤ 128 points: the API's smallest batch bucket (64 per core), the one every test of this
+    # file compiles anyway (office's 225 points in one call compiled a 128-point kernel for this test alone)
     for part in np.array_split(pts, -(-len(pts) // 128)):
         phi, grad = htjax.potential_and_gradient(w, g, part)
         assert np.all(np.isfinite(np.asarray(phi))) and np.all(np.isfinite(np.asarray(grad)))
@@ -55,7 +55,8 @@ def test_goal_and_singular_points(scenarios, name):
 
 
 def _boundary_probes(world, n_per=24):
-    """Free boundary points of every obstacle and the workspace with their outward (into free space) normals."""
+    """Free boundary points of every obstacle and the workspace with their outward (into free space)
+    normals."""
     pts, normals = [], []
     shapes = [(o, 1.0) for o in world.obstacles()] + [(world.workspace(), -1.0)]
     for sq, sign in shapes:
@@ -111,7 +112,11 @@ def _check_grad_against_differences(w, goal, q):
     ad = np.asarray(_grad(w, jnp.asarray(q), g))
     h = 1e-6
     fd = np.stack(
-        [(np.asarray(_phi(w, jnp.asarray(q + h * e), g)) - np.asarray(_phi(w, jnp.asarray(q - h * e), g))) / (2 * h) for e in np.eye(2)],
+        [
+            (np.asarray(_phi(w, jnp.asarray(q + h * e), g)) - np.asarray(_phi(w, jnp.asarray(q - h * e), g)))
+            / (2 * h)
+            for e in np.eye(2)
+        ],
         axis=1,
     )
     scale = np.linalg.norm(ad, axis=1, keepdims=True)
@@ -133,7 +138,8 @@ def test_tile_free_mask_equals_the_pointwise_test(scenarios, name):
     ws = w.workspace()
     lo = np.asarray(ws.center) - np.asarray(ws.half) - 0.1
     hi = np.asarray(ws.center) + np.asarray(ws.half) + 0.1
-    pts = np.stack(np.meshgrid(*(np.arange(a, b, 0.02) for a, b in zip(lo, hi, strict=True))), -1).reshape(-1, 2)
+    pts = np.stack(np.meshgrid(*(np.arange(a, b, 0.02)
+                                 for a, b in zip(lo, hi, strict=True))), -1).reshape(-1, 2)
     pts = np.concatenate([pts, free_samples(w, 512, seed=2)])
     pts = pts[: len(pts) // 128 * 128]
     ref = np.asarray(jax.vmap(free_margin, in_axes=(None, 0))(w, jnp.asarray(pts))) > 0
@@ -146,8 +152,8 @@ def test_tile_free_mask_equals_the_pointwise_test(scenarios, name):
 
 @pytest.mark.parametrize("name", ["office", "cluttered"])
 def test_grid_api_returns_points_in_the_callers_order(scenarios, name):
-    """The API evaluates batches in Morton order by tiles (htjax.fields.navigation_batch): a shuffled batch gives
-    the shuffled values exactly, and the values agree with the point-by-point navigation function."""
+    """The API evaluates batches in Morton order by tiles (htjax.fields.navigation_batch): a shuffled batch
+    gives the shuffled values exactly, and the values agree with the point-by-point navigation function."""
     sc = scenarios[name]
     w, g = sc.world, goal_of(sc)
     q = free_samples(w, 3000, seed=5)
@@ -156,7 +162,9 @@ def test_grid_api_returns_points_in_the_callers_order(scenarios, name):
     phi_p, grad_p = (np.asarray(a) for a in htjax.potential_and_gradient(w, g, q[perm]))
     np.testing.assert_array_equal(phi_p, phi[perm])
     np.testing.assert_array_equal(grad_p, grad[perm])
-    np.testing.assert_array_equal(np.asarray(htjax.potential(w, g, q[perm])), np.asarray(htjax.potential(w, g, q))[perm])
+    np.testing.assert_array_equal(
+        np.asarray(htjax.potential(w, g, q[perm])), np.asarray(htjax.potential(w, g, q))[perm]
+    )
     ref = np.asarray(_phi(w, jnp.asarray(q), jnp.asarray(g)))
     np.testing.assert_allclose(phi, ref, rtol=1e-11, atol=1e-14)
 

@@ -12,7 +12,8 @@ WS = Squircle((2.5, 2.5), (5.0, 5.0), 0.0, 0.99)
 def test_office_structure(scenarios):
     w = scenarios["office"].world
     parent = np.asarray(w.parent)[: w.n_obstacles]
-    # 14 wall pieces of the reference file plus the 0.2 m box by the right wall (inflated, it crosses the boundary)
+    # 14 wall pieces of the reference file plus the 0.2 m box by the right wall (inflated, it crosses the
+    # boundary)
     assert np.sum(parent == WORKSPACE) == 9  # pieces touching the boundary directly
     assert np.sum(parent >= 0) == 7  # pieces hanging off walls, and the two-box tree
     assert w.n_trees == 6 and w.max_depth == 3

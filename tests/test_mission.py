@@ -185,7 +185,8 @@ def test_one_compilation_for_every_scenario_and_update(hardware_run):
     [
         (dict(task="F (d1"), r"col"),
         (dict(task="F nowhere"), r"no region: \['nowhere'\]"),
-        (dict(config=M.MissionConfig(mode="psychic")), r"mode must be one of \('oracle', 'estimate'\), got mode='psychic'"),
+        (dict(config=M.MissionConfig(mode="psychic")),
+         r"mode must be one of \('oracle', 'estimate'\), got mode='psychic'"),
         (dict(config=M.MissionConfig(tick=0.07)), r"tick must be a whole multiple of dt"),
         (dict(config=M.MissionConfig(cycles=-1)), r"cycles must be an integer ≥ 0, got cycles=-1"),
         (dict(config=M.MissionConfig(straight_fallback="yes")), r"straight_fallback must be True or False"),

@@ -32,16 +32,17 @@ def test_gamma_is_identity_where_phi_is_at_least_0_9(hw):
     assert high.sum() >= 10  # enough samples to test the property on
     gam = np.asarray(parts["gamma"])[high]
     np.testing.assert_allclose(gam, np.broadcast_to(np.eye(2), gam.shape), atol=1e-9)
-    np.testing.assert_allclose(np.asarray(parts["upsilon"])[high], -np.asarray(parts["grad"])[high], rtol=1e-9,
-                               atol=1e-15)
+    np.testing.assert_allclose(np.asarray(parts["upsilon"])[high], -np.asarray(parts["grad"])[high],
+                               rtol=1e-9, atol=1e-15)
     # Γ is a rotation everywhere: ‖Υ‖ = ‖∇φ‖
-    np.testing.assert_allclose(np.linalg.norm(parts["upsilon"], axis=-1), np.linalg.norm(parts["grad"], axis=-1),
-                               rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(parts["upsilon"], axis=-1),
+                               np.linalg.norm(parts["grad"], axis=-1), rtol=1e-12)
 
 
 def test_field_is_zero_and_finite_at_the_goal_and_off_free_space(hw):
     world, goal = hw
-    ups, jac = oriented_jacobian(world, goal, np.stack([goal[:2], [2.6, 2.6], [1.3, 3.9]]))  # goal, 2 inside obstacles
+    ups, jac = oriented_jacobian(world, goal,
+                                 np.stack([goal[:2], [2.6, 2.6], [1.3, 3.9]]))  # goal, 2 inside obstacles
     assert np.all(np.isfinite(ups)) and np.all(np.isfinite(jac))
     np.testing.assert_allclose(ups, 0.0, atol=1e-12)
     np.testing.assert_array_equal(jac[1:], 0.0)
@@ -101,7 +102,8 @@ def test_jacobian_matches_finite_differences(hw):
     h = 1e-6
     offs = np.array([[h, 0], [-h, 0], [0, h], [0, -h]])
     f = np.asarray(oriented_field(world, goal, pts[:, None, :] + offs[None]))  # (n, 4, 2)
-    jac_fd = np.stack([(f[:, 0] - f[:, 1]) / (2 * h), (f[:, 2] - f[:, 3]) / (2 * h)], axis=-1)  # J[i, j] = ∂Υ_i/∂q_j
+    # J[i, j] = ∂Υ_i/∂q_j
+    jac_fd = np.stack([(f[:, 0] - f[:, 1]) / (2 * h), (f[:, 2] - f[:, 3]) / (2 * h)], axis=-1)
     _, jac = oriented_jacobian(world, goal, pts)
     jac = np.asarray(jac)
     scale = np.abs(jac).max(axis=(1, 2), keepdims=True)
@@ -140,8 +142,8 @@ def test_invalid_inputs_are_rejected_before_tracing(hw, kwargs, match):
 @pytest.mark.parametrize("name", ["office"])
 def test_grid_api_equals_the_point_forms(scenarios, name):
     """oriented_field / oriented_jacobian / oriented_field_parts (tiled batch kernel on Morton-sorted points)
-    against the point form oriented_point and its jax.jacfwd (oriented_jacobian_point), vmapped, at random free
-    points."""
+    against the point form oriented_point and its jax.jacfwd (oriented_jacobian_point), vmapped, at random
+    free points."""
     import jax
     import jax.numpy as jnp
     from conftest import free_samples
@@ -151,8 +153,8 @@ def test_grid_api_equals_the_point_forms(scenarios, name):
     sc = scenarios[name]
     reg = next(iter(sc.regions.values()))
     goal = np.array([*reg.center, reg.theta])
-    # 128 points: the grid API's batch bucket of test_field_is_zero_..., whose J_Υ kernel this test then reuses
-    # (htjax.api.run_batched pads each core's share to a power of two ≥ 64)
+    # 128 points: the grid API's batch bucket of test_field_is_zero_..., whose J_Υ kernel this test then
+    # reuses (htjax.api.run_batched pads each core's share to a power of two ≥ 64)
     q = free_samples(sc.world, 128, seed=9)
     g = jnp.asarray(goal)
     # one reference kernel: jacfwd of the point form, its value as the aux output (one compilation, not two)
@@ -161,7 +163,9 @@ def test_grid_api_equals_the_point_forms(scenarios, name):
     ups, jac = (np.asarray(a) for a in oriented_jacobian(sc.world, goal, q))
     scale = np.linalg.norm(ref_u, axis=1, keepdims=True) + 1e-12
     np.testing.assert_array_less(np.abs(ups - ref_u) / scale, 1e-9)
-    np.testing.assert_array_less(np.abs(jac - ref_j).max(axis=(1, 2)) / (np.abs(ref_j).max(axis=(1, 2)) + 1e-12), 1e-8)
-    np.testing.assert_allclose(np.asarray(oriented_field(sc.world, goal, q)), ups, rtol=0, atol=1e-12 * scale.max())
+    np.testing.assert_array_less(np.abs(jac - ref_j).max(axis=(1, 2))
+                                 / (np.abs(ref_j).max(axis=(1, 2)) + 1e-12), 1e-8)
+    np.testing.assert_allclose(np.asarray(oriented_field(sc.world, goal, q)), ups, rtol=0,
+                               atol=1e-12 * scale.max())
     parts = oriented_field_parts(sc.world, goal, q)
     np.testing.assert_allclose(np.asarray(parts["upsilon"]), ups, rtol=0, atol=1e-12 * scale.max())

@@ -16,7 +16,8 @@ from htjax.rollouts import rollout
 # office's reach is below issue #3's 97% (engine limitation, issue #2: its wall faces map near infinity in the
 # point world, and robots crawl along them). Measured 2026-12-18, 0 collisions each: 29/256 (11.3%) at the
 # default K = N + 1 = 7, 191/256 (74.6%) at K = 50 (htjax.world.default_K says why 50 is not the default);
-# 2026-12-21, with purge supports of uniform width (htjax.world.purge_supports): 32/256 (12.5%) and 243/256 (94.9%).
+# 2026-12-21, with purge supports of uniform width (htjax.world.purge_supports): 32/256 (12.5%) and 243/256
+# (94.9%).
 # Tried 2026-12-21, not kept: Υ built from the chain-metric gradient instead of ∇φ (the direction of
 # J⁻¹ ∇φ_P, J = ∂Φ_T/∂q, scaled to ‖∇φ‖: the pulled-back model flow that reaches the goal from 98.8% of the
 # descents, htjax.descent mode="model"): 4/64 (6.3%) at K = 7 and 7/64 (10.9%) at K = 50, 0 collisions. The
@@ -70,7 +71,8 @@ def hardware_run(scenarios):
 def _check_reach(res, name, robot=None):
     m = res.metrics
     print(f"{name}: reached {m['reached'].mean():.3f}, collisions {m['collided'].sum()}, oscillation median "
-          f"{np.median(m['oscillation']):.2f}/m, time to reach median {np.nanmedian(m['time_to_reach']):.1f} s")
+          f"{np.median(m['oscillation']):.2f}/m, time to reach median "
+          f"{np.nanmedian(m['time_to_reach']):.1f} s")
     assert m["collided"].sum() == 0
     if robot is not None and float(robot.barrier_rate) > 0:  # the barrier keeps its margin
         assert np.percentile(m["min_clearance"], 5) >= float(robot.barrier_margin) - 1e-9
@@ -88,7 +90,8 @@ def test_hardware_reach_and_no_collisions(hardware_run):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["office", "office-plain", "cluttered"])
 def test_reach_and_no_collisions(scenarios, name):
-    """≥ 97% of 256 random free poses reach the first region's goal pose within 200 s, 0 collisions (issue #3).
+    """≥ 97% of 256 random free poses reach the first region's goal pose within 200 s, 0 collisions
+    (issue #3).
     cluttered, measured 2026-12-18 (compact purge switch): 256/256, oscillation median 7.3 reversals/m; at its
     rollout K = 20 (cluttered.yaml, 2026-12-23): 256/256, 5.4 reversals/m.
     office: K = 30 and the clearance barrier with α = 0.95 (office.yaml's rollout section), as htjax rollout;
@@ -126,7 +129,8 @@ def test_invalid_inputs_are_rejected_before_tracing(scenarios):
     ok = np.array([[0.6, 0.6, 0.0]])
     cases = [
         (dict(initial_poses=[[9.0, 0.6, 0.0]]), r"initial_poses\[0\] = \(9.0, 0.6, 0.0\) lies outside the"),
-        (dict(initial_poses=[[0.6, 0.6, 0.0], [2.6, 2.6, 0.0]]), r"initial_poses\[1\] = \(2.6, 2.6, 0.0\) is in collision"),
+        (dict(initial_poses=[[0.6, 0.6, 0.0], [2.6, 2.6, 0.0]]),
+         r"initial_poses\[1\] = \(2.6, 2.6, 0.0\) is in collision"),
         (dict(initial_poses=[[0.6, np.nan, 0.0]]), r"initial_poses\[0\] must be finite"),
         (dict(steps=0), r"steps must be a positive int, got steps=0"),
         (dict(dt=0.0), r"dt must be finite and > 0, got dt=0.0"),
@@ -181,7 +185,8 @@ def test_sharded_and_unsharded_rollouts_agree(scenarios, tmp_path):
 
 def test_batch_split_over_threads_agrees_with_one_call(scenarios, monkeypatch):
     """On one CPU device the batch runs in one slice per core from a thread pool (HTJAX_THREADS): the same
-    robots as one call, to round-off (different batch shapes vectorise differently), same discrete outcomes."""
+    robots as one call, to round-off (different batch shapes vectorise differently), same discrete
+    outcomes."""
     from htjax import rollouts
 
     sc = scenarios["hardware"]
@@ -210,8 +215,8 @@ def test_another_world_of_the_same_capacity_does_not_recompile(scenarios, monkey
     rollout(hw.world, np.array([4.6, 4.6, 0.0]), random_free_poses(hw.world, 32, 5), steps=100, shard=False)
     traces = rollouts.ADVANCE_TRACES[0]
     grown = hw.world.add_obstacle(Squircle((0.8, 2.7), (0.3, 0.3)))
-    cases = [(scenarios["office"], scenarios["office"].world), (scenarios["cluttered"], scenarios["cluttered"].world),
-             (hw, grown)]
+    cases = [(scenarios["office"], scenarios["office"].world),
+             (scenarios["cluttered"], scenarios["cluttered"].world), (hw, grown)]
     for sc, w in cases:
         assert w.capacity == hw.world.capacity
         reg = next(iter(sc.regions.values()))
@@ -245,10 +250,10 @@ def test_boundary_distance_equals_the_distance_to_every_segment(scenarios, name)
 
 @pytest.mark.parametrize("name", ["office", "cluttered", "office-barrier"])
 def test_tiled_rollout_agrees_with_the_robot_by_robot_loop(scenarios, name):
-    """rollout(tiled=True) (the controller for the whole batch, Morton-sorted tiles that skip far leaves' purge
-    steps) against tiled=False (robot by robot): the same closed loop to round-off over 40 steps. It runs one
-    100-step chunk, so the tiled kernel is the thread-split test's; by step 100 the closed loop has amplified
-    round-off to 2 mm (office) and 5 cm (cluttered, near a wall), as for the sharded rollouts.
+    """rollout(tiled=True) (the controller for the whole batch, Morton-sorted tiles that skip far leaves'
+    purge steps) against tiled=False (robot by robot): the same closed loop to round-off over 40 steps. It
+    runs one 100-step chunk, so the tiled kernel is the thread-split test's; by step 100 the closed loop has
+    amplified round-off to 2 mm (office) and 5 cm (cluttered, near a wall), as for the sharded rollouts.
     ``office-barrier``: the clearance barrier and its face slide on (their tiled form:
     htjax.rollouts.barrier_walls_batch), half the robots starting 12 cm from a face, heading into it."""
 
@@ -257,7 +262,8 @@ def test_tiled_rollout_agrees_with_the_robot_by_robot_loop(scenarios, name):
     goal = np.array([*reg.center, reg.theta])
     poses, robot = random_free_poses(sc.world, 64, 7), None
     if name == "office-barrier":
-        poses, robot = np.concatenate([poses[:32], facing_obstacles(sc.world, 32)]), make_robot(barrier_rate=4.0)
+        poses, robot = (np.concatenate([poses[:32], facing_obstacles(sc.world, 32)]),
+                        make_robot(barrier_rate=4.0))
     a = rollout(sc.world, goal, poses, steps=100, tiled=False, robot=robot)
     b = rollout(sc.world, goal, poses, steps=100, tiled=True, robot=robot)
     assert np.abs(a.controls[:, 0] - b.controls[:, 0]).max() < 1e-12

@@ -108,8 +108,10 @@ def test_rollout_robot_settings(scenarios):
     [
         (("obstacles", 0, "size"), [0.0, 1.0], r"obstacles\[0\]\.size\[0\] must be > 0"),
         (("obstacles", 0, "s"), 1.0, r"obstacles\[0\]\.s must lie in \[0, 1\), got obstacles\[0\]\.s=1\.0"),
-        (("start",), [2.5, 2.5, 0.0], r"start=\[2\.5, 2\.5, 0\.0\] is in collision: it lies inside obstacles\[0\]"),
-        (("regions", "a", "center"), [9.0, 9.0], r"regions\.a\.center=\[9\.0, 9\.0\] is in collision: it lies outside"),
+        (("start",), [2.5, 2.5, 0.0],
+         r"start=\[2\.5, 2\.5, 0\.0\] is in collision: it lies inside obstacles\[0\]"),
+        (("regions", "a", "center"), [9.0, 9.0],
+         r"regions\.a\.center=\[9\.0, 9\.0\] is in collision: it lies outside"),
         (("regions", "a", "radius"), -1, r"regions\.a\.radius must be > 0"),
         (("robot_radius",), "big", r"robot_radius must be a number, got robot_radius='big'"),
         (("workspace", "center"), [1.0], r"workspace\.center must be a list of 2 numbers"),
@@ -133,7 +135,8 @@ def test_events_are_validated_and_sorted(scenarios):
     assert [e.time for e in parse_scenario(data).events] == [1.5, 5.0]
     for bad, match in [
         ([{"time": -1, "task": "F a"}], r"events\[0\]\.time must be ≥ 0"),
-        ([{"time": 1, "task": "F zz"}], r"events\[0\]\.task='F zz' names propositions that are no region: \['zz'\]"),
+        ([{"time": 1, "task": "F zz"}],
+         r"events\[0\]\.task='F zz' names propositions that are no region: \['zz'\]"),
         ([{"time": 1}], r"events\[0\] must be a mapping with exactly time and task"),
         ([{"time": 1, "task": "F (a"}], r"col"),
         ("soon", r"events must be a list"),

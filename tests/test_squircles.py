@@ -31,7 +31,8 @@ def test_gauge_is_radial_ratio_and_boundary_is_zero(w, h, th, s, ang, scale):
     q = jnp.asarray(sq.center) + scale * rho * n
     # g = ‖z‖/ρ_sc(ẑ): linear along rays from the centre
     np.testing.assert_allclose(float(_gauge(q, *args)), scale, rtol=1e-9)
-    if abs(scale - 1.0) > 1e-9:  # on the boundary itself β is 0 up to round-off (hypothesis found scale = 1.0)
+    # on the boundary itself β is 0 up to round-off (hypothesis found scale = 1.0)
+    if abs(scale - 1.0) > 1e-9:
         assert (float(_beta(q, *args)) < 0) == (scale < 1)
 
 

@@ -71,7 +71,8 @@ def test_star_to_sphere_maps_star_boundaries_onto_disks(scenarios, name):
         np.testing.assert_allclose(r, float(np.asarray(w.sphere_radius)[i]), rtol=1e-9)
     wb = w.workspace().boundary(64)
     img = np.asarray(_s2s(w, jnp.asarray(wb), g))
-    np.testing.assert_allclose(np.linalg.norm(img - np.asarray(w.ws_center), axis=1), float(w.rho0), rtol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(img - np.asarray(w.ws_center), axis=1), float(w.rho0),
+                               rtol=1e-9)
 
 
 def _near_faces(w, per: int = 100, offsets=(1e-3, 3e-3, 1e-2)) -> np.ndarray:
@@ -92,8 +93,8 @@ def _near_faces(w, per: int = 100, offsets=(1e-3, 3e-3, 1e-2)) -> np.ndarray:
 FOLDS: dict[str, str] = {}
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=FOLDS[n], strict=True)) if n in FOLDS
-                                  else n for n in SCENARIOS])
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=FOLDS[n], strict=True))
+                                  if n in FOLDS else n for n in SCENARIOS])
 def test_chain_jacobian_has_positive_determinant(scenarios, name):
     """det ∂Φ_T/∂q > 0 at random free points and at points 1 mm–1 cm off every obstacle, for every region as
     the goal (a fold there is a spurious critical region of φ_T)."""
@@ -112,7 +113,8 @@ def test_chain_jacobian_has_positive_determinant(scenarios, name):
 def test_purging_leaves_the_other_boundaries_in_place(scenarios, name):
     """The compact switch is exactly 0 outside each leaf's support, and κ̃ = 0 on the parent's boundary inside
     it: the star obstacles' boundaries and the free part of the workspace boundary do not move (walls purge
-    into the workspace boundary, so its points move along it at most by round-off of the Newton ray length)."""
+    into the workspace boundary, so its points move along it at most by round-off of the Newton ray
+    length)."""
     sc = scenarios[name]
     w = sc.world
     parent = np.asarray(w.parent)
@@ -136,15 +138,16 @@ def test_purging_leaves_the_other_boundaries_in_place(scenarios, name):
 
 
 _purge_jac = jax.jit(jax.vmap(jax.jacfwd(lambda w, q: forest_to_star(w, q), argnums=1), in_axes=(None, 0)))
-_purge_hess_dir = jax.jit(jax.vmap(lambda w, q, v: jax.jvp(lambda p: jax.jacfwd(lambda r: forest_to_star(w, r))(p),
-                                                           (q,), (v,))[1], in_axes=(None, 0, None)))
+_purge_hess_dir = jax.jit(jax.vmap(
+    lambda w, q, v: jax.jvp(lambda p: jax.jacfwd(lambda r: forest_to_star(w, r))(p), (q,), (v,))[1],
+    in_axes=(None, 0, None)))
 
 
 def test_purge_second_derivatives_match_differences_of_the_jacobian():
-    """The controller's J_Υ differentiates ∇φ, so the purge's second derivatives must be right too: the parent ray
-    length's derivatives come from the implicit function theorem at the Newton root (ray_root's custom JVP).
-    Forward-over-forward mode against central differences of the Jacobian (h = 1e-6) at 256 free office points;
-    differentiating through the last Newton step instead was off by up to 3% (2.5 of 77)."""
+    """The controller's J_Υ differentiates ∇φ, so the purge's second derivatives must be right too: the parent
+    ray length's derivatives come from the implicit function theorem at the Newton root (ray_root's custom
+    JVP). Forward-over-forward mode against central differences of the Jacobian (h = 1e-6) at 256 free office
+    points; differentiating through the last Newton step instead was off by up to 3% (2.5 of 77)."""
     import htjax
 
     w = htjax.load_scenario("office").world
@@ -160,26 +163,30 @@ def test_purge_second_derivatives_match_differences_of_the_jacobian():
 
 
 _purge_batch = jax.jit(forest_to_star_batch)
-_purge_batch_jac = jax.jit(lambda w, q: jax.vmap(lambda v: jax.jvp(lambda p: forest_to_star_batch(w, p), (q,), (v,))[1])(
+_purge_batch_jac = jax.jit(lambda w, q: jax.vmap(lambda v: jax.jvp(lambda p: forest_to_star_batch(w, p),
+                                                                   (q,), (v,))[1])(
     jnp.broadcast_to(jnp.eye(2)[:, None, :], (2,) + q.shape)))
 
 
 @pytest.mark.parametrize("name", ["office", "cluttered"])
 def test_batched_purge_equals_the_pointwise_purge(scenarios, name):
-    """forest_to_star_batch (whole-batch skips of leaves whose support no point meets) against the point-by-point
-    purge: values and Jacobians, on a spatially coherent tile (most leaves skipped) and a scattered one (none)."""
+    """forest_to_star_batch (whole-batch skips of leaves whose support no point meets) against the
+    point-by-point purge: values and Jacobians, on a spatially coherent tile (most leaves skipped) and a
+    scattered one (none)."""
     w = scenarios[name].world
     q = free_samples(w, 512, seed=3)
     tight = q[np.argsort(np.linalg.norm(q - q[0], axis=1))[:64]]  # the 64 points nearest one point
     for pts in (jnp.asarray(tight), jnp.asarray(q[:64])):
-        np.testing.assert_allclose(np.asarray(_purge_batch(w, pts)), np.asarray(_purge(w, pts)), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(_purge_batch(w, pts)), np.asarray(_purge(w, pts)), rtol=0,
+                                   atol=1e-12)
         jac = np.moveaxis(np.asarray(_purge_batch_jac(w, pts)), 0, -1)  # (m, 2 outputs, 2 inputs)
         np.testing.assert_allclose(jac, np.asarray(_purge_jac(w, pts)), rtol=1e-10, atol=1e-12)
     # a tile none of whose points lies in a leaf's support: the batched purge is exactly the identity
     from htjax.transforms.forest_to_star import support_beta
 
     leaves = np.asarray(w.order)[np.asarray(w.order_mask)]
-    betas = np.asarray(jax.vmap(lambda p: jax.vmap(lambda i: support_beta(w, p, i))(jnp.asarray(leaves)))(jnp.asarray(q)))
+    betas = np.asarray(jax.vmap(lambda p: jax.vmap(lambda i: support_beta(w, p, i))(jnp.asarray(leaves)))(
+        jnp.asarray(q)))
     outside = q[np.all(betas >= 0, axis=1)][:16]
     assert len(outside) == 16
     np.testing.assert_array_equal(np.asarray(_purge_batch(w, jnp.asarray(outside))), outside)
@@ -253,8 +260,10 @@ def test_stars_only_maps_equal_the_masked_maps(scenarios, name):
     w = sc.world
     g_star = goal_star(w, jnp.asarray(goal_of(sc)))
     q = _purge(w, jnp.asarray(free_samples(w, 200, seed=4)))
-    for masked, sparse, args in ((star_to_sphere, star_to_sphere_stars_only, (g_star,)), (sphere_to_point, sphere_to_point_stars_only, ())):
-        both = [jax.jit(jax.vmap(lambda p, f=f, a=args: (f(w, p, *a), jax.jacfwd(f, argnums=1)(w, p, *a)))) for f in (masked, sparse)]
+    for masked, sparse, args in ((star_to_sphere, star_to_sphere_stars_only, (g_star,)),
+                                 (sphere_to_point, sphere_to_point_stars_only, ())):
+        both = [jax.jit(jax.vmap(lambda p, f=f, a=args: (f(w, p, *a), jax.jacfwd(f, argnums=1)(w, p, *a))))
+                for f in (masked, sparse)]
         (v0, j0), (v1, j1) = (f(q) for f in both)
         np.testing.assert_allclose(np.asarray(v1), np.asarray(v0), rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(np.asarray(j1), np.asarray(j0), rtol=1e-10, atol=1e-12)
@@ -286,7 +295,8 @@ def test_no_fold_between_a_star_and_the_outer_boundary(scenarios):
 def test_disk_recentre_is_a_conformal_automorphism_of_the_disk():
     """M_α (htjax.transforms.sphere_to_point.disk_recentre): takes c₀ + ρ₀α to c₀, the disk's circle onto
     itself and its inside into the disk, is conformal (J Jᵀ = s² I, det J > 0), M_{−α} inverts it, α = 0
-    leaves its input bit for bit; a recentred world's Ψ reads M_α(x), a world without ``recentre`` has no α."""
+    leaves its input bit for bit; a recentred world's Ψ reads M_α(x), a world without ``recentre`` has no
+    α."""
     from htjax.fields import goal_star, model_alpha
     from htjax.transforms.sphere_to_point import disk_recentre, point_to_unbounded
 

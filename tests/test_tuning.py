@@ -72,7 +72,8 @@ def _pose_batch_near(world, goal, n, seed, radius):
 
 def _pose_in_a_leaf_support(world, goal):
     """A free pose inside the purge support of the depth-1 leaf nearest the goal (0.3 D_i past the leaf's
-    boundary along its centre ray), heading for the goal: the compact purge switch, and so ξ, acts only there."""
+    boundary along its centre ray), heading for the goal: the compact purge switch, and so ξ, acts only
+    there."""
     from htjax.forest import ROOT, WORKSPACE
     from htjax.shapes import ray_length_np
 
@@ -105,7 +106,8 @@ def test_gradients_agree_with_central_differences(worlds):
     forward-only kernel, compiled separately from the forward-mode gradient kernel."""
     world, goal = worlds["cluttered"]
     s1, s4 = (_poses_near(world, goal, B, seed=s, radius=1.2) for s in (1, 4))
-    # no collision (a frozen robot's collision step would jump); the last pose starts in a leaf's purge support
+    # no collision (a frozen robot's collision step would jump); the last pose starts in a leaf's purge
+    # support
     poses = np.concatenate([s1[:3], _pose_in_a_leaf_support(world, goal)[None]])
     depths = set(np.asarray(world.depth)[np.asarray(world.active) & (np.asarray(world.parent) >= 0)].tolist())
     assert depths == {1, 2, 3, 4}  # cluttered: leaves at depths 1-4 use ξ_1..ξ_4
@@ -141,7 +143,8 @@ def test_gradients_agree_with_central_differences(worlds):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["office"])  # cluttered: the notebook runs this very tuning (test_notebook_executes)
+# cluttered: the notebook runs this very tuning (test_notebook_executes)
+@pytest.mark.parametrize("name", ["office"])
 def test_tuning_lowers_the_heldout_cost_without_collisions(worlds, name):
     world, goal = worlds[name]
     traces, vtraces = tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]
@@ -177,11 +180,13 @@ def test_cli_tune_writes_json_and_figure(worlds, tmp_path):
                "--horizon", str(T), "--json", str(js), "--out", str(png)])
     assert rc == 0 and png.stat().st_size > 10_000
     out = json.loads(js.read_text())
-    for key in ("params_before", "params_after", "cost_before_heldout", "cost_after_heldout", "collisions_after"):
+    for key in ("params_before", "params_after", "cost_before_heldout", "cost_after_heldout",
+                "collisions_after"):
         assert key in out
     assert out["params_before"]["lambda"] == out["params_after"]["lambda"]  # only k_ω was tuned
     assert tuning.KERNEL_TRACES[0] == traces  # the CLI reuses the kernel (same capacity, B, T)
-    assert tuning.VALUE_TRACES[0] - vtraces <= 1  # its held-out evaluation: the forward kernel (0 after the above)
+    # its held-out evaluation: the forward kernel (0 after the above)
+    assert tuning.VALUE_TRACES[0] - vtraces <= 1
 
 
 def test_cli_tune_rejects_bad_parameter_names(capsys):
@@ -235,7 +240,8 @@ def test_gradient_fitted_w_equals_least_squares(method, seed):
 
 
 def test_gradient_fitted_w_equals_the_planning_layers_fit():
-    edge_cost = pytest.importorskip("htjax.planning.edge_cost", reason="htjax.planning.edge_cost not written yet")
+    edge_cost = pytest.importorskip("htjax.planning.edge_cost",
+                                    reason="htjax.planning.edge_cost not written yet")
     for seed in range(3):
         Q, d, gamma = _edges(seed)
         np.testing.assert_allclose(fit_weights_gd(Q, d, gamma), edge_cost.fit_weights_lstsq(Q, d, gamma),

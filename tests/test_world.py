@@ -30,7 +30,8 @@ def test_add_obstacle_keeps_shapes_and_does_not_recompile():
     w4 = w3.add_obstacle(Squircle((4.8, 1.0), (0.6, 0.2), 0.0, 0.9))  # a wall
     for ww in (w2, w3, w4):
         assert jax.tree_util.tree_structure(ww) == jax.tree_util.tree_structure(w)
-        assert all(a.shape == b.shape for a, b in zip(jax.tree_util.tree_leaves(ww), jax.tree_util.tree_leaves(w), strict=True))
+        assert all(a.shape == b.shape
+                   for a, b in zip(jax.tree_util.tree_leaves(ww), jax.tree_util.tree_leaves(w), strict=True))
         out = phi(ww, goal, pts)
         assert np.all(np.isfinite(np.asarray(out)))
     assert len(traces) == 1
@@ -64,13 +65,17 @@ def test_rotation_cache_matches_theta_after_build_and_add():
     w = htjax.World.build(ws, OBS, capacity=4).add_obstacle(Squircle((3.0, 1.2), (0.6, 0.2), -1.1, 0.8))
     act = np.asarray(w.active)
     th = np.asarray(w.theta)
-    np.testing.assert_allclose(np.asarray(w.rot)[act], np.stack([np.cos(th), np.sin(th)], -1)[act], atol=1e-15)
+    np.testing.assert_allclose(
+        np.asarray(w.rot)[act], np.stack([np.cos(th), np.sin(th)], -1)[act], atol=1e-15
+    )
     np.testing.assert_allclose(np.asarray(w.ws_rot), [np.cos(0.2), np.sin(0.2)], atol=1e-15)
     q = jnp.array([2.2, 1.9])
     direct = [float(beta(q, w.centers[i], w.half[i], w.theta[i], w.kappa[i])) for i in np.flatnonzero(act)]
     np.testing.assert_allclose(np.asarray(obstacle_betas(w, q))[act], direct, rtol=1e-13)
     np.testing.assert_allclose(
-        float(workspace_beta(w, q)), -float(beta(q, w.ws_center, w.ws_half, w.ws_theta, w.ws_kappa)), rtol=1e-13
+        float(workspace_beta(w, q)),
+        -float(beta(q, w.ws_center, w.ws_half, w.ws_theta, w.ws_kappa)),
+        rtol=1e-13,
     )
 
 
@@ -174,9 +179,9 @@ def _assert_support_touches_a_kept_sample(w, i):
 
 
 def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
-    """D_i (World.support) of each leaf is SUPPORT_FRACTION of the growth at which O_i would touch a boundary its
-    purge must keep (bisection, checked here by β of the grown squircles on those boundaries); a new star next
-    to a leaf shrinks that leaf's support, the fast path agreeing with a rebuild."""
+    """D_i (World.support) of each leaf is SUPPORT_FRACTION of the growth at which O_i would touch a boundary
+    its purge must keep (bisection, checked here by β of the grown squircles on those boundaries); a new star
+    next to a leaf shrinks that leaf's support, the fast path agreeing with a rebuild."""
     from htjax.forest import ROOT, WORKSPACE
     from htjax.shapes import beta_np
     from htjax.world import SUPPORT_FRACTION, SUPPORT_MAX
@@ -197,7 +202,8 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     w2 = w.add_obstacle(near)
     assert int(np.asarray(w2.parent)[3]) == ROOT
     assert float(w2.support[leaf]) < float(w.support[leaf])
-    assert beta_np(w2.obstacles()[3].boundary(512), o[leaf].inflated(float(w2.support[leaf]) / SUPPORT_FRACTION)).min() > -1e-6
+    assert beta_np(w2.obstacles()[3].boundary(512),
+                   o[leaf].inflated(float(w2.support[leaf]) / SUPPORT_FRACTION)).min() > -1e-6
     rebuilt = htjax.World.build(ws, obs + [near], capacity=6)
     np.testing.assert_allclose(np.asarray(w2.support)[:4], np.asarray(rebuilt.support)[:4], rtol=1e-12)
     # the fast path updates the supports incrementally: a deeper leaf (the purge order shifts), then a wall
@@ -249,7 +255,8 @@ def test_childless_leaf_supports_keep_the_free_part_and_follow_add_obstacle(scen
 def _unit_normals(sq: Squircle, p: np.ndarray) -> np.ndarray:
     """Outward unit normals of sq at boundary points p (central differences of β)."""
     e = 1e-7
-    n = np.stack([sq.beta(p + [e, 0.0]) - sq.beta(p - [e, 0.0]), sq.beta(p + [0.0, e]) - sq.beta(p - [0.0, e])], -1)
+    n = np.stack([sq.beta(p + [e, 0.0]) - sq.beta(p - [e, 0.0]),
+                  sq.beta(p + [0.0, e]) - sq.beta(p - [0.0, e])], -1)
     return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
@@ -263,8 +270,8 @@ def _outward_distance(sq: Squircle, q: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("name", ["office", "cluttered", "hardware"])
 def test_inflated_obstacles_contain_the_robots_reach(scenarios, name):
-    """Every centre at distance r from a raw obstacle (the boundary of its Minkowski sum with the robot's disk)
-    lies inside or on the inflated obstacle, and the deflated workspace lies inside the raw one by r.
+    """Every centre at distance r from a raw obstacle (the boundary of its Minkowski sum with the robot's
+    disk) lies inside or on the inflated obstacle, and the deflated workspace lies inside the raw one by r.
     Half-widths a + r alone (:meth:`Squircle.inflated`, used until 2026-12-24) missed the sum along the sides
     of elongated obstacles by up to 0.36 mm (office), 4.38 mm (cluttered, s ≈ 0.55) and 0.17 mm (hardware)."""
     w = scenarios[name].world

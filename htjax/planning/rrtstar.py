@@ -45,7 +45,8 @@ from htjax.shapes import Squircle, beta_np, max_ray_np
 
 SPACES = ("reedsshepp", "dubins")
 _SEEDED: list[int] = []  # the seed OMPL was given in this process, if any
-INSTALL_HINT = 'method="rrtstar" needs OMPL\'s Python bindings: pip install "htjax[baselines]" (or pip install ompl)'
+INSTALL_HINT = ('method="rrtstar" needs OMPL\'s Python bindings: '
+                'pip install "htjax[baselines]" (or pip install ompl)')
 
 
 def import_ompl():
@@ -96,8 +97,8 @@ class RRTStarNavigator:
     """
 
     def __init__(self, space: str = "reedsshepp", turning_radius: float = 0.15, time_budget: float = 1.0,
-                 cost_budget: float = 0.3, spacing: float = 0.3, margin: float = SAFETY_BUFFER, resolution: float = 0.01,
-                 simplify_s: float = 0.2, w: float = 0.2, seed: int | None = None):
+                 cost_budget: float = 0.3, spacing: float = 0.3, margin: float = SAFETY_BUFFER,
+                 resolution: float = 0.01, simplify_s: float = 0.2, w: float = 0.2, seed: int | None = None):
         if space not in SPACES:
             raise ValueError(f"space must be one of {SPACES}, got space={space!r}")
         self.space_name = space
@@ -151,7 +152,8 @@ class RRTStarNavigator:
 
     def is_valid(self, q: Sequence[float], margin: float | None = None) -> bool:
         """Whether position q (x, y) is at least ``margin`` (default: the planner's) inside free space."""
-        return bool(self._valid_xy(np.asarray(q, np.float64)[None, :2], self.margin if margin is None else margin)[0])
+        return bool(self._valid_xy(np.asarray(q, np.float64)[None, :2],
+                                   self.margin if margin is None else margin)[0])
 
     def _valid_xy(self, q: np.ndarray, margin: float) -> np.ndarray:
         """Validity of positions q (N, 2) against the known world grown by ``margin``."""
@@ -243,7 +245,8 @@ class RRTStarNavigator:
     # ------------------------------------------------------------------ Navigator protocol
 
     def path(self, pose: Sequence[float], target: Sequence[float]) -> np.ndarray | None:
-        """Oriented waypoints (W, 3) from ``pose`` to ``target`` (the last row), or None if RRT* found none."""
+        """Oriented waypoints (W, 3) from ``pose`` to ``target`` (the last row), or None if RRT* found
+        none."""
         if self._ws is None:
             raise ValueError("RRTStarNavigator.path called before reset(world)")
         pose = tuple(float(x) for x in pose)
@@ -265,10 +268,12 @@ class RRTStarNavigator:
         return waypoints_from_states(dense, self.spacing)
 
     def cost(self, a: Sequence[float], b: Sequence[float]) -> float | None:
-        """RRT* path length between the positions of a and b (chord headings) + w |θ_b − θ_a|; None if none."""
+        """RRT* path length between the positions of a and b (chord headings) + w |θ_b − θ_a|; None if
+        none."""
         if self._ws is None:
             raise ValueError("RRTStarNavigator.cost called before reset(world)")
-        pa, pb = (round(float(a[0]), 6), round(float(a[1]), 6)), (round(float(b[0]), 6), round(float(b[1]), 6))
+        pa, pb = ((round(float(a[0]), 6), round(float(a[1]), 6)),
+                  (round(float(b[0]), 6), round(float(b[1]), 6)))
         turn = self.w * abs(_wrap(float(b[2]) - float(a[2])))
         if pa == pb:
             return turn

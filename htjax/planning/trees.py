@@ -100,11 +100,13 @@ def _polygon(name: str, pts) -> Polygon:
 
 
 def _cores(obstacles: Sequence[Polygon]) -> tuple[np.ndarray, np.ndarray]:
-    """A disc inside each obstacle polygon: centred at its vertices' mean when that lies inside, radius 0.99 ×
-    the distance from there to the boundary (so the disc is in the polygon, and off the checked free space)."""
+    """A disc inside each obstacle polygon: centred at its vertices' mean when that lies inside, radius
+    0.99 × the distance from there to the boundary (so the disc is in the polygon, and off the checked free
+    space)."""
     cs, rs = [], []
     for o in obstacles:
-        c = np.asarray(o.exterior.coords if isinstance(o, Polygon) else o.centroid.coords, np.float64).mean(axis=0)
+        c = np.asarray(o.exterior.coords if isinstance(o, Polygon) else o.centroid.coords,
+                       np.float64).mean(axis=0)
         pt = shapely.Point(*c)
         if o.contains(pt):
             cs.append(c)
@@ -829,7 +831,8 @@ class RegionTrees:
         og = self.og
         visible = np.asarray(visible, bool).reshape(-1)
         if visible.shape != (len(og.vg.points),):
-            raise ValueError(f"visible must have one flag per vertex ({len(og.vg.points)}), got {visible.shape}")
+            raise ValueError(f"visible must have one flag per vertex ({len(og.vg.points)}), "
+                             f"got {visible.shape}")
         t = og.node_id(og.arrival(b, kb))
         dist, succ = dijkstra(og.matrix.T.tocsr(), directed=True, indices=[t], return_predecessors=True)
         dist, succ = dist[0], succ[0]  # the transposed search's predecessor is the forward successor
@@ -869,7 +872,8 @@ class RegionTrees:
         c = self.cost_matrix()
         feasible = np.isfinite(c).any(axis=(1, 3))
         return [
-            (a, b) for i, a in enumerate(regions) for j, b in enumerate(regions) if i != j and not feasible[i, j]
+            (a, b) for i, a in enumerate(regions) for j, b in enumerate(regions)
+            if i != j and not feasible[i, j]
         ]
 
     def pose_costs(self, poses: npt.ArrayLike, tol: float = 1e-6) -> np.ndarray:

@@ -7,7 +7,8 @@ from htjax.squircles import beta_rot, gauge_rot, ray_length_rot
 
 def obstacle_betas(world, q):
     """β_j(q) for every slot j, shape (C,) (padded slots included: callers mask)."""
-    return jax.vmap(beta_rot, in_axes=(None, 0, 0, 0, 0))(q, world.centers, world.half, world.rot, world.kappa)
+    return jax.vmap(beta_rot, in_axes=(None, 0, 0, 0, 0))(q, world.centers, world.half, world.rot,
+                                                          world.kappa)
 
 
 def workspace_beta(world, q):
@@ -27,7 +28,8 @@ def obstacle_ray_lengths(world, n):
 
 def obstacle_ray_lengths_xy(world, nx, ny):
     """:func:`obstacle_ray_lengths` with the directions as two component arrays nx, ny (C,)."""
-    return jax.vmap(lambda x, y, h, r, k: ray_length_rot((x, y), h, r, k))(nx, ny, world.half, world.rot, world.kappa)
+    return jax.vmap(lambda x, y, h, r, k: ray_length_rot((x, y), h, r, k))(nx, ny, world.half, world.rot,
+                                                                           world.kappa)
 
 
 def workspace_ray_length(world, n):

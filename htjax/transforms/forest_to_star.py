@@ -48,10 +48,10 @@ def ray_root(t0, p, n, center, half, rot, kappa):
     """The root t of g(p + t n) = 1 (g: the squircle's gauge) by N_NEWTON Newton steps from t0.
 
     Its derivatives are the implicit function theorem's, dt = −(∂g/∂(p, n, shape)·d(·))/(∂g/∂t) at the root,
-    exact to every order (the rule is itself differentiable and calls ray_root for the root), and independent of
-    the start t0. Differentiating through a last Newton step instead gave first derivatives off by O(residual)
-    and second derivatives (the controller's J_Υ) off by up to 12% at free office points (tested); the cost is
-    the same (office, one core: the purge's forward-over-forward 19–22 µs per point either way).
+    exact to every order (the rule is itself differentiable and calls ray_root for the root), and independent
+    of the start t0. Differentiating through a last Newton step instead gave first derivatives off by
+    O(residual) and second derivatives (the controller's J_Υ) off by up to 12% at free office points (tested);
+    the cost is the same (office, one core: the purge's forward-over-forward 19–22 µs per point either way).
     """
     args = (p, n, center, half, rot, kappa)
     return jax.lax.fori_loop(0, N_NEWTON, lambda _, t: _newton_step(t, args), t0)
@@ -115,8 +115,8 @@ def kappa_tilde(beta_parent, beta_i, E):
 
 
 def support_beta(world, q, i):
-    """β_i^D(q): β of leaf i's purge support, the squircle O_i with half-widths a_i + D_i (D_i = world.support[i]
-    [m], :func:`htjax.world.purge_supports`); < 0 inside the support."""
+    """β_i^D(q): β of leaf i's purge support, the squircle O_i with half-widths a_i + D_i
+    (D_i = world.support[i] [m], :func:`htjax.world.purge_supports`); < 0 inside the support."""
     return beta_rot(q, world.centers[i], world.half[i] + world.support[i], world.rot[i], world.kappa[i])
 
 
@@ -128,9 +128,9 @@ def support_radius(world, i):
 
 
 def purge_margin(world, i):
-    """E_i as κ̃_i uses it: the larger of world.E[i] and ½((1 + D_i/a₁)² + (1 + D_i/a₂)² − 1), an upper bound of
-    ½ β_i on the support (β_sc(z) ≤ ‖z‖² − 1, and the support lies in the rectangle of half-widths a + D_i), so
-    that b = β_i − 2E_i ≤ 0 and κ̃_i = 0 on the parent's boundary wherever the purge acts."""
+    """E_i as κ̃_i uses it: the larger of world.E[i] and ½((1 + D_i/a₁)² + (1 + D_i/a₂)² − 1), an upper bound
+    of ½ β_i on the support (β_sc(z) ≤ ‖z‖² − 1, and the support lies in the rectangle of half-widths
+    a + D_i), so that b = β_i − 2E_i ≤ 0 and κ̃_i = 0 on the parent's boundary wherever the purge acts."""
     z = 1.0 + world.support[i] / world.half[i]
     return jnp.maximum(world.E[i], 0.5 * (jnp.sum(z**2) - 1.0))
 
@@ -140,13 +140,13 @@ def purge_switch(world, beta_i, beta_sup, i):
 
         σ_i = A/(A + ξ_{d_i} β̂_i),   A = 1 − s(t_i),   t_i = β_i/(β_i − β_i^D),   β̂ = β/(1 + β),
 
-    with s the C^∞ switch of eq. [1] (s(0) = 0, s(x ≥ 1) = 1) and β_i^D the support's β (:func:`support_beta`).
-    t_i = 0 on ∂O_i, rises along every ray from a point inside O_i (both β's rise there) and reaches 1 on the
-    support's edge, so σ_i = 1 on ∂O_i, decreases outwards (which keeps the purge fold-free) and is exactly 0
-    outside the support, which never reaches another obstacle still to be purged, nor the workspace boundary
-    unless i is a wall. The support is a layer of uniform width D_i in metres: a support {β_i < δ} of β itself
-    (until 2026-12-21) was ~10× thinner along the long faces of an elongated leaf than beyond its tips, and
-    descents 2-cycled across its fringe.
+    with s the C^∞ switch of eq. [1] (s(0) = 0, s(x ≥ 1) = 1) and β_i^D the support's β
+    (:func:`support_beta`). t_i = 0 on ∂O_i, rises along every ray from a point inside O_i (both β's rise
+    there) and reaches 1 on the support's edge, so σ_i = 1 on ∂O_i, decreases outwards (which keeps the purge
+    fold-free) and is exactly 0 outside the support, which never reaches another obstacle still to be purged,
+    nor the workspace boundary unless i is a wall. The support is a layer of uniform width D_i in metres: a
+    support {β_i < δ} of β itself (until 2026-12-21) was ~10× thinner along the long faces of an elongated
+    leaf than beyond its tips, and descents 2-cycled across its fringe.
     """
     b = jnp.maximum(beta_i, 0.0)
     gap = b - beta_sup
@@ -199,13 +199,13 @@ def forest_to_star(world, q):
 
 
 def forest_to_star_batch(world, qs):
-    """:func:`forest_to_star` of a batch of points qs (m, 2), skipping each leaf's step for the whole batch when
-    no point lies in that leaf's support.
+    """:func:`forest_to_star` of a batch of points qs (m, 2), skipping each leaf's step for the whole batch
+    when no point lies in that leaf's support.
 
     Outside the support {β_i^D < 0} the compact switch σ_i is exactly 0 with all its derivatives, so the step
-    is exactly the identity there; the result is that of ``vmap(forest_to_star)`` (to round-off: XLA fuses the two forms
-    differently; measured on office, φ and ∇φ within 1e-13 and 4e-12 relative), also under jvp, jacfwd and grad:
-    the skip test reads only the primal points. The saving needs spatially coherent batches:
+    is exactly the identity there; the result is that of ``vmap(forest_to_star)`` (to round-off: XLA fuses the
+    two forms differently; measured on office, φ and ∇φ within 1e-13 and 4e-12 relative), also under jvp,
+    jacfwd and grad: the skip test reads only the primal points. The saving needs spatially coherent batches:
     :func:`htjax.api.run_batched` sorts a batch along a Morton curve and :func:`htjax.fields.navigation_batch`
     evaluates it in tiles of :data:`htjax.fields.TILE` points (measured, office 200 × 200 grid: 5–7% of the 16
     leaves' steps run in tiles of 64–256 points, against 100% point by point).

@@ -138,4 +138,5 @@ def star_to_sphere(world, q, q_goal):
     r, nx, ny, rho_dir = obstacle_directions(world, q)
     g = jnp.maximum(r / rho_dir, 1e-3)
     scale = sigma * r * (world.sphere_radius / rho_dir - 1.0) * g**-4
-    return q + jnp.stack([jnp.sum(scale * nx), jnp.sum(scale * ny)]) + sigma0 * _workspace_displacement(world, q)
+    return (q + jnp.stack([jnp.sum(scale * nx), jnp.sum(scale * ny)])
+            + sigma0 * _workspace_displacement(world, q))

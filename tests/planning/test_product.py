@@ -183,7 +183,8 @@ def test_replan_after_edge_removed():
     new = planner.replan(here)
     assert new.ok and new.prefix[0] == here
     steps = new.nav_prefix + new.nav_suffix
-    assert all(not (a.region == here[0].region and b.region == nxt.region) for a, b in itertools.pairwise(steps))
+    assert all(not (a.region == here[0].region and b.region == nxt.region)
+               for a, b in itertools.pairwise(steps))
     u, v = new.trace()
     assert satisfies(formula, _executed(plan, k) + u, v)  # what was done plus the new plan
     remaining = plan.cost - _path_cost(planner.nav, plan.nav_prefix[: k + 1])

@@ -176,7 +176,9 @@ def test_vectorised_pose_costs_match_the_edge_cost_function(graphs):
     for i, a in enumerate(poses):
         for j, b in enumerate(poses):
             c = cost(a, b)
-            assert (math.isinf(got[i, j]) and c is None) or got[i, j] == pytest.approx(c, rel=1e-12, abs=1e-15)
+            assert (
+                (math.isinf(got[i, j]) and c is None) or got[i, j] == pytest.approx(c, rel=1e-12, abs=1e-15)
+            )
 
 
 @pytest.mark.parametrize("name", ["office", "cluttered"])
@@ -329,8 +331,9 @@ def test_a_passage_narrower_than_the_vertex_offset_gets_vertices():
 
 @pytest.mark.parametrize("name", ["office", "cluttered"])
 def test_core_disc_rejection_gives_shapely_s_answers(graphs, name):
-    """segments_free rejects segments that enter a disc inside an obstacle before asking shapely: on 4,000 random
-    segments its answers equal shapely's covers on the checked free space, and the discs decide a good share."""
+    """segments_free rejects segments that enter a disc inside an obstacle before asking shapely: on 4,000
+    random segments its answers equal shapely's covers on the checked free space, and the discs decide a good
+    share."""
     sc, ws, obs, vg, _ = graphs[name]
     fs = vg.free_space
     rng = np.random.default_rng(5)
