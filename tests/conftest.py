@@ -183,3 +183,22 @@ def two_walls(recentre: bool):
     path = pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "two_walls.yaml"
     sc = htjax.load_scenario(path)
     return sc, sc.build_world(recentre=recentre)
+
+
+# Seeds of htjax.generate.random_forest whose 31 obstacles (7 m x 7 m, robot radius 0.1 m) form a forest of
+# depth 4: issue #2's "worlds of ≥ 30 obstacles and depth ≥ 4"; 32 slots, the built-ins' capacity, so they
+# share the built-ins' compiled kernels.
+DEEP_FOREST_SEEDS = (1, 2)
+
+
+@functools.lru_cache(maxsize=2)
+def deep_forest(seed: int):
+    """(world, goal): random_forest(seed, 31, 4, (7, 7)) built with robot radius 0.1 m in 32 slots, and a
+    random free goal."""
+    from htjax.generate import random_forest
+    from htjax.world import World
+
+    ws, obs = random_forest(seed, 31, 4, (7.0, 7.0), gap=0.25, inflate=0.1)
+    w = World.build(ws, obs, robot_radius=0.1, capacity=32)
+    assert w.n_obstacles == 31 and w.max_depth == 4, (w.n_obstacles, w.max_depth)
+    return w, free_samples(w, 1, seed=seed)[0]

@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import SCENARIOS, free_samples, goal_of
+from conftest import DEEP_FOREST_SEEDS, SCENARIOS, deep_forest, free_samples, goal_of
 
 import htjax
 from htjax.fields import navigation_function
@@ -198,3 +198,43 @@ def test_recentred_field_keeps_the_navigation_properties():
     assert np.max(np.abs(phi - np.asarray(htjax.potential(plain, g, pts)))) > 0.05
     _check_rises_to_one(w, g)
     _check_grad_against_differences(w, g, free_samples(w, 32, seed=3))
+
+
+@pytest.mark.parametrize("seed", DEEP_FOREST_SEEDS)
+def test_large_deep_forests_are_finite_and_navigation_functions(seed):
+    """Issue #2's stability clause, in random forests of 31 obstacles and depth 4 (conftest.deep_forest):
+    φ ∈ [0, 1) and φ, ∇φ finite on a 2 cm grid of free points and within 1e-6 m of the goal, every centre
+    and every p_i; φ(goal) < 1e-6 with a zero gradient there; φ rising to 1 off every boundary; jax.grad
+    against central differences.
+
+    The rise is monotonic over 1e-4, 1e-6, 1e-9 m at every probe, but over 1e-2 → 1e-4 m only at most
+    (measured 2026-12-25: seed 1 at all 516 probes, seed 2 at 534 of 536): two probes 1 cm below star 29 of
+    seed 2, 1 m from the goal and 1.2 m from the workspace's corner, see φ fall 0.27 → 0.19 from 1 cm to 2 mm
+    off the face, then rise (0.25 at 0.1 mm, 0.56 at 1 nm). There sphere→point's collapse zone (δ = 0.23 m, as
+    wide as the star's disk, radius 0.25 m) pulls the image 28 cm towards the disk's centre over those 8 mm,
+    and in the unbounded point world (Ψ stretches 5.6x radially this far out) the 1 cm image lies 9.4 from P_G
+    where star 29's point P_29 lies 4.6: the pull towards P_29 brings it nearer the goal (ln‖x − P_G‖² −1.18)
+    faster than the stars' terms rise (+0.73). Non-monotone probes with λ = 3 / 10 (default) / 30: 0 / 2 / 10;
+    δ = 0.1 / 0.05: 16 / 18; K = 20 / 40: 11 / 14 (the built-ins: 0 at the defaults, test above). λ = 3 is not
+    the default: it takes cluttered's plain descents to d4 from 83% to 60% (200 starts)."""
+    w, g = deep_forest(seed)
+    assert float(htjax.potential(w, g, g)) < 1e-6
+    np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, g)), 0.0, atol=1e-12)
+    ws = w.workspace()
+    lo, hi = np.asarray(ws.center) - np.asarray(ws.half), np.asarray(ws.center) + np.asarray(ws.half)
+    pts = np.stack(np.meshgrid(*(np.arange(lo[k] + 0.01, hi[k], 0.02) for k in range(2))), -1).reshape(-1, 2)
+    rng = np.random.default_rng(seed)
+    specials = [g, *np.asarray(w.centers)[: w.n_obstacles], *np.asarray(w.p)[: w.n_obstacles]]
+    near = np.concatenate([s + rng.normal(0, 1e-6, (4, 2)) for s in specials])
+    pts = np.concatenate([pts, near])
+    pts = pts[w.is_free_np(pts)]
+    phi, grad = (np.asarray(v) for v in htjax.potential_and_gradient(w, g, pts))
+    assert np.all(np.isfinite(phi)) and np.all(np.isfinite(grad))
+    assert phi.min() >= 0.0 and phi.max() < 1.0
+    b, nrm = _boundary_probes(w)
+    phis = np.stack([np.asarray(htjax.potential(w, g, b + d * nrm)) for d in (1e-2, 1e-4, 1e-6, 1e-9)], 1)
+    assert np.all(np.isfinite(phis)) and np.all(phis <= 1.0) and np.all(phis[:, 0] < 1.0)
+    up = (np.diff(phis, axis=1) > 0) | (phis[:, 1:] >= 1.0 - 1e-15)
+    assert np.all(up[:, 1:]) and np.all(phis[:, -1] > phis[:, 0]), "φ must rise to 1 at every boundary"
+    assert up[:, 0].mean() >= 0.99, f"φ falls from 1 cm to 0.1 mm off {np.sum(~up[:, 0])} of {len(b)} probes"
+    _check_grad_against_differences(w, g, free_samples(w, 64, seed=3))

@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import SCENARIOS, free_samples, goal_of, two_walls
+from conftest import DEEP_FOREST_SEEDS, SCENARIOS, deep_forest, free_samples, goal_of, two_walls
 
 from htjax.fields import model_map
 from htjax.forest import ROOT, WORKSPACE
@@ -25,10 +25,20 @@ def _root_of(parent, i):
     return i
 
 
-@pytest.mark.parametrize("name", ["office", "cluttered"])
+DEEP = [f"deep-{s}" for s in DEEP_FOREST_SEEDS]  # conftest.deep_forest: 31 obstacles, depth 4
+
+
+def _world(scenarios, name):
+    """A built-in scenario's world, or (``deep-SEED``) the world of conftest.deep_forest(SEED)."""
+    return deep_forest(int(name[5:]))[0] if name.startswith("deep-") else scenarios[name].world
+
+
+@pytest.mark.parametrize("name", ["office", "cluttered", *DEEP])
 def test_purging_maps_leaf_boundaries_onto_the_root(scenarios, name):
-    sc = scenarios[name]
-    w = sc.world
+    """Every leaf's free boundary goes onto its root's boundary (the workspace's for a wall tree), to
+    β < 1e-9 after all the levels above it: in office, cluttered (depth 4) and two random forests of 31
+    obstacles and depth 4."""
+    w = _world(scenarios, name)
     parent = np.asarray(w.parent)
     obs = w.obstacles()
     ws = w.workspace()
@@ -107,6 +117,17 @@ def test_chain_jacobian_has_positive_determinant(scenarios, name):
         assert np.all(np.isfinite(det)), r.name
         folded[r.name] = int(np.sum(det <= 0))
     assert not any(folded.values()), f"folded samples per goal: {folded}"
+
+
+@pytest.mark.parametrize("seed", DEEP_FOREST_SEEDS)
+def test_chain_jacobian_has_positive_determinant_in_deep_forests(seed):
+    """det ∂Φ_T/∂q > 0 (and finite) at 1,000 random free points and 1 mm–1 cm off every obstacle of a random
+    forest of 31 obstacles and depth 4 (conftest.deep_forest), for its goal."""
+    w, g = deep_forest(seed)
+    q = jnp.asarray(np.concatenate([free_samples(w, 1000, seed=7), _near_faces(w)]))
+    det = np.linalg.det(np.asarray(_jac(w, q, jnp.asarray(g))))
+    assert np.all(np.isfinite(det))
+    assert np.all(det > 0), f"{int(np.sum(det <= 0))} folded samples, det J down to {det.min():.3g}"
 
 
 @pytest.mark.parametrize("name", ["office", "cluttered"])
