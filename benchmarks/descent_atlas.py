@@ -7,6 +7,7 @@ share of descents that end within 2 cm of the workspace boundary or of an obstac
 descents stall). Prints a table when given several values of one parameter.
 
     python benchmarks/descent_atlas.py office --K 7 14 35
+    python benchmarks/descent_atlas.py cluttered --region d4 --lam 3 10 30 --steps 3000
     python benchmarks/descent_atlas.py cluttered --rho0-factor 1.05 3 --out benchmarks/results/atlas.png
     python benchmarks/descent_atlas.py benchmarks/scenarios/one_wall.yaml --h 0.02 0.005 --steps 12000
     python benchmarks/descent_atlas.py benchmarks/scenarios/two_walls.yaml --recentre both --steps 3000
@@ -81,6 +82,9 @@ def main(argv=None):
     ap.add_argument("scenario")
     ap.add_argument("--K", type=float, nargs="*", default=None, help="values of K (default: the world's)")
     ap.add_argument("--rho0-factor", type=float, nargs="*", default=None, help="values of rho0_factor")
+    ap.add_argument("--lam", type=float, nargs="*", default=None, help="values of λ (star→sphere switches)")
+    ap.add_argument("--xi", type=float, nargs="*", default=None, help="values of ξ (purge switch)")
+    ap.add_argument("--delta", type=float, nargs="*", default=None, help="values of δ (sphere→point) [m]")
     ap.add_argument("--recentre", choices=["off", "on", "both"], default=None,
                     help="World.build(recentre=...) (default: the scenario's; both: one run each)")
     ap.add_argument("--mode", choices=["plain", "model"], default="plain")
@@ -96,8 +100,9 @@ def main(argv=None):
     variants = [{}]
     if args.K:
         variants = [{**v, "K": k} for v in variants for k in args.K]
-    if args.rho0_factor:
-        variants = [{**v, "rho0_factor": f} for v in variants for f in args.rho0_factor]
+    for key in ("rho0_factor", "lam", "xi", "delta"):
+        if getattr(args, key):
+            variants = [{**v, key: x} for v in variants for x in getattr(args, key)]
     if args.recentre:
         flags = {"off": [False], "on": [True], "both": [False, True]}[args.recentre]
         variants = [{**v, "recentre": f} for v in variants for f in flags]
@@ -111,11 +116,13 @@ def main(argv=None):
     with open(args.json, "w") as f:
         json.dump(rows, f, indent=1)
     print(f"{'scenario':10s} {'mode':6s} {'recentre':>8s} {'K':>6s} {'rho0':>6s} {'h':>6s} {'reached':>8s} "
-          f"{'stalled <2cm':>13s} {'wall':>6s}")
+          f"{'stalled <2cm':>13s} {'wall':>6s}  overrides")
     for r in rows:
+        extra = ", ".join(f"{k}={v:g}" for k, v in r["params"].items() if k in ("lam", "xi", "delta"))
         print(f"{r['scenario']:10s} {r['mode']:6s} {str(r['recentre']):>8s} {r['K']:6.1f} {r['rho0']:6.2f} "
               f"{r['h']:6.3f} "
-              f"{r['reached']:8.1%} {r['stalled_within_2cm_of_a_boundary']:13.1%} {r['wall_s']:5.0f}s")
+              f"{r['reached']:8.1%} {r['stalled_within_2cm_of_a_boundary']:13.1%} {r['wall_s']:5.0f}s"
+              f"  {extra}")
     print(f"figure: {args.out}\njson: {args.json}")
 
 

@@ -412,6 +412,22 @@ def test_descent_atlas_takes_the_step_and_the_region():
         atlas(path, {}, n=2, steps=16, mode="plain", seed=5, region="nope")
 
 
+def test_descent_atlas_runs_one_variant_per_override(tmp_path, capsys):
+    """descent_atlas's command line builds one world per value of each override (--lam, --xi, --delta, ...;
+    the product of them), records them in its JSON rows and prints them in its table."""
+    import json
+    import pathlib
+
+    main = benchmark_module("descent_atlas").main
+    path = str(pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml")
+    out, js = tmp_path / "atlas.png", tmp_path / "atlas.json"
+    main([path, "--lam", "3", "30", "--xi", "0.05", "--n", "4", "--steps", "32", "--out", str(out),
+          "--json", str(js)])
+    rows = json.loads(js.read_text())
+    assert [r["params"] for r in rows] == [{"lam": 3.0, "xi": 0.05}, {"lam": 30.0, "xi": 0.05}]
+    assert out.exists() and "lam=30, xi=0.05" in capsys.readouterr().out
+
+
 @functools.lru_cache(maxsize=1)
 def _prespread():
     """benchmarks/prespread_prototype.py's (module, world, Ξ, Ξ⁻¹, Φ_{F→S}) in one_wall (64 harmonics,
