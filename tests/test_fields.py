@@ -210,13 +210,14 @@ def test_large_deep_forests_are_finite_and_navigation_functions(seed):
     The rise is monotonic over 1e-4, 1e-6, 1e-9 m at every probe, but over 1e-2 → 1e-4 m only at most
     (measured 2026-12-25: seed 1 at all 516 probes, seed 2 at 534 of 536): two probes 1 cm below star 29 of
     seed 2, 1 m from the goal and 1.2 m from the workspace's corner, see φ fall 0.27 → 0.19 from 1 cm to 2 mm
-    off the face, then rise (0.25 at 0.1 mm, 0.56 at 1 nm). There sphere→point's collapse zone (δ = 0.23 m, as
-    wide as the star's disk, radius 0.25 m) pulls the image 28 cm towards the disk's centre over those 8 mm,
-    and in the unbounded point world (Ψ stretches 5.6x radially this far out) the 1 cm image lies 9.4 from P_G
-    where star 29's point P_29 lies 4.6: the pull towards P_29 brings it nearer the goal (ln‖x − P_G‖² −1.18)
-    faster than the stars' terms rise (+0.73). Non-monotone probes with λ = 3 / 10 (default) / 30: 0 / 2 / 10;
-    δ = 0.1 / 0.05: 16 / 18; K = 20 / 40: 11 / 14 (the built-ins: 0 at the defaults, test above). λ = 3 is not
-    the default: it takes cluttered's plain descents to d4 from 83% to 60% (200 starts)."""
+    off the face, then rise (0.25 at 0.1 mm, 0.56 at 1 nm). There sphere→point's collapse (within δ = 0.23 m
+    of the star's disk, radius 0.25 m) pulls the image 28 cm towards the disk's centre over those 8 mm, and in
+    the unbounded point world (Ψ stretches 5.6x radially this far out) the 1 cm image lies 9.4 from P_G where
+    star 29's point P_29 lies 4.6: the pull towards P_29 brings it nearer the goal (ln‖x − P_G‖² −1.18) faster
+    than the stars' terms rise (+0.73). Non-monotone probes with λ = 3 / 10 (default) / 30: 0 / 2 / 10; a
+    thinner collapse zone, δ = 0.1 / 0.05: 16 / 18; K = 20 / 40: 11 / 14 (the built-ins: 0 at the defaults,
+    test above). λ = 3 is not the default: it takes cluttered's plain descents to d4 from 83% to 60% (200
+    starts)."""
     w, g = deep_forest(seed)
     assert float(htjax.potential(w, g, g)) < 1e-6
     np.testing.assert_allclose(np.asarray(htjax.gradient(w, g, g)), 0.0, atol=1e-12)
