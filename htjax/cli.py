@@ -16,6 +16,28 @@ def _verbs():
     return [cli_field, cli_rollout, cli_run, cli_sense, cli_tree, cli_tune, planning_cli]
 
 
+def goal_pose(sc, goal) -> tuple[float, float, float]:
+    """The verbs' goal pose: ``--goal X Y THETA`` when given, else the scenario's first region (its centre and
+    default heading); ValueError when the scenario has no regions and no goal was given."""
+    if goal is not None:
+        return tuple(float(v) for v in goal)
+    if not sc.regions:
+        raise ValueError(f"scenario {sc.name} has no regions: give --goal X Y THETA")
+    reg = next(iter(sc.regions.values()))
+    return (float(reg.center[0]), float(reg.center[1]), float(reg.theta))
+
+
+def emit_json(summary: dict, path: str | None) -> None:
+    """Print a verb's summary as indented JSON, and write it to ``path`` too when one is given."""
+    import json
+
+    text = json.dumps(summary, indent=2)
+    print(text)
+    if path:
+        with open(path, "w") as fh:
+            fh.write(text + "\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every verb registered."""
     parser = argparse.ArgumentParser(

@@ -4,6 +4,8 @@ import json
 import sys
 import time
 
+from htjax.cli import goal_pose
+
 
 def add_parser(sub) -> None:
     """Register the ``field`` and ``scenarios`` verbs."""
@@ -50,13 +52,7 @@ def run_field(args) -> int:
         raise ValueError(f"--resolution must be > 0, got {args.resolution}")
     sc = load_scenario(args.scenario)
     world = sc.world
-    if args.goal is not None:
-        goal = tuple(args.goal)
-    elif sc.regions:
-        reg = next(iter(sc.regions.values()))
-        goal = (*reg.center, reg.theta)
-    else:
-        raise ValueError(f"scenario {sc.name} has no regions: give --goal X Y THETA")
+    goal = goal_pose(sc, args.goal)
     roots = None
     if args.probe_roots:
         from htjax.rooting import probe_roots

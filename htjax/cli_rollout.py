@@ -1,8 +1,9 @@
 """``htjax rollout``: simulate N unicycles from random free poses to a goal pose; JSON summary and figure."""
 
-import json
 import sys
 import time
+
+from htjax.cli import emit_json, goal_pose
 
 SUMMARY_KEYS = ("n", "reached", "collisions", "final_pos_err_median", "final_pos_err_max",
                 "final_heading_err_median", "final_heading_err_max", "path_length_median",
@@ -110,24 +111,14 @@ def run_rollout(args) -> int:
         shown = ", ".join(f"{k} = {v:g}" + ("" if k in given else " (the scenario's rollout.robot)")
                           for k, v in settings.items())
         print(f"robot: {shown}", file=sys.stderr)
-    if args.goal is not None:
-        goal = np.asarray(args.goal, np.float64)
-    elif sc.regions:
-        reg = next(iter(sc.regions.values()))
-        goal = np.array([*reg.center, reg.theta])
-    else:
-        raise ValueError(f"scenario {sc.name} has no regions: give --goal X Y THETA")
+    goal = np.asarray(goal_pose(sc, args.goal))
     poses = random_free_poses(world, args.n, args.seed)
     t0 = time.perf_counter()
     res = rollout(world, goal, poses, steps=args.steps, dt=args.dt, robot=robot,
                   progress=args.n * args.steps > 2e5 or None)
     summary = summarize(res)
     summary["wall_s"] = time.perf_counter() - t0
-    text = json.dumps(summary, indent=2)
-    print(text)
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text + "\n")
+    emit_json(summary, args.json)
     out = args.out or f"rollout_{sc.name}.png"
     plot_rollout(out, sc, goal, res, world=world)
     print(f"figure: {out}")

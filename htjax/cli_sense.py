@@ -1,6 +1,7 @@
 """``htjax sense``: one lidar scan of a scenario; clusters, fitted vs true squircles, IoU; a figure."""
 
-import json
+
+from htjax.cli import emit_json
 
 
 def add_parser(sub) -> None:
@@ -95,11 +96,7 @@ def run_sense(args) -> int:
         summary["known"] = [
             dict(center=list(q.center), size=list(q.size), theta=q.theta, s=q.s) for q in per.new
         ]
-    text = json.dumps(summary, indent=2)
-    print(text)
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text + "\n")
+    emit_json(summary, args.json)
     out = args.out or f"sense_{sc.name}.png"
     plot_sense(out, sc, s, per)
     print(f"figure: {out}")

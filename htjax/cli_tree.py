@@ -1,7 +1,8 @@
 """``htjax tree``: the harmonic tree between two regions, executed with and without its waypoints."""
 
-import json
 import time
+
+from htjax.cli import emit_json
 
 
 def add_parser(sub) -> None:
@@ -97,11 +98,7 @@ def run_tree(args) -> int:
             key = f"{k}_{mode}"
             summary[key if k != "min_clearance" else f"min_clearance_executed_{mode}"] = cmp[key]
     summary.update(timings={**ht.timings, "total_s": time.perf_counter() - t0})
-    text = json.dumps(summary, indent=2)
-    print(text)
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text + "\n")
+    emit_json(summary, args.json)
     out = args.out or f"tree_{sc.name}_{args.src}_{args.dst}.png"
     plot_tree(out, sc, ht, cmp)
     print(f"figure: {out}")

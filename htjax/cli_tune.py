@@ -1,8 +1,9 @@
 """``htjax tune``: tune λ, ξ, η_s, k_v, k_ω or w by gradient descent on rollout costs; JSON summary and
 figure."""
 
-import json
 import time
+
+from htjax.cli import emit_json, goal_pose
 
 
 def add_parser(sub) -> None:
@@ -57,13 +58,7 @@ def run_tune(args) -> int:
     sc = load_scenario(args.scenario)
     # the shared capacity: every scenario of ≤ TUNING_CAPACITY obstacles reuses one compiled kernel
     world = scenario_world(sc, max(TUNING_CAPACITY, len(sc.obstacles)))
-    if args.goal is not None:
-        goal = np.asarray(args.goal, np.float64)
-    elif sc.regions:
-        reg = next(iter(sc.regions.values()))
-        goal = np.array([*reg.center, reg.theta])
-    else:
-        raise ValueError(f"scenario {sc.name} has no regions: give --goal X Y THETA")
+    goal = np.asarray(goal_pose(sc, args.goal))
     train = random_free_poses(world, args.n, args.seed)
     held = random_free_poses(world, args.heldout, args.seed + 1000)
     t0 = time.perf_counter()
@@ -92,11 +87,7 @@ def run_tune(args) -> int:
         horizon_s=args.horizon * args.dt,
         wall_s=time.perf_counter() - t0,
     )
-    text = json.dumps(summary, indent=2)
-    print(text)
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text + "\n")
+    emit_json(summary, args.json)
     out = args.out or f"tune_{sc.name}.png"
     plot_tuning(out, sc, problem, res, held)
     print(f"figure: {out}")

@@ -57,6 +57,23 @@ def test_user_errors_are_one_line(capsys):
     assert "not in free space" in capsys.readouterr().err
 
 
+def test_goal_pose_defaults_to_the_first_region(tmp_path, capsys):
+    """The verbs' goal (htjax.cli.goal_pose): --goal when given, else the scenario's first region; a scenario
+    without regions asks for --goal (one line from the CLI, exit 2)."""
+    import htjax
+    from htjax.cli import goal_pose
+
+    sc = htjax.load_scenario("office")
+    p1 = sc.regions["p1"]
+    assert goal_pose(sc, None) == (p1.center[0], p1.center[1], p1.theta)
+    assert goal_pose(sc, [1, 2, 3]) == (1.0, 2.0, 3.0)
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("name: bare\nworkspace: {center: [1, 1], size: [2, 2]}\nstart: [0.5, 0.5, 0.0]\n")
+    for verb in ("field", "rollout"):
+        assert main([verb, str(bare), "--out", str(tmp_path / "x.png")]) == 2
+        assert "scenario bare has no regions: give --goal X Y THETA" in capsys.readouterr().err
+
+
 def test_the_jax_verbs_keep_compiled_programs_on_disk(tmp_path):
     """`htjax field` (any JAX verb) fills $HTJAX_CACHE_DIR with compiled programs; empty disables it."""
     import os
