@@ -176,17 +176,21 @@ def test_cli_tune_writes_json_and_figure(worlds, tmp_path):
 
     js, png = tmp_path / "t.json", tmp_path / "t.png"
     traces, vtraces = tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]
-    rc = main(["tune", "cluttered", "--params", "kw", "--steps", "1", "--n", str(B), "--heldout", str(B),
-               "--horizon", str(T), "--json", str(js), "--out", str(png)])
+    args = ["tune", "cluttered", "--params", "kw", "--steps", "1", "--n", str(B), "--heldout", str(B),
+            "--horizon", str(T), "--json", str(js), "--out", str(png)]
+    rc = main(args)
     assert rc == 0 and png.stat().st_size > 10_000
     out = json.loads(js.read_text())
     for key in ("params_before", "params_after", "cost_before_heldout", "cost_after_heldout",
                 "collisions_after"):
         assert key in out
     assert out["params_before"]["lambda"] == out["params_after"]["lambda"]  # only k_ω was tuned
-    assert tuning.KERNEL_TRACES[0] == traces  # the CLI reuses the kernel (same capacity, B, T)
-    # its held-out evaluation: the forward kernel (0 after the above)
-    assert tuning.VALUE_TRACES[0] - vtraces <= 1
+    # the CLI reuses the tests' kernels (same capacity, B, T): none compiled here after the tests above, one
+    # of each when this test runs alone; a second run compiles nothing
+    assert tuning.KERNEL_TRACES[0] - traces <= 1 and tuning.VALUE_TRACES[0] - vtraces <= 1
+    traces, vtraces = tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]
+    assert main(args) == 0
+    assert (tuning.KERNEL_TRACES[0], tuning.VALUE_TRACES[0]) == (traces, vtraces)
 
 
 def test_cli_tune_rejects_bad_parameter_names(capsys):
