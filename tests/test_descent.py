@@ -183,6 +183,18 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # purge flattens with a squeeze ~1). But F − z ~ L²/(2|z|) is 0.84 m at 1.5 m from one_wall's 1.8 m wall,
 # where the room's sides must stay put, so a blend to the identity folds: it needs a global conformal map of
 # the room (Schwarz–Christoffel for polygonal rooms), a change of design.
+# 2026-12-25, that global map prototyped (benchmarks/conformal_walls_prototype.py, its notes): the room (the
+# workspace minus the walls) fitted onto the unit disk by a rational "lightning" map (|ln|f|| ≤ 5.3e-6 on
+# office's boundary samples, 7.6e-6 between them), the stars first mapped by the engine's maps with the walls'
+# β in their switches. Office's 15 walls alone, the room's Green function: every goal from 100% of 200 starts
+# (the engine's purge: p1 6.5%). With its stars, a disk potential (ln|u|² − (1/K) Σ ln ρ(u, p_i)² − ε ln(1 −
+# |u|²)): p1 / p2 / d1 / d2 / d3 / u1 95 / 97 / 96 / 39 / 65 / 96% at ε = 1 (100 starts) and 99.5 / 54 / 61 /
+# 99.5 / 99.5 / 60% at ε = 0.2 (200; the ε term, subharmonic, makes minima where the map crowds the room
+# against the circle); the paper's Ψ after the map 9-30%. Not yet a diffeomorphism: the Riemann map crowds the
+# far rooms (G = −ln|f| down to 1e-8 with z₀ at the centre, 1e-12 with z₀ at p1), so the fit's error moves
+# their boundary, and 0.04% of the free cells map outside the disk. The walls' part of the gap is the radial
+# purge's; what remains is the stars' potential on a crowded disk and the interior trees' purges (a form with
+# no spurious minimum, ln(1 + B) − ln A, stalls at the faces of the tree 7 ← 6: 39-90%).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
@@ -597,3 +609,54 @@ def test_free_starts_are_free_reproducible_and_checked(scenarios):
 
     with pytest.raises(ValueError, match="is there free space"):
         free_starts(Blocked(), 3)
+
+
+@functools.lru_cache(maxsize=1)
+def _conformal_one_wall():
+    """benchmarks/conformal_walls_prototype.py's module, one_wall's scenario, Room and fitted ConformalMap."""
+    import pathlib
+
+    from htjax.scenario import load_scenario
+
+    cw = benchmark_module("conformal_walls_prototype")
+    sc = load_scenario(pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml")
+    room = cw.Room(sc.world)
+    return cw, sc, room, cw.ConformalMap(room, room.centre(), n_poles=16, degree=60, d_min=5e-4, inner=0.7)
+
+
+def test_conformal_walls_prototype_maps_the_room_onto_the_disk():
+    """The prototype of a conformal wall map (benchmarks/conformal_walls_prototype.py, not the engine) in
+    one_wall: z₀ lies in the room (the workspace's centre lies in the wall), the fitted f takes the room's
+    boundary onto the unit circle (|ln|f|| < 1e-3 on samples three times finer than the fit's; measured
+    1.5e-4), every free point strictly inside it, and it is conformal: jax's Jacobian of f is a positive
+    multiple of a rotation."""
+    import jax
+
+    cw, sc, room, cm = _conformal_one_wall()
+    assert room.margin(room.centre()[None])[0] > 0 and room.margin(room.ws[0][None])[0] < 0
+    assert cm.check_error < 1e-3, cm.check_error
+    q = free_samples(sc.world, 300, seed=3)
+    assert np.all(np.abs(cm.f_np(q[:, 0] + 1j * q[:, 1])) < 1.0)
+    p = cm.jax_params()
+    J = np.asarray(jax.vmap(jax.jacfwd(lambda x: (lambda w: jnp.stack([w.real, w.imag]))(cw.f_jax(p, x))))(
+        jnp.asarray(q[:20])))
+    np.testing.assert_allclose(J[:, 0, 0], J[:, 1, 1], rtol=1e-8, atol=1e-12)  # Cauchy–Riemann
+    np.testing.assert_allclose(J[:, 0, 1], -J[:, 1, 0], rtol=1e-8, atol=1e-12)
+    assert np.all(J[:, 0, 0] ** 2 + J[:, 1, 0] ** 2 > 0)
+
+
+@pytest.mark.slow
+def test_conformal_walls_prototype_descends_where_the_purged_wall_stalls():
+    """The prototype's walls-alone potential ln|M_a(f(q))|² (the room's Green function of the goal) takes the
+    tests' plain descents (3,000 steps of 2 cm) to one_wall's "low" from ≥ 95% of 64 starts (measured 100%),
+    where the engine's purged wall reaches 47.5% of 200 (the scenario's notes): none from beyond the wall."""
+    from htjax.fields import free_margin
+
+    cw, sc, room, cm = _conformal_one_wall()
+    p = cm.jax_params()
+    g = jnp.asarray(sc.regions["low"].center)
+    a = cw.f_jax(p, g)
+    ends = cw.plain_descents(lambda q: cw.green_walls(p, q, a), lambda q: free_margin(sc.world, q) > 0, g,
+                             free_samples(sc.world, 64, seed=5))
+    rate = np.mean(np.linalg.norm(ends - np.asarray(g), axis=1) < 0.02)
+    assert rate >= 0.95, rate
