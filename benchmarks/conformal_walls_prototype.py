@@ -13,13 +13,19 @@ and Trefethen, 2019) and a polynomial in the Arnoldi basis Q_k (Brubeck, Nakatsu
 the coefficients by linear least squares on boundary samples. The interior stars are mapped first, by the
 engine's maps with the walls' β in their switches (so that they are the identity at the walls): the purge of
 the non-wall leaves, star→sphere without the workspace term, the collapse of the disks to points. Then f,
-then the disk's Möbius map u = M_a(w) that takes the goal's image a to 0, and one of three potentials (a
+then the disk's Möbius map u = M_a(w) that takes the goal's image a to 0, and one of four potentials (a
 descent needs only their direction, so none is squashed):
 
 * ``paper``: Ψ(u) = u/(1 − |u|) and φ_P = ln|x|² − (1/K) Σ ln|x − P_i|² (SPEC §5);
 * ``green``: V = ln|u|² − (1/K) Σ ln ρ(u, p_i)² − ε ln(1 − |u|²) with ρ the pseudo-hyperbolic distance
   (harmonic in the room but for the ε term);
-* ``ratio``: ln(1 + ε B) − ln A with A = −ln|u|², B = −(1/K) Σ ln ρ(u, p_i)² (both harmonic, 0 on ∂D).
+* ``ratio``: ln(1 + ε B) − ln A with A = −ln|u|², B = −(1/K) Σ ln ρ(u, p_i)² (both harmonic, 0 on ∂D);
+* ``relative``: ln(1 + B/A) − ε ln A. −∞ at the goal, +∞ at the stars' points and on ∂D, and no minimum
+  but the goal for any ε > 0 and K > 0: with R = B/A and a = ∇A/A, at a critical point ∇R = ε(1 + R) a, and
+  there the Hessian is (H_B − R H_A)/(A(1 + R)) − ε H_A/A − (ε + ε²) a aᵀ (H_A, H_B traceless: A and B are
+  harmonic), whose trace is negative, so every critical point is a saddle. ``ratio`` has the same property
+  (its rank-one terms cancel). Both terms vary on the room's own scale where the map crowds it against the
+  circle (B/A and ∇A/A do not shrink with A), unlike ``green``'s ε term.
 
 Then the tests' plain descents (normalised, 2 cm, 3,000 steps, the step halved only to stay free).
 
@@ -44,6 +50,11 @@ columns, 23 s; |ln|f|| ≤ 5.3e-6 on the samples, 7.6e-6 on three times finer on
   radial purge of leaf 6 into 7, the forests' squeeze.
 * ``paper`` (Ψ after the conformal map; 100 starts): 10 / 13 / 26 / 9 / 30 / 15%: Ψ's radial stretch is
   anisotropic by 1/(1 − |u|) where the room is crowded.
+* ``relative`` (100 starts), ε = 1 / 0.3 / 0.1 / 0.03: p1 94 / 95 / 59 / 60%, p2 89 / 96 / 92 / 99%, d1 81 /
+  86 / 96 / 99%, d2 40 / 74 / 91 / 93%, d3 55 / 66 / 70 / 97%, u1 82 / 83 / 94 / 99% (K = 7; at ε = 0.03 K =
+  2 and 1 give the same rates, at ε = 0.1 K = 2 takes d3 70 → 95%). At ε = 0.03 p1's failures end at
+  (2.91-2.93, 1.18), in the 2.1 cm gap between stars 5 and 3 (inflated), which the model's two points do not
+  close: the shortest way to p1, too narrow for 2 cm steps.
 
 Caveats. The fit's accuracy depends on its settings (the inner curve at gauge 0.7 gives one_wall 6.5e-6 but
 0.5 gives 6.6e-4, and two_walls 1.6e-4 at either) and office's coincident wall edges (walls 13 and 14 share
@@ -52,7 +63,7 @@ circle: the room's Green function G = −ln|f| (a 1 cm grid solve, benchmarks/ha
 1e-6 (1st percentile of the free cells) and 1e-8 (the least, next to the boundary) with z₀ at the centre,
 1e-10 / 1e-12 with z₀ at p1; an error e moves the boundary by e/|∇G|, and 0.04% of office's free cells (1 cm
 grid) map outside the disk with the fit above. So this is not yet a diffeomorphism onto the disk, and
-``green`` is not provably free of spurious minima (``ratio`` is).
+``green`` is not provably free of spurious minima (``ratio`` and ``relative`` are, given exact maps).
 """
 
 import argparse
@@ -420,28 +431,29 @@ def potential_with_stars(world, room, p, q, goal, delta, kind="green", K=None, e
     u = mobius(f_jax(p, star_chain(world, room, q, g_star, delta)), a)
     pts = [mobius(f_jax(p, world.centers[i]), a) for i in room.stars]
     K = len(room.stars) + 1.0 if K is None else K
-    if kind == "ratio":  # ln(1 + B) − ln A, A = −ln|u|², B = −(1/K) Σ ln ρ(u, p_i)²
-        A = -jnp.log(jnp.abs(u) ** 2)
-        B = sum(-jnp.log(jnp.abs(mobius(u, pi)) ** 2) for pi in pts) / K
+    return disk_potential(u, pts, kind, K, eps)
+
+
+def disk_potential(u, pts, kind="green", K=7.0, eps=1.0):
+    """The module's potentials at u in the unit disk (the goal at 0) with the stars' points ``pts``."""
+    if kind == "paper":
+        psi = lambda w: w / (1.0 - jnp.abs(w))  # noqa: E731
+        x = psi(u)
+        return jnp.log(jnp.abs(x) ** 2) - sum(jnp.log(jnp.abs(x - psi(pi)) ** 2) for pi in pts) / K
+    A = -jnp.log(jnp.abs(u) ** 2)  # 2 g(u, 0): the disk's Green function of the goal
+    B = sum(-jnp.log(jnp.abs(mobius(u, pi)) ** 2) for pi in pts) / K  # (2/K) Σ g(u, p_i)
+    if kind == "relative":
+        return jnp.log1p(B / A) - eps * jnp.log(A)
+    if kind == "ratio":
         return jnp.log1p(eps * B) - jnp.log(A)
-    if kind == "green":
-        v = jnp.log(jnp.abs(u) ** 2) - eps * jnp.log1p(-jnp.abs(u) ** 2)
-        for pi in pts:
-            v = v - jnp.log(jnp.abs(mobius(u, pi)) ** 2) / K
-        return v
-    psi = lambda w: w / (1.0 - jnp.abs(w))  # noqa: E731
-    x = psi(u)
-    v = jnp.log(jnp.abs(x) ** 2)
-    for pi in pts:
-        v = v - jnp.log(jnp.abs(x - psi(pi)) ** 2) / K
-    return v
+    return -A + B - eps * jnp.log1p(-jnp.abs(u) ** 2)  # green
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default="office", help="a built-in scenario's name or a file")
     ap.add_argument("--region", nargs="+", default=None, help="goal regions (default: all)")
-    ap.add_argument("--kind", nargs="+", default=["green"], choices=["green", "ratio", "paper"])
+    ap.add_argument("--kind", nargs="+", default=["green"], choices=["green", "ratio", "relative", "paper"])
     ap.add_argument("--eps", type=float, nargs="+", default=[1.0], help="green: ε; ratio: the gain on B")
     ap.add_argument("--K", type=float, default=None, help="the stars' divisor (default N + 1)")
     ap.add_argument("--walls-only", action="store_true", help="drop the stars: ln|M_a(f(q))|² alone")

@@ -190,11 +190,12 @@ def test_pulled_back_model_flow_in_builtin_scenarios(scenarios, name):
 # (the engine's purge: p1 6.5%). With its stars, a disk potential (ln|u|² − (1/K) Σ ln ρ(u, p_i)² − ε ln(1 −
 # |u|²)): p1 / p2 / d1 / d2 / d3 / u1 95 / 97 / 96 / 39 / 65 / 96% at ε = 1 (100 starts) and 99.5 / 54 / 61 /
 # 99.5 / 99.5 / 60% at ε = 0.2 (200; the ε term, subharmonic, makes minima where the map crowds the room
-# against the circle); the paper's Ψ after the map 9-30%. Not yet a diffeomorphism: the Riemann map crowds the
-# far rooms (G = −ln|f| down to 1e-8 with z₀ at the centre, 1e-12 with z₀ at p1), so the fit's error moves
+# against the circle); ln(1 + B/A) − ε ln A (A, B the goal's and the stars' Green functions of the disk; no
+# minimum but the goal, its notes) at ε = 0.03: 60 / 99 / 99 / 93 / 97 / 99% (p1's failures in the 2.1 cm gap
+# between stars 5 and 3); the paper's Ψ after the map 9-30%. Not yet a diffeomorphism: the Riemann map crowds
+# the far rooms (G = −ln|f| down to 1e-8 with z₀ at the centre, 1e-12 with z₀ at p1), so the fit's error moves
 # their boundary, and 0.04% of the free cells map outside the disk. The walls' part of the gap is the radial
-# purge's; what remains is the stars' potential on a crowded disk and the interior trees' purges (a form with
-# no spurious minimum, ln(1 + B) − ln A, stalls at the faces of the tree 7 ← 6: 39-90%).
+# purge's; what remains is the stars' (their collapse to points, and the purge of the tree 7 ← 6).
 PLAIN_FLOOR = {"office": 0.045, "cluttered": 0.93}
 
 
@@ -660,3 +661,38 @@ def test_conformal_walls_prototype_descends_where_the_purged_wall_stalls():
                              free_samples(sc.world, 64, seed=5))
     rate = np.mean(np.linalg.norm(ends - np.asarray(g), axis=1) < 0.02)
     assert rate >= 0.95, rate
+
+
+def test_conformal_prototype_relative_potential_descends_from_a_crowded_cluster():
+    """The prototype's disk potentials (benchmarks/conformal_walls_prototype.disk_potential) where the Riemann
+    map crowds a far room against the circle: six stars' points and 300 starts within ~1e-5 of it, the goal
+    at 0, normalised steps of 0.05 (1 − |u|²). ``relative`` (no minimum but the goal, for any ε > 0) reaches
+    the goal from every start at ε = 1; ``green`` at ε = 0.2, whose subharmonic ε term outweighs its harmonic
+    part there, from 83% (measured), and ``relative`` at ε = 0.03 from 96% (its failures slide in a valley
+    1e-6 off the circle, not at a critical point: its barrier is weak)."""
+    import jax
+
+    cw = benchmark_module("conformal_walls_prototype")
+    rng = np.random.default_rng(0)
+    t0 = rng.uniform(0, 2 * np.pi)
+    pts = []
+    for _ in range(6):
+        r, dt = 1 - 1e-5 * rng.uniform(0.3, 3), 1e-5 * rng.uniform(-3, 3, 2)
+        pts.append(complex(r * np.cos(t0 + dt[0]), r * np.sin(t0 + dt[1])))
+    rr, tt = 1 - 1e-5 * rng.uniform(0.1, 5, 300), t0 + 1e-5 * rng.uniform(-5, 5, 300)
+    starts = jnp.asarray(np.stack([rr * np.cos(tt), rr * np.sin(tt)], 1))
+
+    def rate(kind, eps):
+        grad = jax.grad(lambda x: cw.disk_potential(x[0] + 1j * x[1], pts, kind, 7.0, eps))
+
+        def step(_, x):
+            g = grad(x)
+            s = jnp.minimum(0.05 * (1 - jnp.sum(x**2)), jnp.linalg.norm(x))
+            moved = x - s * g / jnp.maximum(jnp.linalg.norm(g), 1e-300)
+            return jnp.where(jnp.linalg.norm(x) < 1e-3, x, moved)
+
+        ends = jax.jit(jax.vmap(lambda x: jax.lax.fori_loop(0, 6000, step, x)))(starts)
+        return float(np.mean(np.linalg.norm(np.asarray(ends), axis=1) < 0.01))
+
+    assert rate("relative", 1.0) == 1.0
+    assert rate("green", 0.2) < 0.9
