@@ -55,6 +55,11 @@ columns, 23 s; |ln|f|| ≤ 5.3e-6 on the samples, 7.6e-6 on three times finer on
   2 and 1 give the same rates, at ε = 0.1 K = 2 takes d3 70 → 95%). At ε = 0.03 p1's failures end at
   (2.91-2.93, 1.18), in the 2.1 cm gap between stars 5 and 3 (inflated), which the model's two points do not
   close: the shortest way to p1, too narrow for 2 cm steps.
+* cluttered (no walls: f maps its square workspace, |ln|f|| ≤ 3.6e-8; 100 starts), d1 / d2 / d3 / d4:
+  ``relative`` ε = 0.03 / 0.3 / 1: 79 / 90 / 92 / 81%, 90 / 84 / 92 / 93%, 59 / 84 / 75 / 89%; ``green`` ε =
+  0.03 / 0.3: 42 / 76 / 53 / 94%, 59 / 91 / 55 / 89%. The engine: 95.8 (500 starts) / 95 / 77 / 82%. In a
+  star world the disk potential moves the failures between goals (the purges' squeeze stays) rather than
+  removing them.
 
 Caveats. The fit's accuracy depends on its settings (the inner curve at gauge 0.7 gives one_wall 6.5e-6 but
 0.5 gives 6.6e-4, and two_walls 1.6e-4 at either) and office's coincident wall edges (walls 13 and 14 share
