@@ -34,8 +34,10 @@ Then the tests' plain descents (normalised, 2 cm, 3,000 steps, the step halved o
     python benchmarks/conformal_walls_prototype.py benchmarks/scenarios/one_wall.yaml --walls-only --inner 0.7
 
 Measured 2026-12-25 in office (z₀ = the workspace's centre, 16 poles per corner and junction from 0.5 mm to
-15 cm, poles on each wall's boundary shrunk to gauge 0.5 every 3 cm, degree 60: 10,221 samples x 3,701
-columns, 23 s; |ln|f|| ≤ 5.3e-6 on the samples, 7.6e-6 on three times finer ones):
+15 cm, poles on each wall's boundary shrunk to gauge 0.5 every 3 cm, degree 60: 10,222 samples x 3,701
+columns, 23-30 s; |ln|f|| ≤ 5.1e-6 on the samples, 7.0e-6 on three times finer ones; the rates below were
+measured with the outlines sampled by angle in each squircle's unit frame, 5.3e-6 / 7.6e-6, and d3's 97% at
+ε = 0.03 again with htjax.shapes.boundary_points_np's):
 
 * office's 15 walls alone (its stars removed), ln|M_a(f(q))|²: every goal p1 / p2 / d1 / d2 / d3 / u1 from
   100% of 200 starts, where the engine's purged walls give p1 6.5% (69% recentred).
@@ -61,8 +63,8 @@ columns, 23 s; |ln|f|| ≤ 5.3e-6 on the samples, 7.6e-6 on three times finer on
   star world the disk potential moves the failures between goals (the purges' squeeze stays) rather than
   removing them.
 
-Caveats. The fit's accuracy depends on its settings (the inner curve at gauge 0.7 gives one_wall 6.5e-6 but
-0.5 gives 6.6e-4, and two_walls 1.6e-4 at either) and office's coincident wall edges (walls 13 and 14 share
+Caveats. The fit's accuracy depends on its settings (the inner curve at gauge 0.7 / 0.5 gives one_wall
+1.5e-4 / 2.1e-3 and two_walls 1.6e-4 / 2.2e-3) and office's coincident wall edges (walls 13 and 14 share
 their top edge) leave sub-mm notches where the error peaks. The Riemann map crowds the far rooms against the
 circle: the room's Green function G = −ln|f| (a 1 cm grid solve, benchmarks/harmonic_oracle.py) falls to
 1e-6 (1st percentile of the free cells) and 1e-8 (the least, next to the boundary) with z₀ at the centre,
@@ -80,8 +82,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from htjax.descent import _first_accepted
 from htjax.forest import ROOT, WORKSPACE
 from htjax.scenario import load_scenario
+from htjax.shapes import Squircle, beta_np, boundary_points_np
 
 jax.config.update("jax_enable_x64", True)
 
@@ -89,28 +93,11 @@ RESULTS = os.path.join(os.path.dirname(__file__), "results")
 
 
 # --- geometry (numpy) ---------------------------------------------------------------------------------------
-def _beta_np(q, c, half, theta, kappa):
-    ct, st = np.cos(theta), np.sin(theta)
-    d = q - c
-    z1 = (ct * d[..., 0] + st * d[..., 1]) / half[0]
-    z2 = (-st * d[..., 0] + ct * d[..., 1]) / half[1]
-    r2 = z1**2 + z2**2
-    return 0.5 * (r2 + np.sqrt(np.maximum(r2**2 - 4 * kappa**2 * z1**2 * z2**2, 0.0))) - 1.0
-
-
-def _outline(c, half, theta, kappa, n):
-    """n points on a squircle's boundary (by angle in its unit frame) and the outward normals."""
-    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    m1, m2 = np.cos(t), np.sin(t)
-    rho = np.sqrt(2.0 / (1.0 + np.sqrt(np.maximum(1 - 4 * kappa**2 * m1**2 * m2**2, 0.0))))
-    z = np.stack([rho * m1 * half[0], rho * m2 * half[1]], 1)
-    ct, st = np.cos(theta), np.sin(theta)
-    R = np.array([[ct, -st], [st, ct]])
-    q = z @ R.T + c
+def _outline(sq, n):
+    """n points on a squircle's boundary (htjax.shapes.boundary_points_np) and its outward unit normals."""
+    q = boundary_points_np(sq, n)
     eps = 1e-7
-    gx = (_beta_np(q + [eps, 0], c, half, theta, kappa) - _beta_np(q - [eps, 0], c, half, theta, kappa))
-    gy = (_beta_np(q + [0, eps], c, half, theta, kappa) - _beta_np(q - [0, eps], c, half, theta, kappa))
-    g = np.stack([gx, gy], 1)
+    g = np.stack([beta_np(q + d, sq) - beta_np(q - d, sq) for d in ([eps, 0], [0, eps])], 1)
     return q, g / np.linalg.norm(g, axis=1, keepdims=True)
 
 
@@ -118,8 +105,7 @@ def _resample(q, spacing):
     """Points along a closed polyline q (in order) every ``spacing`` metres of arc length."""
     seg = np.linalg.norm(np.roll(q, -1, 0) - q, axis=1)
     s = np.concatenate([[0], np.cumsum(seg)])
-    total = s[-1]
-    u = np.arange(0, total, spacing)
+    u = np.arange(0, s[-1], spacing)
     k = np.clip(np.searchsorted(s, u, side="right") - 1, 0, len(q) - 1)
     t = (u - s[k]) / np.maximum(seg[k], 1e-300)
     return q[k] + t[:, None] * (np.roll(q, -1, 0)[k] - q[k]), k
@@ -139,18 +125,17 @@ class Room:
         self.walls = [int(i) for i in np.flatnonzero(act) if root_of(i) == WORKSPACE]
         self.stars = [int(i) for i in np.flatnonzero(act & (par == ROOT))]
         self.leaves = [int(i) for i in np.flatnonzero(act) if par[i] >= 0 and root_of(i) == ROOT]
-        th = lambda rot: float(np.arctan2(rot[1], rot[0]))  # noqa: E731
-        self.shapes = [(np.asarray(world.centers[i]), np.asarray(world.half[i]), th(np.asarray(world.rot[i])),
-                        float(world.kappa[i])) for i in self.walls]
-        self.ws = (np.asarray(world.ws_center), np.asarray(world.ws_half), th(np.asarray(world.ws_rot)),
-                   float(world.ws_kappa))
+        sq = lambda i: Squircle(tuple(np.asarray(world.centers[i])), tuple(2 * np.asarray(world.half[i])),  # noqa: E731
+                                float(world.theta[i]), float(world.kappa[i]))
+        self.shapes = [sq(i) for i in self.walls]  # inflated, as the world holds them
+        self.ws = world.workspace()  # deflated
 
     def margin(self, q, skip=None):
         """min(β₀, β of every wall but ``skip``) at q (n, 2): > 0 in the room."""
-        m = -_beta_np(q, *self.ws)
+        m = -beta_np(q, self.ws)
         for k, sh in enumerate(self.shapes):
             if k != skip:
-                m = np.minimum(m, _beta_np(q, *sh))
+                m = np.minimum(m, beta_np(q, sh))
         return m
 
     def boundary(self, spacing=0.005, n=20000, junctions=False, refine=None, h_min=2.5e-4):
@@ -159,11 +144,11 @@ class Room:
         with ``refine`` (points), the local spacing clip(d/4, h_min, spacing), d the distance to them."""
         out, ends = [], []
         for k, sh in [(None, self.ws)] + list(enumerate(self.shapes)):
-            q, nrm = _outline(*sh, n)
+            q, nrm = _outline(sh, n)
             if k is None:
                 keep = np.ones(len(q), bool)
                 for s2 in self.shapes:
-                    keep &= _beta_np(q, *s2) > 0
+                    keep &= beta_np(q, s2) > 0
                 out_n = nrm  # the workspace's outward normal leaves D
             else:
                 keep = self.margin(q, skip=k) > 0
@@ -209,7 +194,7 @@ class Room:
     def centre(self, res=0.05):
         """The default z₀: the workspace's centre if it lies in the room, else the room's point furthest from
         its boundary (a grid search). z₀ must lie in the room: f has its only zero there."""
-        c, half = self.ws[0], self.ws[1]
+        c, half = np.asarray(self.ws.center), np.asarray(self.ws.half)
         if self.margin(c[None])[0] > 0:
             return c
         xs, ys = (np.arange(c[k] - half[k], c[k] + half[k], res) for k in (0, 1))
@@ -222,7 +207,8 @@ class Room:
     def corners(self):
         """(apex, direction into the wall) of every wall corner that bounds the room."""
         out = []
-        for c, half, theta, kappa in self.shapes:
+        for sq in self.shapes:
+            c, half, theta, kappa = np.asarray(sq.center), np.asarray(sq.half), sq.theta, sq.s
             t = 1.0 / np.sqrt(1.0 + np.sqrt(1.0 - kappa**2))
             ct, st = np.cos(theta), np.sin(theta)
             R = np.array([[ct, -st], [st, ct]])
@@ -261,17 +247,18 @@ class ConformalMap:
                 scales.append(d)
         # a curve of poles inside each wall (its boundary shrunk about its centre to the gauge ``inner``): the
         # continuation of F from either face into a thin wall differs, so F has a cut along the wall's axis
-        for c, half, theta, kappa in room.shapes:
-            q, _ = _outline(c, half, theta, kappa, 4000)
-            q, _ = _resample(q, inner_spacing / inner)
+        for sq in room.shapes:
+            c = np.asarray(sq.center)
+            q, _ = _resample(boundary_points_np(sq, 4000), inner_spacing / inner)
             for s in c + inner * (q - c):
+                s = np.asarray(s)
                 if room.margin(s[None])[0] < 0:
                     poles.append(s[0] + 1j * s[1])
-                    scales.append(inner * float(np.min(half)))
+                    scales.append(inner * float(np.min(sq.half)))
         self.poles, self.scales = np.asarray(poles), np.asarray(scales)
         self.z0 = z0[0] + 1j * z0[1]
-        c = room.ws[0]
-        self.zc, self.R = c[0] + 1j * c[1], float(np.linalg.norm(room.ws[1]))
+        c = room.ws.center
+        self.zc, self.R = c[0] + 1j * c[1], float(np.linalg.norm(room.ws.half))
         Q, H = self._arnoldi(zb, degree)
         self.H = H
         P = self.scales / (zb[:, None] - self.poles[None])
@@ -371,18 +358,10 @@ def plain_descents(potential, free, goal, starts, n_steps=3000, h=0.02):
     grad = jax.grad(potential)
     goal = jnp.asarray(goal)
 
-    def step(q):
+    def step(q):  # htjax.descent's plain step on another potential
         g = grad(q)
         d = -g / jnp.maximum(jnp.linalg.norm(g), 1e-300)
-        s = jnp.minimum(h, jnp.linalg.norm(q - goal))
-
-        def body(k, acc):
-            best, done = acc
-            cand = q + s * 0.5**k * d
-            ok = free(cand) & ~done
-            return jnp.where(ok, cand, best), done | ok
-
-        return jax.lax.fori_loop(0, 30, body, (q, False))[0]
+        return _first_accepted(free, q, jnp.minimum(h, jnp.linalg.norm(q - goal)) * d, 30)
 
     run = jax.jit(jax.vmap(lambda q: jax.lax.fori_loop(0, n_steps, lambda _, q: step(q), q)))
     return np.asarray(run(jnp.asarray(starts)))
@@ -495,7 +474,7 @@ def main(argv=None):
     starts = free_starts(w, args.n, seed=args.seed)
     rows = []
     if args.walls_only:
-        ww = World.build(w.workspace(), [w.obstacles()[i] for i in room.walls])
+        ww = World.build(w.workspace(), room.shapes)
         free = lambda q: free_margin(ww, q) > 0  # noqa: E731
         variants = [("walls-only", None)]
     else:

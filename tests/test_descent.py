@@ -634,7 +634,7 @@ def test_conformal_walls_prototype_maps_the_room_onto_the_disk():
     import jax
 
     cw, sc, room, cm = _conformal_one_wall()
-    assert room.margin(room.centre()[None])[0] > 0 and room.margin(room.ws[0][None])[0] < 0
+    assert room.margin(room.centre()[None])[0] > 0 and room.margin(np.asarray(room.ws.center)[None])[0] < 0
     assert cm.check_error < 1e-3, cm.check_error
     q = free_samples(sc.world, 300, seed=3)
     assert np.all(np.abs(cm.f_np(q[:, 0] + 1j * q[:, 1])) < 1.0)
