@@ -31,6 +31,8 @@ Then the tests' plain descents (normalised, 2 cm, 3,000 steps, the step halved o
 
     python benchmarks/conformal_walls_prototype.py office --kind green --eps 1 0.2
     python benchmarks/conformal_walls_prototype.py office --walls-only
+    python benchmarks/conformal_walls_prototype.py office --kind relative --eps 0.03 --reweight 2
+    python benchmarks/conformal_walls_prototype.py office --purged --kind relative --eps 1 --region p1 d3
     python benchmarks/conformal_walls_prototype.py benchmarks/scenarios/one_wall.yaml --walls-only --inner 0.7
 
 Measured 2026-12-25 in office (z₀ = the workspace's centre, 16 poles per corner and junction from 0.5 mm to
@@ -71,6 +73,30 @@ circle: the room's Green function G = −ln|f| (a 1 cm grid solve, benchmarks/ha
 1e-10 / 1e-12 with z₀ at p1; an error e moves the boundary by e/|∇G|, and 0.04% of office's free cells (1 cm
 grid) map outside the disk with the fit above. So this is not yet a diffeomorphism onto the disk, and
 ``green`` is not provably free of spurious minima (``ratio`` and ``relative`` are, given exact maps).
+
+``--reweight N`` (measured 2026-12-25): N refits with each boundary sample weighted by 1/|∇ln|f|| there (the
+previous fit's; ``ConformalMap.slope_np``), so that the fit minimises the boundary's displacement
+|ln|f||/|∇ln|f|| (metres) rather than |ln|f||: the crowded rooms, where |∇ln|f|| falls to ~5e-8 per metre, get
+the absolute accuracy they need. In office (N = 2, 48-54 s): the displacement on the 3x finer samples 4.9 cm
+→ 2.9 mm (|ln|f|| 7.0e-6 → 1.4e-5), office's 1 cm room cells that map outside the disk 37 → 6 of 209,123, and
+the reversals of arg f along the boundary (1 mm samples; none for a diffeomorphism onto the disk) 429 → 13,
+most at the junctions; ``relative`` at ε = 0.03: p1 / p2 / d1 / d2 / d3 / u1 61 / 100 / 100 / 94 / 98 /
+100% (100 starts; 60 / 99 / 99 / 93 / 97 / 99% without). one_wall: 5.3 cm → 0.11 mm.
+
+Why this is not in the engine (measured 2026-12-25):
+
+* Cost. office's f (1,790 poles, degree 60) runs at 29k points/s, 24k with its gradient (vmap of jax.grad,
+  two cores): the engine's whole chain gives φ+∇φ at ~870k, and issue #2 asks ≥ 2e5. It would need ~10x
+  fewer terms.
+* Exactness. A fit is exact only to its displacement. Dividing f by r_b(arg f), the radius of the fitted
+  boundary's image at that angle (a root-find along ∂D), would make |f| = 1 on ∂D exactly and keep a
+  diffeomorphism wherever the image is a radial graph (the division has Jacobian 1/r_b² in polar
+  coordinates), but not in float64 at 1e-9 m: in the crowded rooms 1 − |f| is then ~5e-17, under the
+  ~1e-16 to which ln|z − z₀| + Re F is computed, so the issue's monotone rise would also need F(z) − F(ζ)
+  in divided differences (ζ the boundary point on z's radial line).
+* ``relative`` on the engine's own bounded point world instead (``--purged``: every wall and leaf purged
+  radially, no f; 100 starts): office p1 / d3 6 / 51% at ε = 0.03, 19 / 36% at 0.3, 40 / 61% at 1. The
+  disk potential does not undo the purge's squeeze; f does.
 """
 
 import argparse
@@ -228,7 +254,7 @@ class ConformalMap:
     """f: room → unit disk, f(z0) = 0, as (jax) arrays: poles, scales, Arnoldi recurrence, coefficients."""
 
     def __init__(self, room, z0, n_poles=16, degree=120, spacing=0.005, d_min=2e-3, d_max=0.15, inner=0.5,
-                 inner_spacing=0.03):
+                 inner_spacing=0.03, reweight=0):
         t0 = time.perf_counter()
         _, junc = room.boundary(spacing, junctions=True)
         corners = room.corners() + junc
@@ -265,19 +291,29 @@ class ConformalMap:
         Phi = np.concatenate([Q, P], axis=1)
         A = np.concatenate([Phi.real, -Phi.imag[:, 1:]], axis=1)  # Im of the constant is free
         rhs = -np.log(np.abs(zb - self.z0))
-        sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
-        nc = Phi.shape[1]
-        coef = sol[:nc] + 0j
-        coef[1:] += 1j * sol[nc:]
-        self.coef = coef
         self.n_q = Q.shape[1]
-        self.fit_s = time.perf_counter() - t0
         self.n_rows, self.n_cols = A.shape
+        self.zb = zb
+        weights = np.ones(len(zb))
+        for _ in range(1 + reweight):
+            sol, *_ = np.linalg.lstsq(A * weights[:, None], rhs * weights, rcond=None)
+            nc = Phi.shape[1]
+            coef = sol[:nc] + 0j
+            coef[1:] += 1j * sol[nc:]
+            self.coef = coef
+            # the next round weighs each sample by 1/|∇ln|f|| there, so that the fit minimises the boundary's
+            # displacement |ln|f||/|∇ln|f|| (in metres) rather than |ln|f||: the crowded far rooms get the
+            # absolute accuracy their tiny |f'| needs (the range of weights capped at 1e6)
+            weights = 1.0 / self.slope_np(zb)
+            weights = np.maximum(weights / weights.max(), 1e-6)
+        self.fit_s = time.perf_counter() - t0
         self.fit_error = float(np.max(np.abs(A @ sol - rhs)))
         # independent check on a finer boundary sample
         zc_xy = room.boundary(spacing / 3.1)
         zc = zc_xy[:, 0] + 1j * zc_xy[:, 1]
-        self.check_error = float(np.max(np.abs(np.log(np.abs(self.f_np(zc))))))
+        err = np.abs(np.log(np.abs(self.f_np(zc))))
+        self.check_error = float(np.max(err))
+        self.displacement = float(np.max(err / self.slope_np(zc)))  # metres
 
     def _arnoldi(self, z, n):
         zeta = (z - self.zc) / self.R
@@ -294,20 +330,34 @@ class ConformalMap:
             Q[:, k + 1] = q / H[k + 1, k]
         return Q, H
 
-    def _basis_np(self, z):
+    def _basis_np(self, z, derivative=False):
+        """The basis (Arnoldi polynomials, then the poles' terms) at z, or its derivative d/dz."""
         zeta = (z - self.zc) / self.R
         n = self.H.shape[1]
         Q = np.zeros(z.shape + (n + 1,), complex)
+        D = np.zeros(z.shape + (n + 1,), complex)
         Q[..., 0] = 1
         for k in range(n):
-            q = zeta * Q[..., k]
+            q, d = zeta * Q[..., k], Q[..., k] / self.R + zeta * D[..., k]
             for j in range(k + 1):
-                q = q - self.H[j, k] * Q[..., j]
-            Q[..., k + 1] = q / self.H[k + 1, k]
+                q, d = q - self.H[j, k] * Q[..., j], d - self.H[j, k] * D[..., j]
+            Q[..., k + 1], D[..., k + 1] = q / self.H[k + 1, k], d / self.H[k + 1, k]
+        if derivative:
+            return np.concatenate([D, -self.scales / (z[..., None] - self.poles) ** 2], axis=-1)
         return np.concatenate([Q, self.scales / (z[..., None] - self.poles)], axis=-1)
 
-    def F_np(self, z):
-        return self._basis_np(z) @ self.coef
+    def slope_np(self, z, chunk=4000):
+        """|∇ln|f|| = |f'/f| = |1/(z − z₀) + F'(z)| at z (1-D complex): on ∂D, the rate at which ln|f| rises
+        off the boundary, so |ln|f||/slope is how far the fitted boundary lies from the true one."""
+        out = [np.abs(1.0 / (z[i:i + chunk] - self.z0) + self._basis_np(z[i:i + chunk], True) @ self.coef)
+               for i in range(0, len(z), chunk)]
+        return np.concatenate(out)
+
+    def F_np(self, z, chunk=4000):
+        z = np.asarray(z)
+        flat = z.reshape(-1)
+        out = [self._basis_np(flat[i:i + chunk]) @ self.coef for i in range(0, len(flat), chunk)]
+        return np.concatenate(out).reshape(z.shape) if len(out) else np.zeros(z.shape, complex)
 
     def f_np(self, z):
         return (z - self.z0) * np.exp(self.F_np(z))
@@ -418,6 +468,28 @@ def potential_with_stars(world, room, p, q, goal, delta, kind="green", K=None, e
     return disk_potential(u, pts, kind, K, eps)
 
 
+def purged_potential(world, q, goal, kind="relative", K=None, eps=1.0):
+    """``kind`` on the engine's own bounded point world (every wall and leaf purged radially, star→sphere,
+    the collapse to points), normalised to the unit disk, the goal's image taken to 0: no conformal map."""
+    from htjax.fields import goal_star
+    from htjax.transforms import forest_to_star
+    from htjax.transforms.sphere_to_point import sphere_to_point_stars_only
+    from htjax.transforms.star_to_sphere import star_to_sphere_stars_only
+
+    g_star = goal_star(world, goal)
+    c0 = world.ws_center[0] + 1j * world.ws_center[1]
+
+    def disk(x):
+        xs = star_to_sphere_stars_only(world, forest_to_star(world, x), g_star)
+        xb = sphere_to_point_stars_only(world, xs)
+        return (xb[0] + 1j * xb[1] - c0) / world.rho0
+
+    a = disk(jnp.asarray(goal))
+    stars = np.flatnonzero(np.asarray(world.active) & (np.asarray(world.parent) == ROOT))
+    pts = [mobius((world.centers[i][0] + 1j * world.centers[i][1] - c0) / world.rho0, a) for i in stars]
+    return disk_potential(mobius(disk(q), a), pts, kind, len(stars) + 1.0 if K is None else K, eps)
+
+
 def disk_potential(u, pts, kind="green", K=7.0, eps=1.0):
     """The module's potentials at u in the unit disk (the goal at 0) with the stars' points ``pts``."""
     if kind == "paper":
@@ -450,6 +522,10 @@ def main(argv=None):
     ap.add_argument("--degree", type=int, default=60)
     ap.add_argument("--d-min", type=float, default=5e-4, help="the nearest pole to a corner [m]")
     ap.add_argument("--inner", type=float, default=0.5, help="the gauge of the poles' curve in each wall")
+    ap.add_argument("--purged", action="store_true",
+                    help="the potentials on the engine's own point world (walls purged radially), no fit")
+    ap.add_argument("--reweight", type=int, default=0,
+                    help="refits weighted by 1/|∇ln|f|| (minimising the boundary's displacement)")
     ap.add_argument("--out", default=os.path.join(RESULTS, "conformal_walls.json"))
     args = ap.parse_args(argv)
     if args.n < 1 or args.steps < 1 or args.h <= 0:
@@ -465,11 +541,14 @@ def main(argv=None):
     unknown = sorted(set(regions) - set(sc.regions))
     if unknown:
         ap.error(f"--region: {unknown} not in {sorted(sc.regions)}")
+    if args.purged:
+        return _purged_rates(sc, args, regions)
     z0 = np.asarray(args.z0) if args.z0 else room.centre()
-    cm = ConformalMap(room, z0, n_poles=args.poles, degree=args.degree, d_min=args.d_min, inner=args.inner)
+    cm = ConformalMap(room, z0, n_poles=args.poles, degree=args.degree, d_min=args.d_min, inner=args.inner,
+                      reweight=args.reweight)
     print(f"{sc.name}: {len(room.walls)} walls, {len(room.stars)} stars; fit {cm.n_rows} x {cm.n_cols} in"
           f" {cm.fit_s:.1f} s, |ln|f|| on the boundary ≤ {cm.fit_error:.1e} (3x finer samples:"
-          f" {cm.check_error:.1e})")
+          f" {cm.check_error:.1e}); the boundary's displacement ≤ {cm.displacement:.1e} m")
     p = cm.jax_params()
     starts = free_starts(w, args.n, seed=args.seed)
     rows = []
@@ -498,8 +577,36 @@ def main(argv=None):
             rates.append(rate)
             rows.append(dict(scenario=sc.name, region=r, potential=kind, eps=eps, K=args.K, n=args.n,
                              steps=args.steps, h=args.h, rate=rate, seconds=time.perf_counter() - t0,
-                             fit_error=cm.fit_error, check_error=cm.check_error))
+                             fit_error=cm.fit_error, check_error=cm.check_error,
+                             displacement=cm.displacement, reweight=args.reweight))
         print(f"{kind:<12}{eps if eps is not None else '':>6}  " + "  ".join(f"{x:>6.1%}" for x in rates))
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, "w") as fh:
+        json.dump(rows, fh, indent=1)
+    return rows
+
+
+def _purged_rates(sc, args, regions):
+    """The CLI's ``--purged`` table: ``purged_potential``'s plain descents per kind, ε and region."""
+    from htjax.descent import free_starts
+    from htjax.fields import free_margin
+
+    w = sc.world
+    starts = free_starts(w, args.n, seed=args.seed)
+    free = lambda q: free_margin(w, q) > 0  # noqa: E731
+    rows = []
+    print(f"{'purged':<12}{'eps':>6}  " + "  ".join(f"{r:>6}" for r in regions))
+    for kind in args.kind:
+        for eps in args.eps:
+            rates = []
+            for r in regions:
+                g = jnp.asarray(sc.regions[r].center)
+                pot = lambda q, g=g, kind=kind, eps=eps: purged_potential(w, q, g, kind, args.K, eps)  # noqa: E731
+                ends = plain_descents(pot, free, g, starts, args.steps, args.h)
+                rates.append(float(np.mean(np.linalg.norm(ends - np.asarray(g), axis=1) < 0.02)))
+                rows.append(dict(scenario=sc.name, region=r, potential="purged-" + kind, eps=eps, K=args.K,
+                                 n=args.n, steps=args.steps, h=args.h, rate=rates[-1]))
+            print(f"{kind:<12}{eps:>6}  " + "  ".join(f"{x:>6.1%}" for x in rates))
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as fh:
         json.dump(rows, fh, indent=1)

@@ -646,6 +646,27 @@ def test_conformal_walls_prototype_maps_the_room_onto_the_disk():
     assert np.all(J[:, 0, 0] ** 2 + J[:, 1, 0] ** 2 > 0)
 
 
+def test_conformal_prototype_reweighted_fit_moves_the_boundary_less():
+    """ConformalMap(reweight=2): the least squares refitted twice with each boundary sample weighted by
+    1/|∇ln|f|| there, so that it minimises how far the fitted boundary lies from the true one
+    (|ln|f||/|∇ln|f||, in metres) rather than |ln|f||. The slope it weighs by (slope_np, the Arnoldi basis
+    differentiated by its recurrence) agrees with jax's gradient of ln|f|; in one_wall the displacement falls
+    from over 1 cm (measured 5.3 cm, where the room's corners make |f'| small) to under 1 mm (0.11 mm), and
+    the free points stay inside the disk."""
+    import jax
+
+    cw, sc, room, cm = _conformal_one_wall()
+    p = cm.jax_params()
+    q = free_samples(sc.world, 40, seed=4)
+    lnabs = lambda x: jnp.log(jnp.abs(cw.f_jax(p, x)))  # noqa: E731
+    slope = np.linalg.norm(np.asarray(jax.vmap(jax.grad(lnabs))(jnp.asarray(q))), axis=1)
+    np.testing.assert_allclose(cm.slope_np(q[:, 0] + 1j * q[:, 1]), slope, rtol=1e-8)
+    rw = cw.ConformalMap(room, room.centre(), n_poles=16, degree=60, d_min=5e-4, inner=0.7, reweight=2)
+    assert cm.displacement > 0.01 and rw.displacement < 1e-3, (cm.displacement, rw.displacement)
+    q = free_samples(sc.world, 300, seed=3)
+    assert np.all(np.abs(rw.f_np(q[:, 0] + 1j * q[:, 1])) < 1.0)
+
+
 @pytest.mark.slow
 def test_conformal_walls_prototype_descends_where_the_purged_wall_stalls():
     """The prototype's walls-alone potential ln|M_a(f(q))|² (the room's Green function of the goal) takes the
