@@ -93,7 +93,13 @@ Why this is not in the engine (measured 2026-12-25):
   diffeomorphism wherever the image is a radial graph (the division has Jacobian 1/r_b² in polar
   coordinates), but not in float64 at 1e-9 m: in the crowded rooms 1 − |f| is then ~5e-17, under the
   ~1e-16 to which ln|z − z₀| + Re F is computed, so the issue's monotone rise would also need F(z) − F(ζ)
-  in divided differences (ζ the boundary point on z's radial line).
+  in divided differences (ζ the boundary point on z's radial line). Worse, ζ itself: along those parts of
+  ∂D arg f changes by |∇ln|f|| ~ 5e-8 rad per metre (Cauchy–Riemann), so an angle known to ~1e-16 places ζ
+  only to ~1e-8 m, and the fitted ln|f| varies along ∂D by ~1e-2 per metre there (its error, ~1e-5 over a
+  millimetre), an error of ~1e-10 in ln|f| against the 5e-17 to resolve. A correction by a geometric
+  projection instead (ln|f(z)| − ln|f(P z)|, P onto the nearest piece of ∂D) is exact and precise in
+  divided differences, but is a diffeomorphism only where the fitted level sets of ln|f| run parallel to ∂D
+  to within |∇ln|f|| / (the error's tangential slope), ~5e-6 rad in those rooms.
 * ``relative`` on the engine's own bounded point world instead (``--purged``: every wall and leaf purged
   radially, no f; 100 starts): office p1 / d3 6 / 51% at ε = 0.03, 19 / 36% at 0.3, 40 / 61% at 1. The
   disk potential does not undo the purge's squeeze; f does.
