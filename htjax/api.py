@@ -75,7 +75,7 @@ def run_batched(fn, world, g, pts, *extra, pad=None, spatial=False):
         order = morton_order(host, host.min(0), host.max(0), xp=np)
         pts = jnp.asarray(host[order])
     m = _bucket(-(-n // cpu_workers()))
-    total = -(-n // m) * m
+    total = max(m, -(-n // m) * m)  # an empty batch still runs one (padding) chunk, for its shapes
     fill = g if pad is None else pad
     padded = jnp.concatenate([pts, jnp.broadcast_to(fill, (total - n, 2))]) if total > n else pts
     leaves, treedef = jax.tree_util.tree_flatten((world, g, extra))

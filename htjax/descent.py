@@ -197,6 +197,8 @@ def descend(
             elsewhere (95.8 → 95.6%). Off by default, so that the rates in the tests and notes stay the
             point-by-point form's.
     """
+    if mode not in ("plain", "model", "point"):
+        raise ValueError(f"mode must be 'plain', 'model' or 'point', got mode={mode!r}")
     if tiled and mode != "plain":
         raise ValueError(f"tiled=True needs mode='plain', got mode={mode!r}")
     if tiled:

@@ -104,6 +104,11 @@ def wall_center(wall: Squircle, ws: Squircle) -> np.ndarray:
     return p
 
 
+def _xy(c) -> tuple[float, float]:
+    """A centre for an error message: the raw obstacle's (growing by the robot radius keeps it), rounded."""
+    return tuple(round(float(v), 6) for v in c)
+
+
 def build_forest(
     obstacles: list[Squircle], ws: Squircle, roots: Sequence[int] = (), strict: bool = True
 ) -> Forest:
@@ -131,7 +136,7 @@ def build_forest(
     wall = np.zeros(n, bool)
     for i, o in enumerate(obstacles):
         if not inside_workspace_somewhere(o, ws):
-            raise ValueError(f"obstacle {i} ({o}) lies entirely outside the workspace")
+            raise ValueError(f"obstacle {i} (center={_xy(o.center)}) lies entirely outside the workspace")
         wall[i] = crosses_workspace(o, ws)
     adj: list[list[int]] = [[] for _ in range(n + 1)]  # node n is the workspace
     n_edges = 0
@@ -241,7 +246,7 @@ def attach(new: Squircle, obstacles: list[Squircle], depth: np.ndarray, ws: Squi
         ValueError: the obstacle lies entirely outside the workspace.
     """
     if not inside_workspace_somewhere(new, ws):
-        raise ValueError(f"the new obstacle {new} lies entirely outside the workspace")
+        raise ValueError(f"the new obstacle (center={_xy(new.center)}) lies entirely outside the workspace")
     wall = crosses_workspace(new, ws)
     hits = [j for j, o in enumerate(obstacles) if overlaps(o, new)]
     if not hits:

@@ -139,6 +139,9 @@ class HarmonicTrees:
         self, a: str, b: str, theta_a: float | None = None, theta_b: float | None = None
     ) -> "T.TreePath | None":
         """The A* tree path from region a to region b (headings default to the regions' own), or None."""
+        unknown = [r for r in (a, b) if r not in self.region_thetas]
+        if unknown:
+            raise ValueError(f"no region {unknown[0]!r}: the trees' regions are {sorted(self.region_thetas)}")
         ta = self.region_thetas[a] if theta_a is None else theta_a
         tb = self.region_thetas[b] if theta_b is None else theta_b
         return T.region_path(self.oriented, a, b, ta, tb)

@@ -598,8 +598,10 @@ def check_poses(world: World, poses, name: str = "initial_poses") -> np.ndarray:
         raise ValueError(f"{name} must be poses of shape (B, 3), got {poses!r}") from None
     if p.ndim == 1:
         p = p[None, :]
-    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 1:
+    if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"{name} must have shape (B, 3) or (3,), got shape {np.shape(poses)}")
+    if p.shape[0] < 1:
+        raise ValueError(f"{name} must hold at least one pose, got shape {np.shape(poses)}")
     bad = ~np.all(np.isfinite(p), axis=1)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])

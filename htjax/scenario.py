@@ -158,6 +158,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         p = cand
     if not p.exists():
         raise FileNotFoundError(f"scenario file {str(p)!r} does not exist")
+    if not p.is_file():
+        raise ValueError(f"scenario {str(p)!r} is not a file (a YAML scenario file or a built-in's name)")
     try:
         with open(p) as f:
             data = yaml.safe_load(f)

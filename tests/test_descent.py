@@ -409,6 +409,8 @@ def test_tiled_plain_descent_takes_the_same_steps():
     assert np.max(np.linalg.norm(b - np.asarray(starts), axis=1)) > 0.5  # they moved
     with pytest.raises(ValueError, match="tiled=True needs mode='plain'"):
         descend(w, g, starts, n_steps=2, mode="model", tiled=True)
+    with pytest.raises(ValueError, match="mode must be 'plain', 'model' or 'point', got mode='newton'"):
+        descend(w, g, starts, n_steps=2, mode="newton")
 
 
 def test_descent_atlas_takes_the_step_and_the_region():

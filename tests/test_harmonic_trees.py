@@ -48,6 +48,9 @@ def test_oriented_vertices_use_the_oriented_field(runs):
     assert path.cost == pytest.approx(T.dijkstra_cost(og, path.nodes[0], path.nodes[-1]), rel=1e-12)
     segs = np.stack([path.poses[:-1, :2], path.poses[1:, :2]], axis=1)
     assert T.segment_clearance(ht.free_space, segs[:, 0], segs[:, 1]).min() >= T.SAFETY_BUFFER
+    regions = r"\['d1', 'd2', 'd3', 'd4'\]"
+    with pytest.raises(ValueError, match=rf"no region 'zz': the trees' regions are {regions}"):
+        ht.path("d1", "zz")
 
 
 @pytest.mark.slow

@@ -132,6 +132,7 @@ def test_invalid_inputs_are_rejected_before_tracing(scenarios):
         (dict(initial_poses=[[0.6, 0.6, 0.0], [2.6, 2.6, 0.0]]),
          r"initial_poses\[1\] = \(2.6, 2.6, 0.0\) is in collision"),
         (dict(initial_poses=[[0.6, np.nan, 0.0]]), r"initial_poses\[0\] must be finite"),
+        (dict(initial_poses=np.zeros((0, 3))), r"initial_poses must hold at least one pose, got shape"),
         (dict(steps=0), r"steps must be a positive int, got steps=0"),
         (dict(dt=0.0), r"dt must be finite and > 0, got dt=0.0"),
         (dict(goal=[2.6, 2.6, 0.0]), r"goal\[0\] = \(2.6, 2.6, 0.0\) is not in free space"),

@@ -151,6 +151,8 @@ def test_unknown_fields_and_missing_files(tmp_path):
         parse_scenario({**BASE, "obstacle": []})
     with pytest.raises(FileNotFoundError, match="no built-in scenario 'nope'"):
         htjax.load_scenario("nope")
+    with pytest.raises(ValueError, match="is not a file"):  # a directory (it raised IsADirectoryError)
+        htjax.load_scenario(tmp_path)
     p = tmp_path / "mine.yaml"
     p.write_text(yaml.safe_dump(BASE))
     sc = htjax.load_scenario(p)

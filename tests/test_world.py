@@ -79,6 +79,16 @@ def test_rotation_cache_matches_theta_after_build_and_add():
     )
 
 
+def test_obstacle_outside_the_workspace_is_named_by_its_own_centre():
+    """The error names the obstacle as the user gave it (its centre), not its copy grown by the robot radius
+    (whose size is the user's plus 2 r and round-off)."""
+    w = htjax.World.build(WS, OBS, robot_radius=0.2)
+    with pytest.raises(ValueError, match=r"new obstacle \(center=\(50\.0, 50\.0\)\) lies entirely outside"):
+        w.add_obstacle(Squircle((50.0, 50.0), (1.0, 1.0)))
+    with pytest.raises(ValueError, match=r"obstacle 1 \(center=\(50\.0, 50\.0\)\) lies entirely outside"):
+        htjax.World.build(WS, [OBS[0], Squircle((50.0, 50.0), (1.0, 1.0))], robot_radius=0.2)
+
+
 def test_world_full():
     w = htjax.World.build(WS, OBS, capacity=2)
     with pytest.raises(ValueError, match="capacity=2"):
@@ -124,6 +134,11 @@ def test_shapes_of_the_api(scenarios):
     phi, g = htjax.potential_and_gradient(w, (0.6, 4.6), q[0, 0])
     assert phi.shape == () and g.shape == (2,)
     assert htjax.is_free(w, q).shape == (3, 4)
+    empty = np.zeros((0, 2))  # an empty batch gives empty results of the right shapes (it raised a TypeError)
+    assert htjax.potential(w, (0.6, 4.6), empty).shape == (0,)
+    phi, g = htjax.potential_and_gradient(w, (0.6, 4.6), np.zeros((2, 0, 2)))
+    assert phi.shape == (2, 0) and g.shape == (2, 0, 2)
+    assert htjax.gradient(w, (0.6, 4.6), empty).shape == (0, 2) and htjax.is_free(w, empty).shape == (0,)
 
 
 def test_threaded_chunks_equal_one_thread(scenarios, monkeypatch):
