@@ -6,6 +6,7 @@ this module only collects them. The planning verbs (``ltl``, ``plan``) never imp
 
 import argparse
 import sys
+from pathlib import Path
 
 
 def _verbs():
@@ -51,6 +52,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+OUTPUT_FLAGS = ("out", "npz", "json", "animate")  # the verbs' output files
+
+
+def check_output_paths(args) -> None:
+    """ValueError, before any work, for an output file (``--out``, ``--npz``, ``--json``, ``--animate``) whose
+    folder does not exist or that names a folder: the verbs wrote it only at the end."""
+    for flag in OUTPUT_FLAGS:
+        path = getattr(args, flag, None)
+        if path is None:
+            continue
+        p = Path(path)
+        if p.is_dir():
+            raise ValueError(f"--{flag} {str(path)!r} is a folder; give a file name")
+        if not p.parent.is_dir():
+            raise ValueError(f"--{flag} {str(path)!r}: no folder {str(p.parent)!r} to write it in")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``htjax`` script; returns the process exit code."""
     parser = build_parser()
@@ -60,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
 
         enable_persistent_cache()
     try:
+        check_output_paths(args)
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, KeyError) as err:  # user errors: one clear line, no trace
         print(f"htjax {args.verb}: error: {err}", file=sys.stderr)

@@ -53,6 +53,9 @@ def run_field(args) -> int:
     sc = load_scenario(args.scenario)
     world = sc.world
     goal = goal_pose(sc, args.goal)
+    if not bool(world.is_free_np(np.asarray(goal[:2]))):  # before the grid and its header line
+        raise ValueError(f"--goal {goal[:2]} is not in free space (inside an inflated obstacle or outside "
+                         "the workspace)")
     roots = None
     if args.probe_roots:
         from htjax.rooting import probe_roots

@@ -57,6 +57,20 @@ def test_user_errors_are_one_line(capsys):
     assert "not in free space" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("verb", [["field", "hardware"], ["rollout", "hardware"], ["run", "hardware"],
+                                  ["sense", "hardware", "--pose", "0.6", "0.6", "0"], ["plan", "hardware"]])
+def test_output_paths_are_checked_before_any_work(tmp_path, capsys, verb):
+    """An output file in a folder that does not exist, or a folder given as the file, is refused at once
+    (htjax field computed its grid and wrote its figure before failing on its --npz), by every verb."""
+    flag = "--npz" if verb[0] == "field" else "--json"
+    assert main(verb + [flag, str(tmp_path / "missing" / "x.out")]) == 2
+    err = capsys.readouterr()
+    assert f"{flag} " in err.err and "no folder" in err.err and err.out == ""
+    assert main(verb + ["--json" if verb[0] == "field" else flag, str(tmp_path)]) == 2
+    assert "is a folder; give a file name" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
 def test_goal_pose_defaults_to_the_first_region(tmp_path, capsys):
     """The verbs' goal (htjax.cli.goal_pose): --goal when given, else the scenario's first region; a scenario
     without regions asks for --goal (one line from the CLI, exit 2)."""
