@@ -272,6 +272,8 @@ def parse_scenario(data, default_name: str = "scenario", source: str = "") -> Sc
     task = data.get("task", "") or ""
     if not isinstance(task, str):
         raise ValueError(f"task must be an LTL string, got task={task!r}")
+    if task.strip():
+        _check_task("task", task, set(regions))
     params = _params("params", data.get("params") or {}, len(obstacles))
     rollout_raw = data.get("rollout") or {}
     robot = {}
@@ -339,6 +341,20 @@ def _params(field: str, raw, n_obstacles: int) -> dict:
     return params
 
 
+def _check_task(path: str, task: str, region_names: set[str]) -> None:
+    """ValueError naming ``path`` unless ``task`` parses as LTL over the region names only."""
+    from htjax.planning.ltl_syntax import LTLSyntaxError, parse
+
+    try:
+        props = parse(task).props()
+    except LTLSyntaxError as err:
+        raise ValueError(f"{path}={task!r} is not LTL: {err}") from None
+    unknown = sorted(props - region_names)
+    if unknown:
+        raise ValueError(f"{path}={task!r} names propositions that are no region: {unknown} (regions: "
+                         f"{sorted(region_names)})")
+
+
 def _events(raw, region_names: set[str]) -> tuple[Event, ...]:
     """Validate ``events``: a list of ``{time: t ≥ 0, task: LTL over region names}``, sorted by time."""
     if not isinstance(raw, list):
@@ -352,11 +368,6 @@ def _events(raw, region_names: set[str]) -> tuple[Event, ...]:
         task = ev["task"]
         if not isinstance(task, str) or not task.strip():
             raise ValueError(f"{path}.task must be a non-empty LTL string, got {path}.task={task!r}")
-        from htjax.planning.ltl_syntax import parse
-
-        props = parse(task).props()
-        unknown = sorted(props - region_names)
-        if unknown:
-            raise ValueError(f"{path}.task={task!r} names propositions that are no region: {unknown}")
+        _check_task(f"{path}.task", task, region_names)
         out.append(Event(t, task))
     return tuple(sorted(out, key=lambda e: e.time))

@@ -116,6 +116,8 @@ def test_rollout_robot_settings(scenarios):
         (("robot_radius",), "big", r"robot_radius must be a number, got robot_radius='big'"),
         (("workspace", "center"), [1.0], r"workspace\.center must be a list of 2 numbers"),
         (("params",), {"recentre": 1}, r"params\.recentre must be true or false, got params\.recentre=1"),
+        (("task",), "F (a", r"task='F \(a' is not LTL: malformed LTL formula at column"),  # it loaded
+        (("task",), "F a & G !zz", r"task='F a & G !zz' names propositions that are no region: \['zz'\]"),
     ],
 )
 def test_bad_fields_are_named(path, value, match):
