@@ -94,9 +94,11 @@ def points_array(name: str, q: npt.ArrayLike) -> tuple[jnp.ndarray, tuple[int, .
     arr = np.asarray(q, dtype=np.float64) if not isinstance(q, jax.Array) else q
     if arr.ndim < 1 or arr.shape[-1] != 2:
         raise ValueError(f"{name} must have shape (..., 2), got shape {tuple(np.shape(arr))}")
-    if isinstance(arr, np.ndarray) and not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0][:-1]
-        raise ValueError(f"{name} must be finite; {name}[{', '.join(map(str, bad))}] = {arr[tuple(bad)]}")
+    finite = np.isfinite(arr) if isinstance(arr, np.ndarray) else np.asarray(jnp.isfinite(arr))
+    if not np.all(finite):  # jax arrays too (NaN rows read as off free space: φ = μ, ∇φ = 0, silently)
+        bad = np.argwhere(~finite)[0][:-1]
+        raise ValueError(f"{name} must be finite; {name}[{', '.join(map(str, bad))}] = "
+                         f"{np.asarray(arr[tuple(bad)])}")
     lead = tuple(arr.shape[:-1])
     return jnp.asarray(arr, jnp.float64).reshape(-1, 2), lead
 

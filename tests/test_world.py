@@ -121,6 +121,8 @@ def test_bad_api_input(scenarios):
         htjax.potential(w, (2.6, 2.6), np.zeros((3, 2)))  # inside an obstacle
     with pytest.raises(ValueError, match=r"q must be finite; q\[1\]"):
         htjax.gradient(w, (0.6, 4.6), [[1.0, 1.0], [np.nan, 1.0]])
+    with pytest.raises(ValueError, match=r"q must be finite; q\[0, 1\] = \[ ?1\. +nan\]"):  # a jax array too
+        htjax.potential(w, (0.6, 4.6), jnp.asarray([[[1.0, 1.0], [1.0, np.nan]]]))
     with pytest.raises(ValueError, match="htjax.World"):
         htjax.potential("office", (0.6, 4.6), np.zeros((1, 2)))
 
