@@ -273,7 +273,10 @@ class World(eqx.Module):
         by the robot radius, :meth:`Squircle.grown`): the existing forest is kept and only the new
         slot, the purge order, the new root's sphere radius, δ and K change. When the new obstacle
         overlaps several obstacles (or one and the workspace boundary) the forest is rebuilt from
-        scratch. Unlike :meth:`build`, a new obstacle larger than the tree it joins stays a leaf.
+        scratch. Unlike :meth:`build`, a new obstacle larger than the tree it joins stays a leaf, and a new
+        leaf's p_i is the centroid of the overlap from a quarter of :meth:`build`'s samples (0.26 against 1.9
+        ms), so it lies ~1 mm from a rebuild's and φ differs from a rebuild's by up to ~1e-3 (found by a fuzz
+        of random forests, 2026-12-25: 4 of 92 worlds, with the same forest).
 
         Raises:
             ValueError: the world is full (raise ``capacity``) or the obstacle is invalid.

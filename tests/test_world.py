@@ -234,6 +234,29 @@ def test_purge_supports_reach_no_other_boundary_and_follow_add_obstacle():
     np.testing.assert_allclose(np.asarray(w3.support), np.asarray(rebuilt.support), rtol=1e-12)
 
 
+def test_fast_path_leaf_differs_from_a_rebuild_only_by_its_sampled_p():
+    """add_obstacle's fast path places a new leaf's p_i from fewer samples than World.build (its docstring):
+    the forest and the supports equal a rebuild's, p_i lies inside the overlap within 3 mm of the rebuild's,
+    and every other slot's p_i is the rebuild's exactly; φ then differs by less than 1e-2."""
+    from htjax.forest import common_center
+
+    ws = Squircle((2.0, 2.0), (4.0, 4.0), 0.0, 0.99)
+    obs = [Squircle((2.0, 2.0), (1.2, 0.4), 0.3, 0.9), Squircle((0.8, 3.0), (0.4, 0.4), 0.0, 0.9)]
+    new = Squircle((2.5, 2.4), (0.3, 0.8), 0.0, 0.9)  # overlaps obstacle 0's end, asymmetrically
+    w = htjax.World.build(ws, obs, capacity=4).add_obstacle(new)
+    rebuilt = htjax.World.build(ws, obs + [new], capacity=4)
+    np.testing.assert_array_equal(np.asarray(w.parent), np.asarray(rebuilt.parent))
+    assert int(w.parent[2]) == 0
+    p, p_rebuilt = np.asarray(w.p[2]), np.asarray(rebuilt.p[2])
+    np.testing.assert_array_equal(p_rebuilt, common_center(new, obs[0]))
+    assert 0 < np.linalg.norm(p - p_rebuilt) < 3e-3 and new.beta(p) < 0 and obs[0].beta(p) < 0
+    np.testing.assert_array_equal(np.asarray(w.p[:2]), np.asarray(rebuilt.p[:2]))
+    q = np.random.default_rng(0).uniform(0.3, 3.7, (300, 2))
+    q = q[np.asarray(htjax.is_free(w, q))]
+    phi = [np.asarray(htjax.potential(x, (3.5, 3.5), q)) for x in (w, rebuilt)]
+    assert 0 < np.abs(phi[0] - phi[1]).max() < 1e-2, np.abs(phi[0] - phi[1]).max()
+
+
 def test_childless_leaf_supports_keep_the_free_part_and_follow_add_obstacle(scenarios):
     """In cluttered, a leaf into which nothing was purged avoids only the free part of the boundaries it
     keeps: leaf 17 (parent 12, grandparent 5) gets a support that would reach ∂O_5 inside O_12 (7 mm with
