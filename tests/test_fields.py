@@ -8,7 +8,7 @@ import pytest
 from conftest import DEEP_FOREST_SEEDS, SCENARIOS, deep_forest, free_samples, goal_of
 
 import htjax
-from htjax.fields import navigation_function
+from htjax.fields import model_map, navigation_function
 from htjax.squircles import beta
 
 
@@ -239,3 +239,55 @@ def test_large_deep_forests_are_finite_and_navigation_functions(seed):
     assert np.all(up[:, 1:]) and np.all(phis[:, -1] > phis[:, 0]), "φ must rise to 1 at every boundary"
     assert up[:, 0].mean() >= 0.99, f"φ falls from 1 cm to 0.1 mm off {np.sum(~up[:, 0])} of {len(b)} probes"
     _check_grad_against_differences(w, g, free_samples(w, 64, seed=3))
+
+
+def _random_worlds(seed: int, n: int, capacity: int = 16):
+    """n random worlds in a 4 m x 4 m workspace: 1-8 squircles of random size, rotation and curvature, placed
+    anywhere (some cross the boundary: walls; some overlap: trees), robot radius 0 or 0.1 m; draws that
+    World.build refuses (cycles, obstacles outside) are skipped. One capacity: one compilation."""
+    rng = np.random.default_rng(seed)
+    ws = htjax.Squircle((2.0, 2.0), (4.0, 4.0), 0.0, 0.99)
+    out = []
+    while len(out) < n:
+        obs = [htjax.Squircle(tuple(rng.uniform(-0.2, 4.2, 2)), tuple(rng.uniform(0.1, 1.2, 2)),
+                              float(rng.uniform(-np.pi, np.pi)), float(rng.choice([0.0, 0.5, 0.9, 0.99])))
+               for _ in range(rng.integers(1, 9))]
+        try:
+            w = htjax.World.build(ws, obs, robot_radius=float(rng.choice([0.0, 0.1])), capacity=capacity)
+        except ValueError:
+            continue
+        q = rng.uniform(0.0, 4.0, (300, 2))
+        q = q[w.is_free_np(q)]
+        if len(q) >= 50:
+            out.append((w, q))
+    return out
+
+
+_model_jacobian = jax.jit(jax.vmap(jax.jacfwd(model_map, argnums=1), in_axes=(None, 0, None)))
+
+
+@pytest.mark.slow
+def test_random_worlds_with_walls_are_navigation_functions():
+    """A fuzz of the issue's per-world properties over 24 random worlds of overlapping, rotated squircles that
+    also cross the workspace's boundary at random angles (the built-ins' walls are axis-aligned, the random
+    forests above have none): φ, ∇φ finite, φ ∈ [0, 1) on free points, φ(goal) < 1e-6, det J of the chain > 0
+    (at 49 of them),
+    φ rising monotonically from 0.1 mm to 1 nm off every boundary and from 1 cm to 1 nm overall. From 1 cm to
+    0.1 mm it falls at a few probes, as in the deep forests above (its docstring), so that step has a bound,
+    not zero: measured 2026-12-25, 13 of these worlds' 1,944 probes (0.7%), and 81 of 48,165 (0.2%) in 161
+    other such worlds."""
+    falls, probes = 0, 0
+    for w, q in _random_worlds(7, 24):
+        g = q[0]
+        phi, grad = (np.asarray(v) for v in htjax.potential_and_gradient(w, g, q))
+        assert np.all(np.isfinite(phi)) and np.all(np.isfinite(grad))
+        assert phi.min() >= 0.0 and phi.max() < 1.0 and phi[0] < 1e-6
+        J = np.asarray(_model_jacobian(w, jnp.asarray(q[1:50]), jnp.asarray(g)))
+        assert np.all(J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0] > 0)
+        b, nrm = _boundary_probes(w)
+        phis = np.stack([np.asarray(htjax.potential(w, g, b + d * nrm)) for d in (1e-2, 1e-4, 1e-6, 1e-9)], 1)
+        assert np.all(np.isfinite(phis)) and np.all(phis <= 1.0) and np.all(phis[:, 0] < 1.0)
+        up = (np.diff(phis, axis=1) > 0) | (phis[:, 1:] >= 1.0 - 1e-15)
+        assert np.all(up[:, 1:]) and np.all(phis[:, -1] > phis[:, 0])
+        falls, probes = falls + int(np.sum(~up[:, 0])), probes + len(b)
+    assert probes > 1500 and falls <= 0.01 * probes, (falls, probes)
