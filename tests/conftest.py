@@ -202,3 +202,27 @@ def deep_forest(seed: int):
     w = World.build(ws, obs, robot_radius=0.1, capacity=32)
     assert w.n_obstacles == 31 and w.max_depth == 4, (w.n_obstacles, w.max_depth)
     return w, free_samples(w, 1, seed=seed)[0]
+
+
+@functools.lru_cache(maxsize=2)
+def random_worlds(seed: int, n: int, capacity: int = 16):
+    """n random worlds in a 4 m x 4 m workspace: 1-8 squircles of random size, rotation and curvature, placed
+    anywhere (some cross the boundary: walls; some overlap: trees), robot radius 0 or 0.1 m; draws that
+    World.build refuses (cycles, obstacles outside) are skipped. (world, its free points among 300 uniform
+    draws) pairs; one capacity, so one compilation."""
+    rng = np.random.default_rng(seed)
+    ws = htjax.Squircle((2.0, 2.0), (4.0, 4.0), 0.0, 0.99)
+    out = []
+    while len(out) < n:
+        obs = [htjax.Squircle(tuple(rng.uniform(-0.2, 4.2, 2)), tuple(rng.uniform(0.1, 1.2, 2)),
+                              float(rng.uniform(-np.pi, np.pi)), float(rng.choice([0.0, 0.5, 0.9, 0.99])))
+               for _ in range(rng.integers(1, 9))]
+        try:
+            w = htjax.World.build(ws, obs, robot_radius=float(rng.choice([0.0, 0.1])), capacity=capacity)
+        except ValueError:
+            continue
+        q = rng.uniform(0.0, 4.0, (300, 2))
+        q = q[w.is_free_np(q)]
+        if len(q) >= 50:
+            out.append((w, q))
+    return tuple(out)

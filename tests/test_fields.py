@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import DEEP_FOREST_SEEDS, SCENARIOS, deep_forest, free_samples, goal_of
+from conftest import DEEP_FOREST_SEEDS, SCENARIOS, deep_forest, free_samples, goal_of, random_worlds
 
 import htjax
 from htjax.fields import model_map, navigation_function
@@ -241,28 +241,6 @@ def test_large_deep_forests_are_finite_and_navigation_functions(seed):
     _check_grad_against_differences(w, g, free_samples(w, 64, seed=3))
 
 
-def _random_worlds(seed: int, n: int, capacity: int = 16):
-    """n random worlds in a 4 m x 4 m workspace: 1-8 squircles of random size, rotation and curvature, placed
-    anywhere (some cross the boundary: walls; some overlap: trees), robot radius 0 or 0.1 m; draws that
-    World.build refuses (cycles, obstacles outside) are skipped. One capacity: one compilation."""
-    rng = np.random.default_rng(seed)
-    ws = htjax.Squircle((2.0, 2.0), (4.0, 4.0), 0.0, 0.99)
-    out = []
-    while len(out) < n:
-        obs = [htjax.Squircle(tuple(rng.uniform(-0.2, 4.2, 2)), tuple(rng.uniform(0.1, 1.2, 2)),
-                              float(rng.uniform(-np.pi, np.pi)), float(rng.choice([0.0, 0.5, 0.9, 0.99])))
-               for _ in range(rng.integers(1, 9))]
-        try:
-            w = htjax.World.build(ws, obs, robot_radius=float(rng.choice([0.0, 0.1])), capacity=capacity)
-        except ValueError:
-            continue
-        q = rng.uniform(0.0, 4.0, (300, 2))
-        q = q[w.is_free_np(q)]
-        if len(q) >= 50:
-            out.append((w, q))
-    return out
-
-
 _model_jacobian = jax.jit(jax.vmap(jax.jacfwd(model_map, argnums=1), in_axes=(None, 0, None)))
 
 
@@ -277,7 +255,7 @@ def test_random_worlds_with_walls_are_navigation_functions():
     not zero: measured 2026-12-25, 13 of these worlds' 1,944 probes (0.7%), and 81 of 48,165 (0.2%) in 161
     other such worlds."""
     falls, probes = 0, 0
-    for w, q in _random_worlds(7, 24):
+    for w, q in random_worlds(7, 24):
         g = q[0]
         phi, grad = (np.asarray(v) for v in htjax.potential_and_gradient(w, g, q))
         assert np.all(np.isfinite(phi)) and np.all(np.isfinite(grad))
