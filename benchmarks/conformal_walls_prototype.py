@@ -476,7 +476,12 @@ def potential_with_stars(world, room, p, q, goal, delta, kind="green", K=None, e
 
 def purged_potential(world, q, goal, kind="relative", K=None, eps=1.0):
     """``kind`` on the engine's own bounded point world (every wall and leaf purged radially, star→sphere,
-    the collapse to points), normalised to the unit disk, the goal's image taken to 0: no conformal map."""
+    the collapse to points), normalised to the unit disk, the goal's image taken to 0: no conformal map.
+
+    NaN nearer than ~0.1 mm to a purged wall's face: the purge squeezes that layer against the disk's circle
+    below float64's resolution of |u| here (the engine's own φ keeps it through the β's), so A = −ln|u|²
+    rounds to ≤ 0. The descents it is compared by do not get there: at ε = 1 (60 starts) office p1's failures
+    end 5-18 cm and one_wall "low"'s 30 cm from the nearest boundary, none at a NaN."""
     from htjax.fields import goal_star
     from htjax.transforms import forest_to_star
     from htjax.transforms.sphere_to_point import sphere_to_point_stars_only

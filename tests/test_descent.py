@@ -686,6 +686,34 @@ def test_conformal_walls_prototype_descends_where_the_purged_wall_stalls():
     assert rate >= 0.95, rate
 
 
+def test_conformal_prototype_purged_variant_runs_the_engine_point_world(tmp_path, capsys):
+    """The prototype's ``--purged`` comparison (its disk potentials on the engine's own point world, walls
+    purged radially, no fit): one row per kind, ε and region in its JSON and table. Its potential is −∞ at
+    the goal, and off one_wall's east face (x = 2.2, y = 1) finite from 30 cm to 1 mm with the purge's valley
+    in it (measured 0.064 / −0.019 / 0.389 / 1.186 at 30 / 10 / 1 / 0.1 cm for "low", ε = 0.3): it falls
+    towards the face, then rises. Nearer than ~0.1 mm it is NaN (purged_potential's docstring)."""
+    import json
+    import pathlib
+
+    cw = benchmark_module("conformal_walls_prototype")
+    path = str(pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml")
+    out = tmp_path / "purged.json"
+    cw.main([path, "--purged", "--kind", "relative", "--eps", "0.3", "1", "--n", "3", "--steps", "4",
+             "--out", str(out)])
+    rows = json.loads(out.read_text())
+    assert [(r["potential"], r["eps"], r["region"]) for r in rows] == [
+        ("purged-relative", e, r) for e in (0.3, 1.0) for r in ("low", "high")]
+    assert all(0.0 <= r["rate"] <= 1.0 for r in rows) and "relative" in capsys.readouterr().out
+    from htjax.scenario import load_scenario
+
+    sc = load_scenario(path)
+    g = jnp.asarray(sc.regions["low"].center)
+    pot = lambda x: float(cw.purged_potential(sc.world, jnp.asarray(x), g, "relative", None, 0.3))  # noqa: E731
+    assert pot(g) == -np.inf
+    face = [pot([2.2 + d, 1.0]) for d in (0.3, 0.1, 0.01, 1e-3)]  # towards the wall's east face (x = 2.2)
+    assert np.all(np.isfinite(face)) and face[1] < min(face[0], face[2]) and face[3] > face[2], face
+
+
 def test_conformal_prototype_relative_potential_descends_from_a_crowded_cluster():
     """The prototype's disk potentials (benchmarks/conformal_walls_prototype.disk_potential) where the Riemann
     map crowds a far room against the circle: six stars' points and 300 starts within ~1e-5 of it, the goal
