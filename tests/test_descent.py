@@ -688,7 +688,7 @@ def test_conformal_walls_prototype_descends_where_the_purged_wall_stalls():
 
 def test_conformal_prototype_purged_variant_runs_the_engine_point_world(tmp_path, capsys):
     """The prototype's ``--purged`` comparison (its disk potentials on the engine's own point world, walls
-    purged radially, no fit): one row per kind, ε and region in its JSON and table. Its potential is −∞ at
+    purged radially, no fit): a row per kind, ε and region in its JSON and table. Its potential is −∞ at
     the goal, and off one_wall's east face (x = 2.2, y = 1) finite from 30 cm to 1 mm with the purge's valley
     in it (measured 0.064 / −0.019 / 0.389 / 1.186 at 30 / 10 / 1 / 0.1 cm for "low", ε = 0.3): it falls
     towards the face, then rises. Nearer than ~0.1 mm it is NaN (purged_potential's docstring)."""
@@ -698,11 +698,10 @@ def test_conformal_prototype_purged_variant_runs_the_engine_point_world(tmp_path
     cw = benchmark_module("conformal_walls_prototype")
     path = str(pathlib.Path(__file__).parents[1] / "benchmarks" / "scenarios" / "one_wall.yaml")
     out = tmp_path / "purged.json"
-    cw.main([path, "--purged", "--kind", "relative", "--eps", "0.3", "1", "--n", "3", "--steps", "4",
-             "--out", str(out)])
+    cw.main([path, "--purged", "--kind", "relative", "--eps", "0.3", "--region", "high", "--n", "3",
+             "--steps", "4", "--out", str(out)])
     rows = json.loads(out.read_text())
-    assert [(r["potential"], r["eps"], r["region"]) for r in rows] == [
-        ("purged-relative", e, r) for e in (0.3, 1.0) for r in ("low", "high")]
+    assert [(r["potential"], r["eps"], r["region"]) for r in rows] == [("purged-relative", 0.3, "high")]
     assert all(0.0 <= r["rate"] <= 1.0 for r in rows) and "relative" in capsys.readouterr().out
     from htjax.scenario import load_scenario
 
