@@ -474,7 +474,7 @@ def potential_with_stars(world, room, p, q, goal, delta, kind="green", K=None, e
     return disk_potential(u, pts, kind, K, eps)
 
 
-def purged_potential(world, q, goal, kind="relative", K=None, eps=1.0):
+def purged_potential(world, room, q, goal, kind="relative", K=None, eps=1.0):
     """``kind`` on the engine's own bounded point world (every wall and leaf purged radially, star→sphere,
     the collapse to points), normalised to the unit disk, the goal's image taken to 0: no conformal map.
 
@@ -496,9 +496,8 @@ def purged_potential(world, q, goal, kind="relative", K=None, eps=1.0):
         return (xb[0] + 1j * xb[1] - c0) / world.rho0
 
     a = disk(jnp.asarray(goal))
-    stars = np.flatnonzero(np.asarray(world.active) & (np.asarray(world.parent) == ROOT))
-    pts = [mobius((world.centers[i][0] + 1j * world.centers[i][1] - c0) / world.rho0, a) for i in stars]
-    return disk_potential(mobius(disk(q), a), pts, kind, len(stars) + 1.0 if K is None else K, eps)
+    pts = [mobius((world.centers[i][0] + 1j * world.centers[i][1] - c0) / world.rho0, a) for i in room.stars]
+    return disk_potential(mobius(disk(q), a), pts, kind, len(room.stars) + 1.0 if K is None else K, eps)
 
 
 def disk_potential(u, pts, kind="green", K=7.0, eps=1.0):
@@ -552,26 +551,29 @@ def main(argv=None):
     unknown = sorted(set(regions) - set(sc.regions))
     if unknown:
         ap.error(f"--region: {unknown} not in {sorted(sc.regions)}")
-    if args.purged:
-        return _purged_rates(sc, args, regions)
-    z0 = np.asarray(args.z0) if args.z0 else room.centre()
-    cm = ConformalMap(room, z0, n_poles=args.poles, degree=args.degree, d_min=args.d_min, inner=args.inner,
-                      reweight=args.reweight)
-    print(f"{sc.name}: {len(room.walls)} walls, {len(room.stars)} stars; fit {cm.n_rows} x {cm.n_cols} in"
-          f" {cm.fit_s:.1f} s, |ln|f|| on the boundary ≤ {cm.fit_error:.1e} (3x finer samples:"
-          f" {cm.check_error:.1e}); the boundary's displacement ≤ {cm.displacement:.1e} m")
-    p = cm.jax_params()
     starts = free_starts(w, args.n, seed=args.seed)
     rows = []
-    if args.walls_only:
-        ww = World.build(w.workspace(), room.shapes)
-        free = lambda q: free_margin(ww, q) > 0  # noqa: E731
-        variants = [("walls-only", None)]
+    free = lambda q: free_margin(w, q) > 0  # noqa: E731
+    variants = [(k, e) for k in args.kind for e in (args.eps if k != "paper" else [0.0])]
+    fit = {}
+    if args.purged:  # no fit: the disk potentials on the engine's own point world
+        variants = [("purged-" + k, e) for k, e in variants]
     else:
-        free = lambda q: free_margin(w, q) > 0  # noqa: E731
-        variants = [(k, e) for k in args.kind for e in (args.eps if k != "paper" else [0.0])]
+        z0 = np.asarray(args.z0) if args.z0 else room.centre()
+        cm = ConformalMap(room, z0, n_poles=args.poles, degree=args.degree, d_min=args.d_min,
+                          inner=args.inner, reweight=args.reweight)
+        print(f"{sc.name}: {len(room.walls)} walls, {len(room.stars)} stars; fit {cm.n_rows} x {cm.n_cols} in"
+              f" {cm.fit_s:.1f} s, |ln|f|| on the boundary ≤ {cm.fit_error:.1e} (3x finer samples:"
+              f" {cm.check_error:.1e}); the boundary's displacement ≤ {cm.displacement:.1e} m")
+        p = cm.jax_params()
+        fit = dict(fit_error=cm.fit_error, check_error=cm.check_error, displacement=cm.displacement,
+                   reweight=args.reweight)
+        if args.walls_only:
+            ww = World.build(w.workspace(), room.shapes)
+            free = lambda q: free_margin(ww, q) > 0  # noqa: E731
+            variants = [("walls-only", None)]
     delta = collapse_delta(w, room)
-    print(f"{'potential':<12}{'eps':>6}  " + "  ".join(f"{r:>6}" for r in regions))
+    print(f"{'potential':<16}{'eps':>6}  " + "  ".join(f"{r:>6}" for r in regions))
     for kind, eps in variants:
         rates = []
         for r in regions:
@@ -579,6 +581,9 @@ def main(argv=None):
             if kind == "walls-only":
                 a = f_jax(p, g)
                 pot = lambda q, a=a: green_walls(p, q, a)  # noqa: E731
+            elif kind.startswith("purged-"):
+                pot = lambda q, g=g, kind=kind[7:], eps=eps: purged_potential(  # noqa: E731
+                    w, room, q, g, kind, args.K, eps)
             else:
                 pot = lambda q, g=g, kind=kind, eps=eps: potential_with_stars(  # noqa: E731
                     w, room, p, q, g, delta, kind, args.K, eps)
@@ -587,37 +592,8 @@ def main(argv=None):
             rate = float(np.mean(np.linalg.norm(ends - np.asarray(g), axis=1) < 0.02))
             rates.append(rate)
             rows.append(dict(scenario=sc.name, region=r, potential=kind, eps=eps, K=args.K, n=args.n,
-                             steps=args.steps, h=args.h, rate=rate, seconds=time.perf_counter() - t0,
-                             fit_error=cm.fit_error, check_error=cm.check_error,
-                             displacement=cm.displacement, reweight=args.reweight))
-        print(f"{kind:<12}{eps if eps is not None else '':>6}  " + "  ".join(f"{x:>6.1%}" for x in rates))
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as fh:
-        json.dump(rows, fh, indent=1)
-    return rows
-
-
-def _purged_rates(sc, args, regions):
-    """The CLI's ``--purged`` table: ``purged_potential``'s plain descents per kind, ε and region."""
-    from htjax.descent import free_starts
-    from htjax.fields import free_margin
-
-    w = sc.world
-    starts = free_starts(w, args.n, seed=args.seed)
-    free = lambda q: free_margin(w, q) > 0  # noqa: E731
-    rows = []
-    print(f"{'purged':<12}{'eps':>6}  " + "  ".join(f"{r:>6}" for r in regions))
-    for kind in args.kind:
-        for eps in args.eps:
-            rates = []
-            for r in regions:
-                g = jnp.asarray(sc.regions[r].center)
-                pot = lambda q, g=g, kind=kind, eps=eps: purged_potential(w, q, g, kind, args.K, eps)  # noqa: E731
-                ends = plain_descents(pot, free, g, starts, args.steps, args.h)
-                rates.append(float(np.mean(np.linalg.norm(ends - np.asarray(g), axis=1) < 0.02)))
-                rows.append(dict(scenario=sc.name, region=r, potential="purged-" + kind, eps=eps, K=args.K,
-                                 n=args.n, steps=args.steps, h=args.h, rate=rates[-1]))
-            print(f"{kind:<12}{eps:>6}  " + "  ".join(f"{x:>6.1%}" for x in rates))
+                             steps=args.steps, h=args.h, rate=rate, seconds=time.perf_counter() - t0, **fit))
+        print(f"{kind:<16}{eps if eps is not None else '':>6}  " + "  ".join(f"{x:>6.1%}" for x in rates))
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as fh:
         json.dump(rows, fh, indent=1)

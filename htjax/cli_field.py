@@ -45,7 +45,7 @@ def run_field(args) -> int:
     """Evaluate φ, ∇φ on a grid; write the figure / npz; print throughput."""
     import numpy as np
 
-    from htjax.api import potential_and_gradient
+    from htjax.api import _goal, potential_and_gradient
     from htjax.scenario import load_scenario
 
     if not args.resolution > 0:
@@ -53,9 +53,7 @@ def run_field(args) -> int:
     sc = load_scenario(args.scenario)
     world = sc.world
     goal = goal_pose(sc, args.goal)
-    if not bool(world.is_free_np(np.asarray(goal[:2]))):  # before the grid and its header line
-        raise ValueError(f"--goal {goal[:2]} is not in free space (inside an inflated obstacle or outside "
-                         "the workspace)")
+    _goal(world, goal[:2])  # the API's check (free space), before the grid and its header line
     roots = None
     if args.probe_roots:
         from htjax.rooting import probe_roots

@@ -703,11 +703,15 @@ def test_conformal_prototype_purged_variant_runs_the_engine_point_world(tmp_path
     rows = json.loads(out.read_text())
     assert [(r["potential"], r["eps"], r["region"]) for r in rows] == [("purged-relative", 0.3, "high")]
     assert all(0.0 <= r["rate"] <= 1.0 for r in rows) and "relative" in capsys.readouterr().out
+    import jax
+
     from htjax.scenario import load_scenario
 
     sc = load_scenario(path)
-    g = jnp.asarray(sc.regions["low"].center)
-    pot = lambda x: float(cw.purged_potential(sc.world, jnp.asarray(x), g, "relative", None, 0.3))  # noqa: E731
+    w, g = sc.world, jnp.asarray(sc.regions["low"].center)  # the world built outside the trace below
+    room = cw.Room(w)
+    f = jax.jit(lambda x: cw.purged_potential(w, room, x, g, "relative", None, 0.3))
+    pot = lambda x: float(f(jnp.asarray(x, dtype=jnp.float64)))  # noqa: E731
     assert pot(g) == -np.inf
     face = [pot([2.2 + d, 1.0]) for d in (0.3, 0.1, 0.01, 1e-3)]  # towards the wall's east face (x = 2.2)
     assert np.all(np.isfinite(face)) and face[1] < min(face[0], face[2]) and face[3] > face[2], face
