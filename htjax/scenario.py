@@ -89,9 +89,14 @@ class Scenario:
     def build_world(self, **overrides):
         """A new :class:`htjax.World` of this scenario with ``overrides`` of its ``params`` (e.g. ``K=50``,
         ``capacity=32``); the keyword arguments of :meth:`htjax.World.build`."""
+        import jax
+
         from htjax.world import World
 
-        return World.build(self.workspace, self.obstacles, self.robot_radius, **{**self.params, **overrides})
+        # concrete even when first used inside a jit trace (the cached world would hold leaked tracers)
+        with jax.ensure_compile_time_eval():
+            return World.build(self.workspace, self.obstacles, self.robot_radius,
+                               **{**self.params, **overrides})
 
     @property
     def rollout_world(self):

@@ -183,3 +183,19 @@ def test_benchmark_scenarios_load(name, n_walls, regions):
     assert np.all(np.asarray(sc.world.parent)[:n_walls] == WORKSPACE)
     assert set(sc.regions) == regions
     assert all(sc.world.is_free_np(r.center) for r in sc.regions.values())
+
+
+def test_a_scenario_world_first_used_inside_a_trace_is_concrete():
+    """Scenario.world is built on first use and cached: built inside a jit trace it once held tracers (World
+    .build's jnp operations were traced), and every later use raised a TracerArrayConversionError. It is now
+    built concretely wherever it is first used."""
+    import jax
+    import jax.numpy as jnp
+
+    import htjax.world  # noqa: F401  (float64 on before the trace, as any JAX module of htjax does)
+
+    sc = htjax.load_scenario("hardware")
+    total = jax.jit(lambda x: x + jnp.sum(sc.world.centers))(1.0)
+    assert float(total) == pytest.approx(1.0 + float(np.sum(np.asarray(sc.world.centers))))
+    assert isinstance(sc.world.active, jax.Array) and not isinstance(sc.world.active, jax.core.Tracer)
+    assert 0.0 < float(htjax.potential(sc.world, (0.6, 4.6), [[1.0, 1.0]])[0]) < 1.0
