@@ -917,7 +917,10 @@ def fit_into_forest(
     closes a cycle, which no star forest can hold; dropped, the obstacle it stands for stays unknown.
     Instead it keeps its overlap with one of them (tried in turn, the largest first: at most
     ``max_tries``) and is pulled back from the others until it only touches them in the configuration
-    space: the robot cannot pass between them (zero clearance), and the world stays a forest.
+    space: the robot cannot pass between them (zero clearance), and the world stays a forest. Of these
+    cuts the largest that builds a forest within ``depth_capacity`` is returned (until 2026-12-25 only the
+    largest was tried, and dropped when it hung too deep: a random world's estimate-mode mission then never
+    knew a beam closing a pocket, and its robot stood at the beam's lidar hits until it gave up a region).
     """
     from htjax.forest import build_forest
 
@@ -960,9 +963,9 @@ def fit_into_forest(
                 cand = cut_back(cand, test)
         if cand is not None and acyclic(cand):
             a = cand.size[0] * cand.size[1]
-            if a > best_area:
+            if a > best_area and valid(cand):  # the largest valid cut (a larger one may be too deep)
                 best, best_area = cand, a
-    return best if best is not None and valid(best) else None
+    return best
 
 
 @dataclasses.dataclass(frozen=True)

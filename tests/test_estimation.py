@@ -193,6 +193,28 @@ def test_an_estimate_closing_an_overlap_cycle_is_cut_back_to_touch():
     assert fit_into_forest(c, [a, b], ws, r) == c
 
 
+def test_a_cut_too_deep_for_the_depth_capacity_gives_way_to_a_smaller_valid_one():
+    """x is a star and y its leaf; n overlaps both (a cycle). Cut back to touch x (keeping y) n keeps more of
+    its area but hangs below y at depth 2; cut back to touch y it is a second leaf of x (depth 1). With a
+    depth capacity of 2 (depths 0 and 1) the larger cut is invalid and the smaller one must be returned: it
+    was dropped (None), and a random world's estimate-mode mission then never knew a beam that closed a
+    pocket; its robot stood at the beam's hits until every region was given up."""
+    from htjax.estimation import fit_into_forest
+    from htjax.forest import build_forest
+
+    ws = Squircle((2.0, 2.0), (4.0, 4.0), 0.0, 0.99)
+    x = Squircle((1.0, 1.0), (1.6, 0.3), 0.0, 0.9)
+    y = Squircle((1.45, 1.5), (0.3, 0.9), 0.0, 0.9)
+    n = Squircle((1.2, 1.35), (0.8, 0.5), 0.0, 0.9)
+    free = fit_into_forest(n, [x, y], ws, 0.0)  # no depth limit: the largest cut, below y
+    assert free is not None and build_forest([x, y, free], ws).depth[2] == 2
+    deep_enough = fit_into_forest(n, [x, y], ws, 0.0, depth_capacity=2)
+    assert deep_enough is not None
+    f = build_forest([x, y, deep_enough], ws)
+    assert f.depth[2] == 1 and f.parent[2] == 0
+    assert deep_enough.size[0] * deep_enough.size[1] < free.size[0] * free.size[1]
+
+
 @pytest.mark.slow
 def test_refits_do_not_grow_a_box_over_unseen_space():
     """In `cluttered` the robot passes left of obstacles 1 and 2 (poses of the estimate-mode mission, seed
