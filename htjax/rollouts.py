@@ -310,15 +310,20 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, 
 
     ``points`` (P, 2): measured obstacle points (the mission's last lidar hits in estimate mode; far away
     where a ray missed). A step must then also end farther than ``clearance`` (default the robot radius)
-    from every one of them: the known world holds fitted squircles, which can miss part of what the lidar
-    saw (an estimate cut back so that the obstacles stay a forest), and the field alone would drive into it
-    (measured: office, estimate mode, seed 0 crossed the tip of the wall at (1.2, 2.9), 11 cm deep)."""
+    from every one of them, or no nearer to them than the pose: the known world holds fitted squircles, which
+    can miss part of what the lidar saw (an estimate cut back so that the obstacles stay a forest), and the
+    field alone would drive into it (measured: office, estimate mode, seed 0 crossed the tip of the wall at
+    (1.2, 2.9), 11 cm deep). A new scan can put a hit nearer than ``clearance`` to where the robot already
+    is; a step that gets no nearer is then allowed, so that the robot can leave (with every step within the
+    clearance refused, a random world's robot stood 2 cm from a hit, turning on the spot, until the mission
+    gave up every region)."""
     scales = jnp.concatenate([0.5 ** jnp.arange(halvings + 1.0), jnp.zeros(1)])
     ends = jax.vmap(lambda s: unicycle_step(pose, s * v, w, dt)[:2])(scales)
     ok = jax.vmap(lambda q: free_margin(world, q) > 0)(ends)
     if points is not None:
         r2 = (world.robot_radius if clearance is None else clearance) ** 2
-        ok = ok & jax.vmap(lambda q: jnp.min(jnp.sum((points - q) ** 2, axis=-1)) > r2)(ends)
+        d2 = jax.vmap(lambda q: jnp.min(jnp.sum((points - q) ** 2, axis=-1)))(ends)  # the last end: the pose
+        ok = ok & ((d2 > r2) | (d2 >= d2[-1]))
     if bounds is not None:
 
         def barrier(_):

@@ -279,8 +279,8 @@ def test_tiled_rollout_agrees_with_the_robot_by_robot_loop(scenarios, name):
 
 def test_step_guard_keeps_clear_of_measured_points(scenarios):
     """guarded_speed with lidar hit points: a step that would end within the robot radius of a measured point
-    is halved until it does not (the mission's guard against obstacle parts its estimates miss); far-away
-    points change nothing."""
+    is halved until it does not (the mission's guard against obstacle parts its estimates miss), unless it
+    gets no nearer to them than the pose already is; far-away points change nothing."""
     import jax.numpy as jnp
 
     from htjax.controller import make_robot
@@ -301,6 +301,14 @@ def test_step_guard_keeps_clear_of_measured_points(scenarios):
     ahead = far.at[5].set(jnp.array([0.6 + 0.28, 0.6]))
     assert float(guarded_speed(robot, world, pose, v, 0.0, dt, points=ahead)) == v
     assert float(guarded_speed(robot, world, pose, v, 0.0, dt, points=ahead, clearance=0.23)) == 0.5 * v
+    # a new scan's hit nearer than the clearance (12 cm behind, 10 cm to the side): steps that get no nearer
+    # to it are allowed, so the robot can leave; a step towards it is still refused
+    behind = far.at[2].set(jnp.array([0.6 - 0.12, 0.6]))
+    assert float(guarded_speed(robot, world, pose, v, 0.0, dt, points=behind)) == v  # away from it
+    assert float(guarded_speed(robot, world, pose, -v, 0.0, dt, points=behind)) == 0.0  # towards it
+    side = far.at[2].set(jnp.array([0.6, 0.6 + 0.1]))
+    assert float(guarded_speed(robot, world, pose.at[2].set(-1.0), v, 0.0, dt, points=side)) == v
+    assert float(guarded_speed(robot, world, pose.at[2].set(1.0), v, 0.0, dt, points=side)) == 0.0
 
 
 @pytest.mark.slow
