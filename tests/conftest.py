@@ -226,3 +226,39 @@ def random_worlds(seed: int, n: int, capacity: int = 16):
         if len(q) >= 50:
             out.append((w, q))
     return tuple(out)
+
+
+def random_scenarios(seed: int, n: int):
+    """n random scenarios (validated by htjax.scenario.parse_scenario) in a 6 m x 6 m workspace: 8-20
+    squircles of random size, rotation and curvature anywhere (walls, trees), robot radius 0 or 0.1 m, 32
+    slots (the missions' capacity); a start and three regions r0-r2 at free points whose 8 neighbours 0.25 m
+    away are free too; task ``F(r0 & F r1) & F r2`` or ``G F r0 & G F r1`` (alternately). Draws that
+    World.build refuses, or with too little room for the regions, are skipped. The fuzz of 2026-12-25 (seeds
+    1-7)."""
+    from htjax.scenario import parse_scenario
+
+    rng = np.random.default_rng(seed)
+    out = []
+    ring = 0.25 * np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], 1)
+    while len(out) < n:
+        obs = [{"center": [float(v) for v in rng.uniform(-0.2, 6.2, 2)],
+                "size": [float(v) for v in rng.uniform(0.1, 1.2, 2)],
+                "theta": float(rng.uniform(-np.pi, np.pi)), "s": float(rng.choice([0.0, 0.5, 0.9, 0.99]))}
+               for _ in range(rng.integers(8, 21))]
+        data = {"name": f"random{seed}_{len(out)}", "robot_radius": float(rng.choice([0.0, 0.1])),
+                "workspace": {"center": [3, 3], "size": [6, 6], "theta": 0, "s": 0.99}, "obstacles": obs,
+                "params": {"capacity": 32}}
+        try:
+            w = parse_scenario(data).world
+        except ValueError:
+            continue
+        q = rng.uniform(0.3, 5.7, (600, 2))
+        ok = [p for p in q[w.is_free_np(q)] if w.is_free_np(p + ring).all()][:4]
+        if len(ok) < 4:
+            continue
+        data["start"] = [float(ok[0][0]), float(ok[0][1]), float(rng.uniform(-3, 3))]
+        data["regions"] = {f"r{i}": {"center": [float(p[0]), float(p[1])], "radius": 0.2,
+                                     "theta": float(rng.uniform(-3, 3))} for i, p in enumerate(ok[1:])}
+        data["task"] = "F(r0 & F r1) & F r2" if len(out) % 2 == 0 else "G F r0 & G F r1"
+        out.append(parse_scenario(data))
+    return out

@@ -62,7 +62,7 @@ again): all 10 and hardware's 5 pass, 0 collisions (office 38-97 s, cluttered 16
 
 import numpy as np
 import pytest
-from conftest import check_mission
+from conftest import check_mission, random_scenarios
 
 from htjax import mission as M
 from htjax.scenario import load_scenario
@@ -114,3 +114,18 @@ def test_estimate_mission_matrix(name, seed):
           f"{m['replans']} re-plans, collisions {m['collisions']}, clearance {m['min_clearance_m']:.3f} m")
     check_mission(res)
     check_estimates(sc, res, perception, on_truth=seed == 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode, seed", [("estimate", 6), ("oracle", 7)])
+def test_missions_in_random_worlds(mode, seed):
+    """Missions in 8 random worlds per mode (conftest.random_scenarios: 8-20 squircles in 6 m x 6 m, walls at
+    random angles, three regions, two kinds of task): each satisfies its task without a collision. The fuzz
+    these come from (2026-12-25): 172 oracle missions all satisfied; of 90 estimate ones 89 after two fixes
+    (fit_into_forest dropping estimates whose largest cut hung too deep; the step guard refusing every step
+    within a hit's clearance), 87 before. The one left (seed 5, world 6) gives up every region at the same
+    spot: two estimates of one ellipse, cut back to touch, leave a notch 5 cm deep in front of its lidar hits,
+    and the field leads into it, where the step guard holds the robot."""
+    for sc in random_scenarios(seed, 8):
+        res = M.run_mission(sc, config=M.MissionConfig(mode=mode, max_time=300.0))
+        check_mission(res)
