@@ -915,12 +915,15 @@ def fit_into_forest(
 
     An estimate that overlaps two obstacles of one tree (or one and the workspace boundary, both walls)
     closes a cycle, which no star forest can hold; dropped, the obstacle it stands for stays unknown.
-    Instead it keeps its overlap with one of them (tried in turn, the largest first: at most
-    ``max_tries``) and is pulled back from the others until it only touches them in the configuration
-    space: the robot cannot pass between them (zero clearance), and the world stays a forest. Of these
-    cuts the largest that builds a forest within ``depth_capacity`` is returned (until 2026-12-25 only the
-    largest was tried, and dropped when it hung too deep: a random world's estimate-mode mission then never
-    knew a beam closing a pocket, and its robot stood at the beam's lidar hits until it gave up a region).
+    Instead it keeps its overlap with one of them per tree (the choices tried in turn, the largest first:
+    at most ``max_tries`` combinations) and is pulled back from the others until it only touches them in
+    the configuration space: the robot cannot pass between them (zero clearance), and the world stays a
+    forest. Its overlaps with other trees close no cycle and stay (until 2026-12-25 every overlap but one
+    was cut: the pieces left touching made notches, and in a random world two estimates of one ellipse left
+    one 5 cm deep in front of its lidar hits, where the field led the robot and the step guard held it
+    until the mission gave up every region). Of these cuts the largest that builds a forest within
+    ``depth_capacity`` is returned (until 2026-12-25 only the largest was tried, and dropped when it hung too
+    deep: a beam closing a pocket stayed unknown, and the robot stood at its hits until it gave up a region).
     """
     from htjax.forest import build_forest
 
@@ -951,11 +954,17 @@ def fit_into_forest(
     hits = links(sq)
     area = [grown[i].size[0] * grown[i].size[1] if i < n else math.inf for i in hits]
     hits = [hits[k] for k in np.argsort(-np.asarray(area), kind="stable")]  # the boundary first, then large
+    # a cycle needs two links into one component: keep one link per component, cut the others
+    groups: dict[int, list[int]] = {}
+    for i in hits:
+        groups.setdefault(comp[i], []).append(i)
+    choices = [g for g in groups.values() if len(g) > 1]
     best, best_area = None, -1.0
-    for keep in hits[:max_tries]:
+    for keeps in itertools.islice(itertools.product(*choices), max_tries):
+        drop = [i for g, keep in zip(choices, keeps, strict=True) for i in g if i != keep]
         # one side at a time, against each obstacle (and the boundary) it must only touch
-        tests = [lambda s, i=i: _overlap_cached(grown[i], s.grown(r)) for i in hits if i != keep and i < n]
-        if keep != n and n in hits:
+        tests = [lambda s, i=i: _overlap_cached(grown[i], s.grown(r)) for i in drop if i < n]
+        if n in drop:
             tests.append(lambda s: _crosses_cached(s.grown(r), ws))
         cand = sq
         for test in tests:

@@ -193,6 +193,27 @@ def test_an_estimate_closing_an_overlap_cycle_is_cut_back_to_touch():
     assert fit_into_forest(c, [a, b], ws, r) == c
 
 
+def test_a_cut_back_keeps_the_overlaps_that_close_no_cycle():
+    """n overlaps a star x, its leaf y (one tree: a cycle) and a star z of another tree. Breaking the cycle
+    needs one of x and y cut away, not z: the cut keeps its overlap with z (until 2026-12-25 every overlap but
+    one was cut, and the pieces left touching made notches: in a random world two estimates of one ellipse,
+    cut back to touch, left a notch 5 cm deep in front of its lidar hits, the field led the robot into it and
+    the mission gave up every region)."""
+    from htjax.estimation import fit_into_forest
+    from htjax.forest import build_forest, overlaps
+
+    ws = Squircle((2.0, 2.0), (4.0, 4.0), 0.0, 0.99)
+    x = Squircle((1.0, 1.0), (1.6, 0.3), 0.0, 0.9)
+    y = Squircle((1.45, 1.5), (0.3, 0.9), 0.0, 0.9)
+    z = Squircle((0.75, 1.55), (0.3, 0.3), 0.0, 0.9)
+    n = Squircle((1.2, 1.35), (0.8, 0.5), 0.0, 0.9)
+    assert all(overlaps(n, o) for o in (x, y, z)) and not overlaps(z, x) and not overlaps(z, y)
+    cut = fit_into_forest(n, [x, y, z], ws, 0.0)
+    assert cut is not None and cut != n
+    assert overlaps(cut, z) and overlaps(cut, x) != overlaps(cut, y)
+    build_forest([x, y, z, cut], ws)  # a forest: z's tree joined x's through the cut estimate
+
+
 def test_a_cut_too_deep_for_the_depth_capacity_gives_way_to_a_smaller_valid_one():
     """x is a star and y its leaf; n overlaps both (a cycle). Cut back to touch x (keeping y) n keeps more of
     its area but hangs below y at depth 2; cut back to touch y it is a second leaf of x (depth 1). With a

@@ -121,11 +121,9 @@ def test_estimate_mission_matrix(name, seed):
 def test_missions_in_random_worlds(mode, seed):
     """Missions in 8 random worlds per mode (conftest.random_scenarios: 8-20 squircles in 6 m x 6 m, walls at
     random angles, three regions, two kinds of task): each satisfies its task without a collision. The fuzz
-    these come from (2026-12-25): 172 oracle missions all satisfied; estimate ones 89 of 90 after two fixes
-    (fit_into_forest dropping estimates whose largest cut hung too deep; the step guard refusing every step
-    within a hit's clearance), 48 of the first 50 before. The one left (seed 5, world 6) gives up every
-    region at the same spot: two estimates of one ellipse, cut back to touch, leave a notch 5 cm deep in
-    front of its hits, and the field leads into it, where the step guard holds the robot."""
+    these come from (2026-12-25): 172 oracle missions all satisfied; estimate ones 90 of 90 after three
+    fixes in fit_into_forest and the step guard (tests in test_estimation.py and test_rollouts.py), 48 of
+    the first 50 before."""
     for sc in random_scenarios(seed, 8):
         res = M.run_mission(sc, config=M.MissionConfig(mode=mode, max_time=300.0))
         check_mission(res)
