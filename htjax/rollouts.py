@@ -314,9 +314,10 @@ def guarded_speed(robot, world, pose, v, w, dt, halvings: int = 6, points=None, 
     can miss part of what the lidar saw (an estimate cut back so that the obstacles stay a forest), and the
     field alone would drive into it (measured: office, estimate mode, seed 0 crossed the tip of the wall at
     (1.2, 2.9), 11 cm deep). A new scan can put a hit nearer than ``clearance`` to where the robot already
-    is; a step that gets no nearer is then allowed, so that the robot can leave (with every step within the
-    clearance refused, a random world's robot stood 2 cm from a hit, turning on the spot, until the mission
-    gave up every region)."""
+    is; a step that gets no nearer is then allowed, so that the robot can leave (before 2026-12-25 every
+    step ending within the clearance was refused, and such a robot could only turn on the spot; seen in a
+    unit test, not in a mission: the stalls of the random-world fuzz that prompted it had robots at the
+    clearance, 3 cm from hits their estimates missed)."""
     scales = jnp.concatenate([0.5 ** jnp.arange(halvings + 1.0), jnp.zeros(1)])
     ends = jax.vmap(lambda s: unicycle_step(pose, s * v, w, dt)[:2])(scales)
     ok = jax.vmap(lambda q: free_margin(world, q) > 0)(ends)
