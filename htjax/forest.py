@@ -157,28 +157,39 @@ def build_forest(
     areas = np.array([o.area() for o in obstacles])
 
     def bfs(root: int, tree_id: int) -> list[int]:
-        comp, edges = [root], 0
+        comp, pred, cycle = [root], {root: -1}, None
         seen[root] = True
         queue = deque([root])
         while queue:
             u = queue.popleft()
             for v in adj[u]:
-                edges += 1
                 if seen[v]:
+                    if cycle is None and v != pred[u] and pred[v] != u:  # an edge off the BFS tree
+                        cycle = _cycle_through(pred, u, v)
                     continue
                 seen[v] = True
+                pred[v] = u
                 comp.append(v)
                 if v < n:
                     parent[v] = WORKSPACE if u == n else u
                     depth[v] = (depth[u] if u < n else 0) + 1
                     tree[v] = tree_id
                 queue.append(v)
-        if edges // 2 != len(comp) - 1:
-            names = sorted(c for c in comp if c < n)
-            where = "with the workspace boundary " if root == n else ""
+        if cycle is not None:
+            names = sorted(c for c in cycle if c < n)
+            where = "with the workspace boundary " if n in cycle else ""
+            ring = " – ".join("workspace boundary" if c == n else str(c) for c in [*cycle, cycle[0]])
+            group = sorted(c for c in comp if c < n)
+            among = "" if len(group) == len(names) else f", one cycle in the group {group}"
+            fix = "merge or separate them"
+            if n in cycle:  # the two obstacles next to the workspace in the cycle both cross its boundary
+                k = cycle.index(n)
+                i, j = sorted((cycle[k - 1], cycle[(k + 1) % len(cycle)]))
+                stay = f"shorten wall {i} or {j} so that it stays inside the workspace"
+                fix += f" (e.g. {stay}: it then hangs from the other)" if len(cycle) == 3 else f", or {stay}"
             raise ValueError(
-                f"obstacles {names} overlap in a cycle {where}(their overlap graph is not a tree): "
-                "merge or separate them"
+                f"obstacles {names} overlap in a cycle {where}({ring}{among}; a group's overlap graph "
+                f"must be a tree): {fix}"
             )
         return comp
 
@@ -215,6 +226,19 @@ def build_forest(
             center_common[i] = common_center(obstacles[i], obstacles[parent[i]])
     return Forest(parent=parent, depth=depth, tree=tree, center_common=center_common,
                   purge_order=purge_order(parent, depth))
+
+
+def _cycle_through(pred: dict[int, int], u: int, v: int) -> list[int]:
+    """The cycle that the edge u–v closes in a BFS tree given by ``pred`` (node → its predecessor, -1 at
+    the root): v's path up to the first node it shares with u's path, then back down to u."""
+    up_u = [u]
+    while pred[up_u[-1]] != -1:
+        up_u.append(pred[up_u[-1]])
+    on_u = {x: k for k, x in enumerate(up_u)}
+    up_v = [v]
+    while up_v[-1] not in on_u:
+        up_v.append(pred[up_v[-1]])
+    return up_v[::-1] + up_u[: on_u[up_v[-1]]]  # lca … v, then u … the lca's child
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from htjax.forest import ROOT, WORKSPACE, build_forest
+from htjax.forest import ROOT, WORKSPACE, build_forest, overlaps
 from htjax.shapes import Squircle, beta_np
 
 WS = Squircle((2.5, 2.5), (5.0, 5.0), 0.0, 0.99)
@@ -46,16 +46,48 @@ def test_cycles_are_rejected_with_the_obstacles_named():
     b = Squircle((1.4, 1.4), (0.3, 1.2), 0.0, 0.9)
     c = Squircle((0.6, 1.4), (0.3, 1.2), 0.0, 0.9)
     d = Squircle((1.0, 1.8), (1.2, 0.3), 0.0, 0.9)
-    with pytest.raises(ValueError, match=r"obstacles \[0, 1, 2, 3\] overlap in a cycle"):
+    with pytest.raises(ValueError, match=r"obstacles \[0, 1, 2, 3\] overlap in a cycle \(1 – 0 – 2 – 3 – 1;"):
         build_forest([a, b, c, d], WS)
+
+
+def test_a_cycle_is_named_apart_from_the_rest_of_its_group():
+    """The error names the obstacles of one cycle, in order round it, and the group they lie in separately:
+    a group of 22 walls and stars gave all 22 as "overlapping in a cycle" until 2026-12-25."""
+    a = Squircle((1.0, 1.0), (1.2, 0.3), 0.0, 0.9)
+    b = Squircle((1.4, 1.4), (0.3, 1.2), 0.0, 0.9)
+    c = Squircle((0.6, 1.4), (0.3, 1.2), 0.0, 0.9)
+    d = Squircle((1.0, 1.8), (1.2, 0.3), 0.0, 0.9)
+    tail = Squircle((1.0, 2.3), (0.3, 1.0), 0.0, 0.9)  # overlaps d only: in the group, not in the cycle
+    with pytest.raises(ValueError) as err:
+        build_forest([tail, d, c, b, a], WS)
+    msg = str(err.value)
+    assert msg.startswith("obstacles [1, 2, 3, 4] overlap in a cycle (") and "with the workspace" not in msg
+    ring = [int(k) for k in msg[msg.index("(") + 1:msg.index(",", msg.index("("))].split(" – ")]
+    assert ring[0] == ring[-1] and sorted(ring[:-1]) == [1, 2, 3, 4]
+    obs = [tail, d, c, b, a]
+    assert all(overlaps(obs[i], obs[j]) for i, j in zip(ring, ring[1:], strict=False))  # neighbours overlap
+    assert "one cycle in the group [0, 1, 2, 3, 4]" in msg
 
 
 def test_two_walls_joined_inside_make_a_cycle():
     a = Squircle((1.0, 0.3), (0.3, 1.2), 0.0, 0.9)
     b = Squircle((1.8, 0.3), (0.3, 1.2), 0.0, 0.9)
     bridge = Squircle((1.4, 0.8), (1.2, 0.3), 0.0, 0.9)
-    with pytest.raises(ValueError, match="cycle with the workspace boundary"):
+    ring = "workspace boundary – 0 – 2 – 1 – workspace boundary"
+    with pytest.raises(ValueError, match=f"cycle with the workspace boundary .{ring}; .*shorten wall 0 or 1"):
         build_forest([a, b, bridge], WS)
+
+
+def test_two_walls_meeting_in_a_corner_make_a_cycle_and_the_error_says_what_to_change():
+    """An L-shaped corner of two walls that both reach the boundary; one shortened to stay inside the
+    workspace hangs from the other (a wall tree of depth 2)."""
+    along = Squircle((0.5, 0.1), (1.0, 0.3), 0.0, 0.9)
+    up = Squircle((0.1, 0.5), (0.3, 1.0), 0.0, 0.9)
+    fix = "shorten wall 0 or 1 so that it stays inside the workspace: it then hangs from the other"
+    with pytest.raises(ValueError, match=fix):
+        build_forest([along, up], WS)
+    f = build_forest([along, Squircle((0.25, 0.6), (0.3, 0.8), 0.0, 0.9)], WS)
+    assert list(f.parent) == [WORKSPACE, 0] and list(f.depth) == [1, 2]
 
 
 def test_obstacle_outside_the_workspace():
