@@ -9,6 +9,8 @@ Format (every field is checked, errors name the field and the value)::
     start: [3.2, 0.4, 3.14159]         # x [m], y [m], heading [rad]; must be free
     obstacles:                         # squircles; overlaps form trees, boundary-crossers are walls
       - {center: [2.56, 1.35], size: [0.5, 1.2], theta: 0.0, s: 0.99}
+                                       # no overlap cycles, and one boundary-crosser per group: an L corner
+                                       # is a wall and a piece inside that hangs from it (errors name a cycle)
     regions:                           # name -> disk; the centre must be free with clearance ≥ radius
       p1: {center: [0.5, 0.6], radius: 0.2, theta: 0.0}   # theta: default goal heading [rad]
     task: "F(p1 & F d1)"               # LTL over region names (optional)
