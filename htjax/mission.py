@@ -314,6 +314,23 @@ class TreeNavigator:
         self.reset(world)
         self.last = last
 
+    def follow_start(self, pose: Sequence[float]) -> tuple[float, float, float] | None:
+        """Until the robot reaches its first region, the start vertex is where the robot is: moved there
+        (:func:`htjax.planning.trees.move_region`; call before :meth:`add_obstacles`, which re-costs), and
+        the new start pose returned (None once a region has been reached, or with ``headings="field"``,
+        whose trees are not moved). Re-plans between regions search from the region last left, so the
+        start's tree must hold where the robot is: measured in a random 8 m x 5 m world (estimate mode) the
+        robot drove 1.7 m from a start 2 cm inside a wall estimate's safety buffer, the estimate then grew
+        over the start, and the map's start had no edge left, so the mission stopped with no plan."""
+        from htjax.planning import trees as T
+
+        if self.last != self.start_name or self.headings != "straight":
+            return None
+        start = tuple(float(v) for v in pose)
+        self.regions[self.start_name] = start
+        self.vg = T.move_region(self.vg, self.start_name, start[:2])
+        return start
+
     def add_obstacles(self, world: World, new) -> None:
         from htjax.planning import trees as T
 
@@ -892,6 +909,9 @@ class _Mission:
         """Revise the trees, the map's costs and the plan for what was discovered since the last revision
         (discoveries within ``revise_period`` are handled together; the potential already has them)."""
         t1 = time.perf_counter()
+        moved = getattr(self.nav, "follow_start", lambda pose: None)(tuple(self.pose))
+        if moved is not None:  # the map's start node is where the robot is (TreeNavigator.follow_start)
+            self.planner.nav.poses[self.planner.nav.start] = moved
         if self._pending_rebuild:
             getattr(self.nav, "rebuild", self.nav.reset)(self.known)
         else:

@@ -150,6 +150,55 @@ def test_an_unreachable_region_at_the_start_is_a_clear_error(tmp_path):
         M.run_mission(_write(tmp_path, text, "corner"), config=M.MissionConfig(max_time=10.0))
 
 
+BY_A_WALL = """
+name: by_a_wall
+workspace: {center: [2.0, 1.5], size: [4.0, 3.0], theta: 0.0, s: 0.99}
+robot_radius: 0.0
+start: [1.82, 1.5, 0.0]   # 3 cm from the box's face: inside the trees' 0.15 m safety buffer
+obstacles:
+  - {center: [2.0, 1.5], size: [0.3, 2.0], theta: 0.0, s: 0.9}
+regions:
+  r0: {center: [3.2, 1.5], radius: 0.2, theta: 0.0}
+task: "F r0"
+"""
+
+
+def test_a_robot_that_starts_next_to_an_obstacle_gets_a_plan(tmp_path):
+    """A start inside the trees' safety buffer: the map's start node gets an edge out of the buffer
+    (htjax.planning.trees.escape_regions), and the mission goes round the box to r0. Until 2026-12-25 the
+    start had no edge and the mission stopped at t = 0 with "no accepting run" (in oracle and estimate
+    mode alike)."""
+    res = M.run_mission(_write(tmp_path, BY_A_WALL, "by_a_wall"), config=M.MissionConfig(max_time=120.0))
+    check_mission(res)
+    assert res.metrics["distance_m"] > 2.0  # round the box: r0 is 1.38 m away in a straight line
+
+
+def test_the_start_vertex_follows_the_robot_until_it_reaches_a_region(tmp_path):
+    """TreeNavigator.follow_start: re-plans before the first region search from the start vertex, so it moves
+    with the robot. An obstacle found over where the robot started (an estimate grown over the start, as
+    in a random world's mission on 2026-12-25) then leaves the start's costs finite; with the start left
+    behind they are infinite, and the mission had no plan. Once a region is reached it no longer moves."""
+    from htjax.shapes import Squircle
+
+    sc = load_scenario(_write(tmp_path, BY_A_WALL, "by_a_wall"))
+    target, pose = (3.2, 1.5, 0.0), (1.3, 1.5, 0.2)  # the robot has driven 0.5 m off the start
+    over = Squircle((1.8, 1.5), (0.15, 0.3), 0.0, 0.9)  # over the start, overlapping the box
+    world = sc.world.add_obstacle(over)
+    costs = {}
+    for follow in (True, False):
+        nav = M.TreeNavigator(sc, M.MissionConfig(), sc.start)
+        nav.reset(sc.world)
+        if follow:
+            assert nav.follow_start(pose) == pose
+        nav.add_obstacles(world, [over])
+        here = pose if follow else tuple(sc.start)
+        costs[follow] = nav.cost_matrix(np.array([here, target]))[0, 1]
+        assert (nav.path(pose, target) is not None) == follow
+    assert np.isfinite(costs[True]) and costs[False] == np.inf
+    nav.last = "r0"
+    assert nav.follow_start(pose) is None
+
+
 def test_tree_paths_from_anywhere_start_in_sight_and_never_loop_back():
     """TreeNavigator.path from poses off the tree (after a stall or a discovery): the first waypoint is in
     sight along a free segment of the known world (with the old fallback, 670 of 1,200 office queries from

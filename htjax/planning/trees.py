@@ -9,7 +9,9 @@ union, difference, simplification and vectorised segment-in-polygon tests are ex
 there, robust to the degenerate cases (touching walls, disconnected free space) that hand code gets wrong,
 and ~10× faster than a per-segment Python loop. Three nested distances are used:
 
-* ``buffer`` b: the guarantee. Every edge stays ≥ b from the keep-out geometry.
+* ``buffer`` b: the guarantee. Every edge stays ≥ b from the keep-out geometry, but the one edge out of
+  a region centre that lies inside the buffer itself (:func:`escape_regions`: the robot's start next to a
+  wall).
 * ``buffer + margin`` (margin 5 mm): what edges are checked against. It covers the polygons' chord error
   (256-point squircle polygons and shapely's rounded buffers are inscribed in the true shapes, sagitta
   < 1 mm).
@@ -55,7 +57,7 @@ import numpy.typing as npt
 import shapely
 from shapely.geometry import LineString, MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
-from shapely.ops import unary_union
+from shapely.ops import nearest_points, unary_union
 
 from htjax.planning.edge_cost import DEFAULT_WEIGHTS, check_weights, edge_cost, edge_features, wrap
 
@@ -405,6 +407,46 @@ def bridge_passages(
     return pts, adj
 
 
+def escape_regions(
+    fs: FreeSpace, pts: np.ndarray, adj: np.ndarray, n_regions: int, max_length: float = math.inf
+) -> tuple[np.ndarray, np.ndarray]:
+    """Join each region centre that lies inside the safety buffer (outside the checked free space, yet
+    outside every obstacle) and has no edge straight out to the buffered free space: one new vertex, the
+    nearest point of the vertices' free space (at buffer + offset) whose segment from the centre crosses
+    no obstacle and stays in the workspace, at most 2 (buffer + offset) away, connected to the centre and
+    to every vertex it sees. The robot's start is such a centre when it stands next to an obstacle
+    (measured: a random 8 m x 5 m world, estimate mode, the start 2 cm inside the buffer of its first
+    estimate; with no edge the mission had no plan at t = 0). So this one edge may run closer to the
+    obstacles than the buffer, as close as the centre itself; every other edge keeps it. A centre inside
+    an obstacle stays without edges (its pairs infeasible). Returns the extended (points, adjacency)."""
+    if n_regions == 0 or fs.corners.is_empty:
+        return pts, adj
+    stuck = [i for i in range(n_regions) if not adj[i].any() and not points_free(fs, pts[i])[0]]
+    if not stuck:
+        return pts, adj
+    ws = Polygon(fs.workspace)
+    obstacles = [shapely.make_valid(Polygon(o)) for o in fs.obstacles]
+    reach = 2.0 * (fs.buffer + fs.offset)
+    for i in stuck:
+        c = shapely.Point(*pts[i])
+        if not ws.contains(c) or any(o.contains(c) for o in obstacles):
+            continue
+        pieces = sorted(_polygons(fs.corners), key=lambda g: g.distance(c))
+        for piece in pieces:
+            if piece.distance(c) > min(reach, max_length):
+                break
+            e = np.asarray(nearest_points(piece, c)[0].coords[0], np.float64)
+            d = e - pts[i]
+            e = e + 1e-3 * d / max(float(np.hypot(*d)), 1e-12)  # just inside the piece
+            line = LineString([pts[i], e])
+            if not points_free(fs, e)[0] or not ws.covers(line) or any(o.intersects(line) for o in obstacles):
+                continue
+            pts, adj = _add_vertices(fs, pts, adj, e[None], max_length)
+            adj[i, -1] = adj[-1, i] = True
+            break
+    return pts, adj
+
+
 def build_visibility_graph(
     fs: FreeSpace,
     regions: Mapping[str, npt.ArrayLike],
@@ -415,8 +457,9 @@ def build_visibility_graph(
 
     Args:
         fs: the buffered free space.
-        regions: name → centre (x, y) (or anything with ``.center``); centres outside the checked free
-            space get no edges (every pair with them is infeasible).
+        regions: name → centre (x, y) (or anything with ``.center``); a centre inside the safety buffer
+            gets one edge straight out of it (:func:`escape_regions`), one inside an obstacle none (every
+            pair with it is infeasible).
         generator: ``fs -> (V, 2)`` vertex generator (:func:`corner_vertices`, :func:`sampled_vertices`).
         max_length: longest edge [m] (∞: a full visibility graph; finite for sampled vertices).
     """
@@ -432,7 +475,25 @@ def build_visibility_graph(
     adj[i[ok], j[ok]] = True
     adj |= adj.T
     pts, adj = bridge_passages(fs, pts, adj, len(names), max_length)
+    pts, adj = escape_regions(fs, pts, adj, len(names), max_length)
     return VisibilityGraph(pts, names, adj, fs, max_length)
+
+
+def move_region(vg: VisibilityGraph, name: str, xy: npt.ArrayLike) -> VisibilityGraph:
+    """The same graph with region ``name``'s vertex moved to ``xy`` and its edges found again (to every
+    vertex it sees, or one out of the safety buffer, :func:`escape_regions`). The online mission moves its
+    start vertex with the robot until the robot reaches a region (:meth:`htjax.mission.TreeNavigator.
+    follow_start`)."""
+    i = vg.region_index(name)
+    pts, adj = vg.points.copy(), vg.adjacency.copy()
+    pts[i] = np.asarray(xy, np.float64).reshape(2)
+    adj[i, :] = adj[:, i] = False
+    others = np.delete(np.arange(len(pts)), i)
+    pairs = np.stack([np.full(len(others), i), others], axis=1)
+    ok = _visibility(vg.free_space, pts, pairs, vg.max_length)
+    adj[i, others[ok]] = adj[others[ok], i] = True
+    pts, adj = escape_regions(vg.free_space, pts, adj, vg.n_regions, vg.max_length)
+    return VisibilityGraph(pts, list(vg.regions), adj, vg.free_space, vg.max_length)
 
 
 @dataclass
@@ -458,8 +519,8 @@ def revise(
     admissible (only edges near the new obstacle are re-checked). II. Regeneration: the generator's
     vertices within ``vicinity`` [m] of the new obstacle are added and connected to every visible vertex.
     Region vertices are kept (a region swallowed by the obstacle keeps no edge: its pairs become
-    infeasible). Step III (re-costing and re-search) is :meth:`OrientedGraph` + :func:`region_pair_costs`
-    on the result.
+    infeasible; one the obstacle's buffer reaches gets an edge out of it, :func:`escape_regions`). Step
+    III (re-costing and re-search) is :meth:`OrientedGraph` + :func:`region_pair_costs` on the result.
     """
     fs = with_obstacle(vg.free_space, obstacle)
     new_poly = _polygon("obstacle", obstacle)
@@ -494,6 +555,7 @@ def revise(
     n_old = len(pts)
     all_pts, big = _add_vertices(fs, pts, adj, fresh, vg.max_length)
     all_pts, big = bridge_passages(fs, all_pts, big, r, vg.max_length)
+    all_pts, big = escape_regions(fs, all_pts, big, r, vg.max_length)
     new = VisibilityGraph(all_pts, list(vg.regions), big, fs, vg.max_length)
     return Revision(new, np.flatnonzero(~keep), removed_edges, np.arange(n_old, len(all_pts)), old_to_new)
 

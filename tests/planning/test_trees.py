@@ -370,3 +370,51 @@ def test_path_from_a_point_off_the_graph_is_the_cheapest_visible_entry(graphs):
     assert trees.path_from_point(q, np.zeros(len(vg.points), bool), b, kb) is None
     with pytest.raises(ValueError, match="one flag per vertex"):
         trees.path_from_point(q, np.ones(3, bool), b, kb)
+
+
+BOX_ROOM = Squircle((2.0, 1.5), (4.0, 3.0), 0.0, 0.99)
+BOX = Squircle((2.0, 1.5), (0.3, 2.0), 0.0, 0.9)  # its left face at x = 1.85
+
+
+def test_a_centre_inside_the_buffer_gets_one_edge_out_of_it():
+    """A region centre 3 cm from an obstacle (inside the 0.15 m buffer; the robot's start by a wall) gets one
+    edge, to a new vertex of the checked free space along a segment that crosses nothing, and a tree path
+    on from there whose other edges keep the buffer; a centre inside the obstacle gets none. Without it the
+    start had no edge and a mission no plan at t = 0 (2026-12-25)."""
+    fs = T.free_space_of_squircles(BOX_ROOM, [BOX])
+    vg = T.build_visibility_graph(fs, {"s": (1.82, 1.5), "r0": (3.2, 1.5), "in": (2.0, 1.5)})
+    (nb,) = np.flatnonzero(vg.adjacency[0])
+    assert nb >= vg.n_regions and T.points_free(fs, vg.points[nb])[0]
+    first = LineString([vg.points[0], vg.points[nb]])
+    assert not first.intersects(Polygon(BOX.boundary(DENSE))) and first.length <= 2 * (fs.buffer + fs.offset)
+    assert not vg.adjacency[2].any()
+    path = T.region_path(_oriented(vg), "s", "r0", 0.0, 0.0)
+    assert path is not None and np.allclose(path.poses[1, :2], vg.points[nb])
+    s = _segments_of(path)
+    assert _min_clearance(BOX_ROOM, [BOX], s[1:, 0], s[1:, 1]).min() >= T.SAFETY_BUFFER
+
+
+def test_a_revision_that_puts_a_centre_inside_the_buffer_leads_it_out():
+    """The same through :func:`revise`: the box discovered next to a region that had edges everywhere."""
+    fs = T.free_space_of_squircles(BOX_ROOM, [])
+    vg = T.build_visibility_graph(fs, {"s": (1.82, 1.5), "r0": (3.2, 1.5)})
+    assert vg.adjacency[0, 1]
+    g = T.revise(vg, BOX.boundary(256)).graph
+    (nb,) = np.flatnonzero(g.adjacency[0])
+    assert nb >= g.n_regions and T.points_free(g.free_space, g.points[nb])[0]
+    assert T.region_path(_oriented(g), "s", "r0", 0.0, 0.0) is not None
+
+
+def test_moving_a_region_gives_the_graph_built_with_it_there(graphs):
+    """move_region against a graph built from scratch with the region at its new place (office: p1 moved to
+    a free point with room round it, then into the buffer of the wall above p1's room)."""
+    sc, ws, obs, vg, og = graphs["office"]
+    regions = {k: v.center for k, v in sc.regions.items()}
+    moved = T.move_region(vg, "p1", (1.5, 0.6))
+    fresh = T.build_visibility_graph(vg.free_space, {**regions, "p1": (1.5, 0.6)})
+    np.testing.assert_array_equal(moved.points, fresh.points)
+    np.testing.assert_array_equal(moved.adjacency, fresh.adjacency)
+    assert moved.adjacency[0].sum() > 3
+    near = T.move_region(vg, "p1", (0.45, 1.25))  # 5 cm under office's wall 19 (inflated)
+    assert not T.points_free(vg.free_space, [0.45, 1.25])[0]
+    assert len(near.points) == len(vg.points) + 1 and np.flatnonzero(near.adjacency[0]) == [len(vg.points)]
