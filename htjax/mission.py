@@ -1136,11 +1136,17 @@ class LidarEstimate(LidarOracle):
     The known obstacles must stay a forest of stars: an estimate that would close an overlap cycle is cut
     back to touch all but one of the obstacles it overlaps (:func:`htjax.estimation.fit_into_forest`;
     counted in ``cut``; ``dropped`` when no cut works), and a track merged into another is reported as
-    ``(key, None)``: the mission removes it from the known world.
+    ``(key, None)``: the mission removes it from the known world. What enters the known world is also cut
+    back (:func:`htjax.estimation.cut_back`) to leave the robot's centre ``robot_gap`` (2 cm, radially)
+    outside it once grown by the robot's radius: the mapper keeps the raw estimates off a disc round the
+    robot, but the margin and the growth (:meth:`htjax.shapes.Squircle.grown`, which exceeds the Minkowski
+    sum at corners) reach further at a corner, and a robot inside a known obstacle has no field to follow
+    (measured 2026-12-25: a random 8 m x 5 m world, the robot 10.4 cm from an estimate's corner, inside it
+    grown, stood still from 26.5 s on until the mission gave its last region up).
     """
 
     def __init__(self, sc: Scenario, cfg: MissionConfig, grow: float = 0.02, period: float = 0.5,
-                 margin: float = 0.03):
+                 margin: float = 0.03, robot_gap: float = 0.02):
         super().__init__(sc, cfg)
         self.margin = margin
         self.period = period
@@ -1157,6 +1163,7 @@ class LidarEstimate(LidarOracle):
         self.depth_capacity = sc.params.get("depth_capacity", DEFAULT_DEPTH_CAPACITY)
         self.cut = self.dropped = 0  # estimates cut back / not reported to keep the known forest a forest
         self.grow = grow
+        self.robot_gap = robot_gap
 
     def _extends(self, new: Squircle, old: Squircle) -> bool:
         from htjax.estimation import _distance_np
@@ -1164,13 +1171,17 @@ class LidarEstimate(LidarOracle):
         return bool(np.max(_distance_np(new.boundary(128), old)) > self.grow)
 
     def sense(self, pose, t):
-        from htjax.estimation import fit_into_forest
+        from htjax.estimation import _distance_np, cut_back, fit_into_forest
 
         if t < self.next_t - 1e-9:  # the fits run at 1/period Hz (the robot moves ≤ v_max·period between)
             return [], {}
         self.next_t = t + self.period
         sc, _ = self.scan(pose)
         keep = self.region_discs + [(float(pose[0]), float(pose[1]), self.robot_radius + 0.05)]
+        here = np.asarray(pose[:2], np.float64)
+
+        def on_robot(s: Squircle) -> bool:  # the known world's obstacle (grown by the radius) near the robot
+            return float(_distance_np(here, s.grown(self.robot_radius))) < self.robot_gap
         changed = self.mapper.update(sc, keep_free=keep)
         alive = {tr.id for tr in self.mapper.tracks}
         out = []
@@ -1188,6 +1199,8 @@ class LidarEstimate(LidarOracle):
                 others = [v for key, v in self.in_world.items() if key != tr.id]
                 fit = fit_into_forest(sq.inflated(self.margin), others, self.workspace, self.robot_radius,
                                       self.depth_capacity)
+                if fit is not None and on_robot(fit):
+                    fit = cut_back(fit, on_robot)
                 if fit is None:
                     self.dropped += 1
                     continue

@@ -127,3 +127,34 @@ def test_missions_in_random_worlds(mode, seed):
     for sc in random_scenarios(seed, 8):
         res = M.run_mission(sc, config=M.MissionConfig(mode=mode, max_time=300.0))
         check_mission(res)
+
+
+def test_estimates_leave_the_robot_outside_the_known_world_obstacles():
+    """LidarEstimate.sense cuts back what it reports so that the robot's centre stays ``robot_gap`` (2 cm)
+    outside every known obstacle grown by the robot's radius: by a box's corner, 13 cm from it, the corner's
+    two estimates grown reached 4.6 mm past the robot without the cut (robot_gap off below), and a robot
+    inside a known obstacle has no field to follow (a random world's mission stood still from 26.5 s on)."""
+    import math
+
+    from htjax.estimation import _distance_np
+    from htjax.scenario import parse_scenario
+
+    def clearances(angle_deg: float, gap: float | None) -> list[float]:
+        a = math.radians(angle_deg)
+        c = np.array([2.25, 1.75]) + 0.13 * np.array([math.cos(a), math.sin(a)])
+        sc = parse_scenario({
+            "name": "corner", "robot_radius": 0.1,
+            "workspace": {"center": [2.0, 1.5], "size": [4.0, 3.0], "theta": 0.0, "s": 0.99},
+            "obstacles": [{"center": [2.0, 1.5], "size": [0.5, 0.5], "theta": 0.0, "s": 0.99}],
+            "start": [float(c[0]), float(c[1]), math.pi + a],
+            "regions": {"r0": {"center": [0.5, 0.5], "radius": 0.2, "theta": 0.0}}, "task": "F r0"})
+        perception = M.LidarEstimate(sc, M.MissionConfig(mode="estimate"))
+        if gap is not None:
+            perception.robot_gap = gap
+        out, _ = perception.sense(np.asarray(sc.start), 0.0)
+        assert out and all(fit is not None for _, fit in out)
+        return [float(_distance_np(c, fit.grown(0.1))) for _, fit in out]
+
+    for angle in (30.0, 45.0, 60.0):
+        assert min(clearances(angle, None)) >= 0.02 - 1e-9, angle
+    assert min(clearances(45.0, -math.inf)) < 0.0  # without the cut the robot is inside one of them
