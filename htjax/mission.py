@@ -1197,10 +1197,18 @@ class LidarEstimate(LidarOracle):
                 # the known obstacles must stay a forest: an estimate closing an overlap cycle is cut
                 # back to touch all but one of the obstacles it overlaps (or, failing that, not reported)
                 others = [v for key, v in self.in_world.items() if key != tr.id]
-                fit = fit_into_forest(sq.inflated(self.margin), others, self.workspace, self.robot_radius,
-                                      self.depth_capacity)
+
+                def into_forest(s: Squircle, others=others) -> Squircle | None:
+                    return fit_into_forest(s, others, self.workspace, self.robot_radius, self.depth_capacity)
+
+                fit = into_forest(sq.inflated(self.margin))
                 if fit is not None and on_robot(fit):
+                    # off the robot, then into the forest again: a side pulled back bulges a rounded
+                    # squircle's corners by the side it keeps, which can make an overlap the forest
+                    # cannot hold (measured: a triangle of estimates, an update refused)
                     fit = cut_back(fit, on_robot)
+                    fit = None if fit is None else into_forest(fit)
+                    fit = None if fit is None or on_robot(fit) else fit
                 if fit is None:
                     self.dropped += 1
                     continue

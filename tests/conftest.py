@@ -262,3 +262,96 @@ def random_scenarios(seed: int, n: int):
         data["task"] = "F(r0 & F r1) & F r2" if len(out) % 2 == 0 else "G F r0 & G F r1"
         out.append(parse_scenario(data))
     return out
+
+
+def _regions_connected(data: dict, clearance: float = 0.1, res: float = 0.01) -> bool:
+    """Whether a scenario's start and regions lie in one piece of its free space shrunk by ``clearance`` (a
+    1 cm grid of World.is_free_np, eroded by a disc; each point judged by the largest piece within 25 cm)."""
+    from scipy import ndimage
+
+    from htjax.scenario import parse_scenario
+
+    w = parse_scenario(data).world
+    (cx, cy), (sx, sy) = data["workspace"]["center"], data["workspace"]["size"]
+    x, y = np.arange(cx - sx / 2, cx + sx / 2, res), np.arange(cy - sy / 2, cy + sy / 2, res)
+    X, Y = np.meshgrid(x, y)
+    free = w.is_free_np(np.stack([X, Y], -1).reshape(-1, 2)).reshape(X.shape)
+    r = int(round(clearance / res))
+    yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+    label, _ = ndimage.label(ndimage.binary_erosion(free, structure=xx ** 2 + yy ** 2 <= r * r))
+
+    def piece(p) -> int:
+        i, j = int(round((p[1] - y[0]) / res)), int(round((p[0] - x[0]) / res))
+        near = label[max(i - 25, 0):i + 26, max(j - 25, 0):j + 26]
+        near = near[near > 0]
+        return int(np.bincount(near).argmax()) if len(near) else 0
+
+    pieces = {piece(data["start"])} | {piece(v["center"]) for v in data["regions"].values()}
+    return len(pieces) == 1 and 0 not in pieces
+
+
+def office_sized_scenarios(seed: int, n: int, size=(8.0, 5.0), n_obstacles=(30, 46)):
+    """n random scenarios the size of the built-ins with many walls: an 8 m x 5 m workspace, 30-45 squircles
+    drawn, half of them walls (0.4-1.8 m long, 8-25 cm thick, from a random side, ±0.15 rad off its normal)
+    and half loose (10-90 cm, any rotation); obstacles are dropped one at a time from the overlap cycles that
+    World.build names (walls meeting in a corner, mostly) until it builds (typically 20-37 remain, 10-15 of
+    them walls). A start and regions r0-r2 as in :func:`random_scenarios`, in one piece of the free space
+    with 10 cm of clearance (so a passage is at least 20 cm wider than the robot; the trees' buffers shut
+    narrower ones). The fuzz of 2026-12-25 (seeds 11-14)."""
+    import re
+
+    from htjax.scenario import parse_scenario
+
+    W, H = size
+    rng = np.random.default_rng(seed)
+    ring = 0.25 * np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], 1)
+    out = []
+    while len(out) < n:
+        obs = []
+        for _ in range(int(rng.integers(*n_obstacles))):
+            if rng.random() < 0.5:  # a wall from one side
+                side = rng.integers(4)
+                L, t = rng.uniform(0.4, 1.8), rng.uniform(0.08, 0.25)
+                if side in (0, 1):
+                    x, y = rng.uniform(0.3, W - 0.3), (0.0 if side == 0 else H)
+                    c = [x + rng.normal(0, 0.05), y + (L / 2 - 0.05) * (1 if side == 0 else -1)]
+                    size_ = [t, L]
+                else:
+                    y, x = rng.uniform(0.3, H - 0.3), (0.0 if side == 2 else W)
+                    c = [x + (L / 2 - 0.05) * (1 if side == 2 else -1), y + rng.normal(0, 0.05)]
+                    size_ = [L, t]
+                th = float(rng.normal(0, 0.15))
+            else:
+                c, size_ = list(rng.uniform([0.3, 0.3], [W - 0.3, H - 0.3])), list(rng.uniform(0.1, 0.9, 2))
+                th = float(rng.uniform(-np.pi, np.pi))
+            obs.append({"center": [float(v) for v in c], "size": [float(v) for v in size_], "theta": th,
+                        "s": float(rng.choice([0.0, 0.5, 0.9, 0.99]))})
+        data = {"name": f"office_sized{seed}_{len(out)}", "robot_radius": float(rng.choice([0.0, 0.1])),
+                "workspace": {"center": [W / 2, H / 2], "size": [W, H], "theta": 0, "s": 0.99},
+                "obstacles": obs, "params": {"capacity": 64}}
+        w = None
+        for _ in range(80):
+            data["start"] = [float(rng.uniform(0.3, W - 0.3)), float(rng.uniform(0.3, H - 0.3)), 0.0]
+            try:
+                w = parse_scenario(data).world
+                break
+            except ValueError as e:
+                cycle = re.match(r"obstacles \[([\d, ]+)\] overlap in a cycle", str(e))
+                if cycle:  # drop one obstacle of the cycle and try again
+                    data["obstacles"].pop(int(cycle.group(1).split(", ")[-1]))
+                    continue
+                if not str(e).startswith("start="):
+                    break
+        if w is None:
+            continue
+        q = rng.uniform([0.3, 0.3], [W - 0.3, H - 0.3], (800, 2))
+        ok = [p for p in q[w.is_free_np(q)] if w.is_free_np(p + ring).all()][:4]
+        if len(ok) < 4:
+            continue
+        data["start"] = [float(ok[0][0]), float(ok[0][1]), float(rng.uniform(-3, 3))]
+        data["regions"] = {f"r{i}": {"center": [float(p[0]), float(p[1])], "radius": 0.2,
+                                     "theta": float(rng.uniform(-3, 3))} for i, p in enumerate(ok[1:])}
+        data["task"] = "F(r0 & F r1) & F r2" if len(out) % 2 == 0 else "G F r0 & G F r1"
+        if _regions_connected(data):
+            out.append(parse_scenario(data))
+    return out

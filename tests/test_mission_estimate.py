@@ -62,7 +62,7 @@ again): all 10 and hardware's 5 pass, 0 collisions (office 38-97 s, cluttered 16
 
 import numpy as np
 import pytest
-from conftest import check_mission, random_scenarios
+from conftest import check_mission, office_sized_scenarios, random_scenarios
 
 from htjax import mission as M
 from htjax.scenario import load_scenario
@@ -127,6 +127,22 @@ def test_missions_in_random_worlds(mode, seed):
     for sc in random_scenarios(seed, 8):
         res = M.run_mission(sc, config=M.MissionConfig(mode=mode, max_time=300.0))
         check_mission(res)
+
+
+@pytest.mark.slow
+def test_missions_in_office_sized_random_worlds():
+    """Estimate-mode missions in three worlds of conftest.office_sized_scenarios (8 m x 5 m, 26-31
+    squircles, 10-15 of them walls): each satisfies its task without a collision, and no update of the
+    known world is refused. Before the fixes of 2026-12-25 the first two failed (seed 11's worlds 2 and 3:
+    the robot stood inside an estimate's corner grown by its radius; the start 2 cm inside a wall estimate's
+    safety buffer, no edge, no plan), and the third refused an update once the first fix was in (a side cut
+    back off the robot bulged a corner into a cycle). The fuzz: seeds 11 and 12, 20 missions, 16 satisfied
+    before them; after, all 18 whose regions the free space joins with 10 cm of clearance (the 2 others'
+    passages are narrower than the trees' buffers), and seeds 13 and 14 (see the README)."""
+    for sc in [*office_sized_scenarios(11, 4)[2:], office_sized_scenarios(12, 1)[0]]:
+        res = M.run_mission(sc, config=M.MissionConfig(mode="estimate", max_time=300.0))
+        check_mission(res)
+        assert not [e for e in res.events if e["kind"] == "update rejected"], sc.name
 
 
 def test_estimates_leave_the_robot_outside_the_known_world_obstacles():
