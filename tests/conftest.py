@@ -228,6 +228,23 @@ def random_worlds(seed: int, n: int, capacity: int = 16):
     return tuple(out)
 
 
+_RING = 0.25 * np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], 1)
+
+
+def _place_start_and_regions(data: dict, w, q: np.ndarray, rng, k: int) -> bool:
+    """A scenario's start and regions r0-r2 at the first four of the points q that are free with their 8
+    neighbours 0.25 m away (random headings), and its task: ``F(r0 & F r1) & F r2`` for even k, ``G F r0 &
+    G F r1`` for odd; False when fewer than four are."""
+    ok = [p for p in q[w.is_free_np(q)] if w.is_free_np(p + _RING).all()][:4]
+    if len(ok) < 4:
+        return False
+    data["start"] = [float(ok[0][0]), float(ok[0][1]), float(rng.uniform(-3, 3))]
+    data["regions"] = {f"r{i}": {"center": [float(p[0]), float(p[1])], "radius": 0.2,
+                                 "theta": float(rng.uniform(-3, 3))} for i, p in enumerate(ok[1:])}
+    data["task"] = "F(r0 & F r1) & F r2" if k % 2 == 0 else "G F r0 & G F r1"
+    return True
+
+
 def random_scenarios(seed: int, n: int):
     """n random scenarios (validated by htjax.scenario.parse_scenario) in a 6 m x 6 m workspace: 8-20
     squircles of random size, rotation and curvature anywhere (walls, trees), robot radius 0 or 0.1 m, 32
@@ -239,7 +256,6 @@ def random_scenarios(seed: int, n: int):
 
     rng = np.random.default_rng(seed)
     out = []
-    ring = 0.25 * np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], 1)
     while len(out) < n:
         obs = [{"center": [float(v) for v in rng.uniform(-0.2, 6.2, 2)],
                 "size": [float(v) for v in rng.uniform(0.1, 1.2, 2)],
@@ -252,15 +268,8 @@ def random_scenarios(seed: int, n: int):
             w = parse_scenario(data).world
         except ValueError:
             continue
-        q = rng.uniform(0.3, 5.7, (600, 2))
-        ok = [p for p in q[w.is_free_np(q)] if w.is_free_np(p + ring).all()][:4]
-        if len(ok) < 4:
-            continue
-        data["start"] = [float(ok[0][0]), float(ok[0][1]), float(rng.uniform(-3, 3))]
-        data["regions"] = {f"r{i}": {"center": [float(p[0]), float(p[1])], "radius": 0.2,
-                                     "theta": float(rng.uniform(-3, 3))} for i, p in enumerate(ok[1:])}
-        data["task"] = "F(r0 & F r1) & F r2" if len(out) % 2 == 0 else "G F r0 & G F r1"
-        out.append(parse_scenario(data))
+        if _place_start_and_regions(data, w, rng.uniform(0.3, 5.7, (600, 2)), rng, len(out)):
+            out.append(parse_scenario(data))
     return out
 
 
@@ -304,7 +313,6 @@ def office_sized_scenarios(seed: int, n: int, size=(8.0, 5.0), n_obstacles=(30, 
 
     W, H = size
     rng = np.random.default_rng(seed)
-    ring = 0.25 * np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], 1)
     out = []
     while len(out) < n:
         obs = []
@@ -345,13 +353,6 @@ def office_sized_scenarios(seed: int, n: int, size=(8.0, 5.0), n_obstacles=(30, 
         if w is None:
             continue
         q = rng.uniform([0.3, 0.3], [W - 0.3, H - 0.3], (800, 2))
-        ok = [p for p in q[w.is_free_np(q)] if w.is_free_np(p + ring).all()][:4]
-        if len(ok) < 4:
-            continue
-        data["start"] = [float(ok[0][0]), float(ok[0][1]), float(rng.uniform(-3, 3))]
-        data["regions"] = {f"r{i}": {"center": [float(p[0]), float(p[1])], "radius": 0.2,
-                                     "theta": float(rng.uniform(-3, 3))} for i, p in enumerate(ok[1:])}
-        data["task"] = "F(r0 & F r1) & F r2" if len(out) % 2 == 0 else "G F r0 & G F r1"
-        if _regions_connected(data):
+        if _place_start_and_regions(data, w, q, rng, len(out)) and _regions_connected(data):
             out.append(parse_scenario(data))
     return out
