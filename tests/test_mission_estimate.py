@@ -138,7 +138,7 @@ def test_missions_in_office_sized_random_worlds():
     safety buffer, no edge, no plan), and the third refused an update once the first fix was in (a side cut
     back off the robot bulged a corner into a cycle). The fuzz: seeds 11 and 12, 20 missions, 16 satisfied
     before them; after, all 18 whose regions the free space joins with 10 cm of clearance (the 2 others'
-    passages are narrower than the trees' buffers), and seeds 13 and 14 (see the README)."""
+    passages are narrower than the trees' buffers), and the 60 of seeds 13-18 (see the README)."""
     for sc in [*office_sized_scenarios(11, 4)[2:], office_sized_scenarios(12, 1)[0]]:
         res = M.run_mission(sc, config=M.MissionConfig(mode="estimate", max_time=300.0))
         check_mission(res)
