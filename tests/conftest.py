@@ -299,14 +299,15 @@ def _regions_connected(data: dict, clearance: float = 0.1, res: float = 0.01) ->
     return len(pieces) == 1 and 0 not in pieces
 
 
-def office_sized_scenarios(seed: int, n: int, size=(8.0, 5.0), n_obstacles=(30, 46)):
+def office_sized_scenarios(seed: int, n: int, size=(8.0, 5.0), n_obstacles=(30, 46), radii=(0.0, 0.1)):
     """n random scenarios the size of the built-ins with many walls: an 8 m x 5 m workspace, 30-45 squircles
     drawn, half of them walls (0.4-1.8 m long, 8-25 cm thick, from a random side, ±0.15 rad off its normal)
     and half loose (10-90 cm, any rotation); obstacles are dropped one at a time from the overlap cycles that
     World.build names (walls meeting in a corner, mostly) until it builds (typically 20-37 remain, 10-15 of
-    them walls). A start and regions r0-r2 as in :func:`random_scenarios`, in one piece of the free space
-    with 10 cm of clearance (so a passage is at least 20 cm wider than the robot; the trees' buffers shut
-    narrower ones). The fuzz of 2026-12-25 (seeds 11-14)."""
+    them walls), robot radius drawn from ``radii``. A start and regions r0-r2 as in :func:`random_scenarios`,
+    in one piece of the free space with 10 cm of clearance (so a passage is at least 20 cm wider than the
+    robot; the trees' buffers shut narrower ones). The fuzz of 2026-12-25 (seeds 11-18, and 21-22 with
+    ``radii=(0.2,)``)."""
     import re
 
     from htjax.scenario import parse_scenario
@@ -334,7 +335,7 @@ def office_sized_scenarios(seed: int, n: int, size=(8.0, 5.0), n_obstacles=(30, 
                 th = float(rng.uniform(-np.pi, np.pi))
             obs.append({"center": [float(v) for v in c], "size": [float(v) for v in size_], "theta": th,
                         "s": float(rng.choice([0.0, 0.5, 0.9, 0.99]))})
-        data = {"name": f"office_sized{seed}_{len(out)}", "robot_radius": float(rng.choice([0.0, 0.1])),
+        data = {"name": f"office_sized{seed}_{len(out)}", "robot_radius": float(rng.choice(radii)),
                 "workspace": {"center": [W / 2, H / 2], "size": [W, H], "theta": 0, "s": 0.99},
                 "obstacles": obs, "params": {"capacity": 64}}
         w = None
